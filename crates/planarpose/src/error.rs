@@ -1,0 +1,89 @@
+//! The one error type of planarpose. Every fallible function returns it; none panics on bad input.
+
+use std::fmt;
+
+/// Why a pose could not be computed. Each variant names the offending input.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Error {
+    /// Fewer correspondences than the method needs.
+    TooFewPoints { needed: usize, got: usize },
+    /// Object and image point arrays differ in length.
+    CountMismatch { object: usize, image: usize },
+    /// A NaN or infinity in an input array (`what` names the array, `index` the point).
+    NonFinite { what: &'static str, index: usize },
+    /// All model points coincide (or are within rounding of each other).
+    CoincidentPoints,
+    /// The model points lie on a line: a plane's pose is not defined by them.
+    CollinearPoints,
+    /// 3D model points are not coplanar: `deviation` is the largest distance to the best-fitting
+    /// plane divided by the points' RMS distance from their centroid; `tolerance` is the limit.
+    NotPlanar { deviation: f64, tolerance: f64 },
+    /// The estimated homography has rank < 2, or its Jacobian at the model centroid is zero:
+    /// the image points are (nearly) collinear or coincident, or the centroid maps to infinity.
+    DegenerateHomography,
+    /// A square marker's side length must be finite and > 0.
+    InvalidSideLength(f64),
+    /// The camera matrix is not an invertible upper-triangular intrinsic matrix
+    /// (it needs fx, fy != 0, a zero bottom-left block and K\[2,2\] = 1).
+    InvalidCameraMatrix(&'static str),
+    /// OpenCV distortion vectors have 4, 5, 8, 12 or 14 coefficients.
+    InvalidDistortion { len: usize },
+    /// Iterative undistortion of image point `index` did not converge (it lies outside the region
+    /// where the distortion model is invertible).
+    UndistortionFailed { index: usize },
+    /// A method option is out of range or not understood.
+    InvalidOption(String),
+    /// A numerical step failed that valid input cannot make fail (reported instead of a NaN).
+    Numerical(&'static str),
+}
+
+impl fmt::Display for Error {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Error::TooFewPoints { needed, got } => {
+                write!(f, "need at least {needed} point correspondences, got {got}")
+            }
+            Error::CountMismatch { object, image } => write!(
+                f,
+                "object_points has {object} points but image_points has {image}: they must correspond one to one"
+            ),
+            Error::NonFinite { what, index } => {
+                write!(f, "{what} contains a non-finite value (NaN or inf) at point {index}")
+            }
+            Error::CoincidentPoints => write!(f, "object_points are all coincident"),
+            Error::CollinearPoints => write!(
+                f,
+                "object_points are collinear: at least 3 of them must not lie on one line"
+            ),
+            Error::NotPlanar { deviation, tolerance } => write!(
+                f,
+                "object_points are not coplanar: the largest distance to their best-fitting plane is {deviation:.3e} \
+                 of their spread (tolerance {tolerance:.1e})"
+            ),
+            Error::DegenerateHomography => write!(
+                f,
+                "degenerate homography: image_points are collinear or coincident (rank < 2), \
+                 or the model centroid maps to infinity"
+            ),
+            Error::InvalidSideLength(s) => {
+                write!(f, "side_length must be finite and > 0, got {s}")
+            }
+            Error::InvalidCameraMatrix(why) => write!(f, "camera_matrix is invalid: {why}"),
+            Error::InvalidDistortion { len } => write!(
+                f,
+                "dist_coeffs must have 4, 5, 8, 12 or 14 coefficients (OpenCV's model), got {len}"
+            ),
+            Error::UndistortionFailed { index } => write!(
+                f,
+                "image_points[{index}] cannot be undistorted: the distortion model does not converge there"
+            ),
+            Error::InvalidOption(why) => write!(f, "invalid option: {why}"),
+            Error::Numerical(why) => write!(f, "numerical failure: {why}"),
+        }
+    }
+}
+
+impl std::error::Error for Error {}
+
+/// Shorthand used across the crate.
+pub type Result<T> = std::result::Result<T, Error>;

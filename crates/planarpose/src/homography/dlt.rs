@@ -1,0 +1,41 @@
+//! Normalised Direct Linear Transform (Hartley & Zisserman, Multiple View Geometry, Alg. 4.2).
+//!
+//! Contract: n ≥ 4 correspondences `u[i] → q[i]` → `H`, `H[2,2] = 1`, minimising the algebraic
+//! error ‖A·h‖ with ‖h‖ = 1 on isotropically normalised data. The 9×9 scatter `AᵀA` is
+//! accumulated in O(1) memory and its smallest eigenvector taken.
+
+use super::normalization::Normalization;
+use super::{check_inputs, finish};
+use crate::error::Result;
+use nalgebra::{Matrix3, SMatrix, SVector, SymmetricEigen, Vector2};
+
+/// The normalised-DLT homography from `u` to `q` (`H[2,2] = 1`).
+pub fn homography(u: &[Vector2<f64>], q: &[Vector2<f64>]) -> Result<Matrix3<f64>> {
+    check_inputs(u, q)?;
+    let na = Normalization::of(u)?;
+    let nb = Normalization::of(q)?;
+    let mut ata = SMatrix::<f64, 9, 9>::zeros();
+    for (ui, qi) in u.iter().zip(q) {
+        let a = na.apply(ui);
+        let b = nb.apply(qi);
+        let rx =
+            SVector::<f64, 9>::from([a.x, a.y, 1.0, 0.0, 0.0, 0.0, -b.x * a.x, -b.x * a.y, -b.x]);
+        let ry =
+            SVector::<f64, 9>::from([0.0, 0.0, 0.0, a.x, a.y, 1.0, -b.y * a.x, -b.y * a.y, -b.y]);
+        ata += rx * rx.transpose() + ry * ry.transpose();
+    }
+    let eig = SymmetricEigen::new(ata);
+    let k = eig.eigenvalues.imin();
+    let mut h: SVector<f64, 9> = eig.eigenvectors.column(k).into_owned();
+    // One inverse-iteration step: exact for noise-free data where AᵀA is singular.
+    let shift = eig.eigenvalues[k] - 1e-12 * ata.abs().max();
+    let m = ata - SMatrix::<f64, 9, 9>::identity() * shift;
+    if let Some(w) = m.lu().solve(&h) {
+        let norm = w.norm();
+        if norm.is_finite() && norm > 0.0 {
+            h = w / norm;
+        }
+    }
+    let hn = Matrix3::new(h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], h[8]);
+    finish(nb.inverse_matrix() * hn * na.matrix())
+}

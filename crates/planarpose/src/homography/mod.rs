@@ -1,0 +1,132 @@
+//! Homography estimators: model plane (canonical 2D points) → normalised image coordinates.
+//!
+//! Every estimator takes the canonical model points `u` (centred, z = 0 dropped) and the
+//! undistorted normalised image points `q`, and returns `H` with `H[2,2] = 1`.
+//! One estimator per file; [`estimate`] dispatches on [`HomographyMethod`].
+
+pub mod dlt;
+pub mod four_point;
+pub mod harker_oleary;
+pub mod normalization;
+pub mod square;
+
+use crate::error::{Error, Result};
+use nalgebra::{Matrix2, Matrix3, Vector2};
+
+/// The homography estimators available to IPPE and to homography decomposition.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum HomographyMethod {
+    /// Harker & O'Leary (BMVC 2005): total least squares with equilibration. The paper's choice.
+    #[default]
+    HarkerOLeary,
+    /// Hartley's normalised Direct Linear Transform.
+    Dlt,
+    /// The exact homography through four points (requires n = 4).
+    FourPoint,
+}
+
+impl HomographyMethod {
+    /// Short name used by the Python API and the CLI.
+    pub fn name(self) -> &'static str {
+        match self {
+            HomographyMethod::HarkerOLeary => "ho",
+            HomographyMethod::Dlt => "dlt",
+            HomographyMethod::FourPoint => "four_point",
+        }
+    }
+
+    /// Parses a short name (`"ho"`, `"dlt"`, `"four_point"`).
+    pub fn from_name(name: &str) -> Result<Self> {
+        match name.to_ascii_lowercase().as_str() {
+            "ho" | "harker_oleary" => Ok(HomographyMethod::HarkerOLeary),
+            "dlt" => Ok(HomographyMethod::Dlt),
+            "four_point" | "4pt" => Ok(HomographyMethod::FourPoint),
+            other => Err(Error::InvalidOption(format!(
+                "unknown homography method {other:?}; expected one of \"ho\", \"dlt\", \"four_point\""
+            ))),
+        }
+    }
+}
+
+/// Estimates the homography mapping `u[i]` to `q[i]` (`H[2,2] = 1`).
+pub fn estimate(
+    method: HomographyMethod,
+    u: &[Vector2<f64>],
+    q: &[Vector2<f64>],
+) -> Result<Matrix3<f64>> {
+    match method {
+        HomographyMethod::HarkerOLeary => harker_oleary::homography(u, q),
+        HomographyMethod::Dlt => dlt::homography(u, q),
+        HomographyMethod::FourPoint => {
+            if u.len() != 4 || q.len() != 4 {
+                return Err(Error::InvalidOption(format!(
+                    "the four_point homography needs exactly 4 points, got {}",
+                    u.len()
+                )));
+            }
+            four_point::homography(&[u[0], u[1], u[2], u[3]], &[q[0], q[1], q[2], q[3]])
+        }
+    }
+}
+
+/// Point `u0` mapped by `H` (Eq. 13): `v = π(H·[u0, 1])`.
+#[inline]
+pub fn transfer(h: &Matrix3<f64>, u0: &Vector2<f64>) -> Vector2<f64> {
+    let w = h[(2, 0)] * u0.x + h[(2, 1)] * u0.y + h[(2, 2)];
+    Vector2::new(
+        (h[(0, 0)] * u0.x + h[(0, 1)] * u0.y + h[(0, 2)]) / w,
+        (h[(1, 0)] * u0.x + h[(1, 1)] * u0.y + h[(1, 2)]) / w,
+    )
+}
+
+/// Jacobian of `u ↦ π(H·[u, 1])` at `u0` (Eq. 14, for any `H[2,2]`).
+///
+/// Note: the paper's Eq. (14) prints the `u0` correction terms with `u_x` and `u_y` swapped;
+/// differentiating the quotient gives `J11·w² = H11·w − H31·(H11·ux + H12·uy + H13)`, which is
+/// what is computed here (see PARITY.md).
+#[inline]
+pub fn jacobian(h: &Matrix3<f64>, u0: &Vector2<f64>) -> Matrix2<f64> {
+    let w = h[(2, 0)] * u0.x + h[(2, 1)] * u0.y + h[(2, 2)];
+    let nx = h[(0, 0)] * u0.x + h[(0, 1)] * u0.y + h[(0, 2)];
+    let ny = h[(1, 0)] * u0.x + h[(1, 1)] * u0.y + h[(1, 2)];
+    let iw2 = 1.0 / (w * w);
+    Matrix2::new(
+        (h[(0, 0)] * w - h[(2, 0)] * nx) * iw2,
+        (h[(0, 1)] * w - h[(2, 1)] * nx) * iw2,
+        (h[(1, 0)] * w - h[(2, 0)] * ny) * iw2,
+        (h[(1, 1)] * w - h[(2, 1)] * ny) * iw2,
+    )
+}
+
+/// Rescales so that `H[2,2] = 1`, rejecting homographies that send the model centroid to
+/// infinity or contain non-finite values.
+pub(crate) fn finish(mut h: Matrix3<f64>) -> Result<Matrix3<f64>> {
+    let scale = h.abs().max();
+    let h22 = h[(2, 2)];
+    if !(h22.abs() > 1e-14 * scale) || !scale.is_finite() {
+        return Err(Error::DegenerateHomography);
+    }
+    h /= h22;
+    if h.iter().all(|x| x.is_finite()) {
+        Ok(h)
+    } else {
+        Err(Error::DegenerateHomography)
+    }
+}
+
+/// Checks the shared preconditions of the n ≥ 4 estimators.
+pub(crate) fn check_inputs(u: &[Vector2<f64>], q: &[Vector2<f64>]) -> Result<()> {
+    if u.len() != q.len() {
+        return Err(Error::CountMismatch {
+            object: u.len(),
+            image: q.len(),
+        });
+    }
+    if u.len() < 4 {
+        return Err(Error::TooFewPoints {
+            needed: 4,
+            got: u.len(),
+        });
+    }
+    Ok(())
+}

@@ -1,0 +1,73 @@
+//! Hartley's isotropic normalisation: translate to the centroid, scale to RMS radius √2.
+
+use crate::error::{Error, Result};
+use nalgebra::{Matrix3, Vector2};
+
+/// `p' = scale·(p − centroid)`.
+#[derive(Debug, Clone, Copy)]
+pub struct Normalization {
+    pub centroid: Vector2<f64>,
+    pub scale: f64,
+}
+
+impl Normalization {
+    /// Two passes (centroid, then centred spread) so that a far-off, tightly clustered set keeps
+    /// its digits. Fails when every point coincides (relative to the centroid's magnitude).
+    pub fn of(p: &[Vector2<f64>]) -> Result<Self> {
+        let n = p.len() as f64;
+        let mut c = Vector2::zeros();
+        for x in p {
+            c += x;
+        }
+        c /= n;
+        let mut ss = 0.0;
+        for x in p {
+            ss += (x - c).norm_squared();
+        }
+        let rms = (ss / n).sqrt();
+        if !(rms > 1e-14 * (1.0 + c.norm())) || !rms.is_finite() {
+            return Err(Error::DegenerateHomography);
+        }
+        Ok(Normalization {
+            centroid: c,
+            scale: std::f64::consts::SQRT_2 / rms,
+        })
+    }
+
+    #[inline]
+    pub fn apply(&self, p: &Vector2<f64>) -> Vector2<f64> {
+        (p - self.centroid) * self.scale
+    }
+
+    /// The matrix of [`Normalization::apply`].
+    pub fn matrix(&self) -> Matrix3<f64> {
+        let s = self.scale;
+        Matrix3::new(
+            s,
+            0.0,
+            -s * self.centroid.x,
+            0.0,
+            s,
+            -s * self.centroid.y,
+            0.0,
+            0.0,
+            1.0,
+        )
+    }
+
+    /// The inverse of [`Normalization::matrix`].
+    pub fn inverse_matrix(&self) -> Matrix3<f64> {
+        let s = 1.0 / self.scale;
+        Matrix3::new(
+            s,
+            0.0,
+            self.centroid.x,
+            0.0,
+            s,
+            self.centroid.y,
+            0.0,
+            0.0,
+            1.0,
+        )
+    }
+}

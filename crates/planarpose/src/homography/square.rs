@@ -1,0 +1,34 @@
+//! The analytic homography of a square marker (the AR case of the paper's §5.3).
+//!
+//! Contract: 4 normalised image corners in OpenCV's SOLVEPNP_IPPE_SQUARE order, the model
+//! corners being (−s/2, s/2), (s/2, s/2), (s/2, −s/2), (−s/2, −s/2) → `H`, `H[2,2] = 1`.
+//! About 60 floating-point operations, no allocation.
+
+use super::finish;
+use super::four_point::unit_square_to_quad;
+use crate::error::{Error, Result};
+use nalgebra::{Matrix3, Vector2};
+
+/// The canonical model corners of a square of side `side`, in OpenCV's order.
+pub fn square_corners(side: f64) -> [Vector2<f64>; 4] {
+    let h = 0.5 * side;
+    [
+        Vector2::new(-h, h),
+        Vector2::new(h, h),
+        Vector2::new(h, -h),
+        Vector2::new(-h, -h),
+    ]
+}
+
+/// The homography from the square's plane to the image corners `q`.
+pub fn homography(q: &[Vector2<f64>; 4], side: f64) -> Result<Matrix3<f64>> {
+    if !(side > 0.0 && side.is_finite()) {
+        return Err(Error::InvalidSideLength(side));
+    }
+    // The model corners are the unit square under X = s·u − s/2, Y = s/2 − s·v, whose inverse
+    // is u = X/s + 1/2, v = 1/2 − Y/s: compose it on the right analytically.
+    let m = unit_square_to_quad(q)?;
+    let inv_s = 1.0 / side;
+    let to_unit = Matrix3::new(inv_s, 0.0, 0.5, 0.0, -inv_s, 0.5, 0.0, 0.0, 1.0);
+    finish(m * to_unit)
+}

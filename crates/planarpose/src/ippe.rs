@@ -1,0 +1,228 @@
+//! Infinitesimal Plane-based Pose Estimation (Collins & Bartoli, IJCV 2014), Algorithms 1 and 2.
+//!
+//! Contract: `ippe(v, J)` → (γ, R1, R2) for any finite v and J ≠ 0 (Algorithm 1, Eqs. 22–24);
+//! `solve_canonical(u, q, H, u0)` → the two poses of canonical model points `u` (centred, z = 0)
+//! seen at normalised image points `q` through the homography `H` (Algorithm 2, Eqs. 13–14, 36).
+//! Neither allocates.
+
+use crate::error::{Error, Result};
+use crate::homography::{jacobian, transfer};
+use crate::plane::rotation_z_to;
+use crate::pose::Pose;
+use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
+
+/// The output of Algorithm 1.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IppeRotations {
+    /// γ: the inverse depth of the point `u0` (Eq. 22), > 0.
+    pub gamma: f64,
+    /// The two rotations of Eq. 24; R2 is R1 reflected about the plane whose normal is the line of
+    /// sight `[vᵀ 1]ᵀ` (Theorem 4). Both are proper rotations.
+    pub r1: Matrix3<f64>,
+    pub r2: Matrix3<f64>,
+}
+
+/// Algorithm 1: solves `γ·[I₂ | −v]·R₃₂ = J`, `R₃₂ᵀR₃₂ = I₂`, `γ > 0` (Problem 16).
+///
+/// `v`: the image (normalised coordinates) of the point `u0` where the local transform is
+/// taken; `J`: the 2×2 Jacobian of the model-to-image transform there (normalised units per
+/// model unit). `v = 0` is a normal input (`R_v = I`).
+///
+/// Numerics. `R_v` is Rodrigues' formula written without dividing by `|v|` (see
+/// [`rotation_z_to`]). γ = σ₁(A) is computed as `(p + q)/2` with `p = |(a+d, b−c)|`,
+/// `q = |(a−d, b+c)|`, which has no cancellation. The rank-1 completion `b` of Eq. 24 is
+/// `ρ·v₂`, where v₂ is A's right singular vector of σ₂ and `ρ = √(1 − (σ₂/σ₁)²) = 2√(pq)/(p+q)`:
+/// no square root of a rounding-negative number, and the completed columns are orthonormal to
+/// rounding even where one diagonal entry of `I − R̃₂₂ᵀR̃₂₂` vanishes.
+pub fn ippe(v: &Vector2<f64>, j: &Matrix2<f64>) -> Result<IppeRotations> {
+    if !(v.x.is_finite() && v.y.is_finite()) || j.iter().any(|x| !x.is_finite()) {
+        return Err(Error::NonFinite {
+            what: "ippe input (v, J)",
+            index: 0,
+        });
+    }
+    if j.iter().all(|&x| x == 0.0) {
+        return Err(Error::DegenerateHomography);
+    }
+    let s = (1.0 + v.norm_squared()).sqrt();
+    let rv = rotation_z_to(&Vector3::new(v.x / s, v.y / s, 1.0 / s));
+
+    // [B | 0] = [I₂ | −v]·R_v (Alg. 1, line 3).
+    let b = Matrix2::new(
+        rv[(0, 0)] - v.x * rv[(2, 0)],
+        rv[(0, 1)] - v.x * rv[(2, 1)],
+        rv[(1, 0)] - v.y * rv[(2, 0)],
+        rv[(1, 1)] - v.y * rv[(2, 1)],
+    );
+    let det_b = b[(0, 0)] * b[(1, 1)] - b[(0, 1)] * b[(1, 0)];
+    let b_inv = Matrix2::new(b[(1, 1)], -b[(0, 1)], -b[(1, 0)], b[(0, 0)]) / det_b;
+    let a = b_inv * j;
+
+    let (a00, a01, a10, a11) = (a[(0, 0)], a[(0, 1)], a[(1, 0)], a[(1, 1)]);
+    let p = ((a00 + a11) * (a00 + a11) + (a01 - a10) * (a01 - a10)).sqrt();
+    let q = ((a00 - a11) * (a00 - a11) + (a01 + a10) * (a01 + a10)).sqrt();
+    let gamma = 0.5 * (p + q);
+    if !(gamma > 0.0) || !gamma.is_finite() {
+        return Err(Error::DegenerateHomography);
+    }
+    let r22 = a / gamma;
+
+    // Right singular vector of the smaller singular value: eigenvector of AᵀA.
+    let ata00 = a00 * a00 + a10 * a10;
+    let ata11 = a01 * a01 + a11 * a11;
+    let ata01 = a00 * a01 + a10 * a11;
+    let theta = 0.5 * (2.0 * ata01).atan2(ata00 - ata11);
+    let (sin_t, cos_t) = theta.sin_cos();
+    let rho = 2.0 * (p * q).sqrt() / (p + q);
+    let mut bvec = Vector2::new(-sin_t * rho, cos_t * rho);
+    // The paper's sign convention: first component of b non-negative.
+    if bvec.x < 0.0 || (bvec.x == 0.0 && bvec.y < 0.0) {
+        bvec = -bvec;
+    }
+
+    let c1 = Vector3::new(r22[(0, 0)], r22[(1, 0)], bvec.x);
+    let c2 = Vector3::new(r22[(0, 1)], r22[(1, 1)], bvec.y);
+    let c3 = c1.cross(&c2);
+    let rt1 = Matrix3::from_columns(&[c1, c2, c3]);
+    let rt2 = Matrix3::new(
+        r22[(0, 0)],
+        r22[(0, 1)],
+        -c3.x,
+        r22[(1, 0)],
+        r22[(1, 1)],
+        -c3.y,
+        -bvec.x,
+        -bvec.y,
+        c3.z,
+    );
+    Ok(IppeRotations {
+        gamma,
+        r1: rv * rt1,
+        r2: rv * rt2,
+    })
+}
+
+/// Translation of Eq. (36) for rotation `r`: the linear least-squares `t` minimising
+/// `Σ ‖R₁₂·[uᵢ, 0] + t₁₂ − (r₃·[uᵢ, 0] + t₃)·qᵢ‖²`.
+///
+/// Solved by eliminating `t₁₂` in closed form, which leaves a centred 1-D problem in `t₃`;
+/// `q_mean` and `q_spread2 = Σ‖qᵢ − q̄‖²` are shared by both candidates.
+pub fn translation(
+    u: &[Vector2<f64>],
+    q: &[Vector2<f64>],
+    r: &Matrix3<f64>,
+    q_mean: &Vector2<f64>,
+    q_spread2: f64,
+) -> Vector3<f64> {
+    let n = u.len() as f64;
+    let mut num = 0.0;
+    let mut p_mean = Vector2::zeros();
+    let mut aq_mean = Vector2::zeros();
+    for (ui, qi) in u.iter().zip(q) {
+        let px = r[(0, 0)] * ui.x + r[(0, 1)] * ui.y;
+        let py = r[(1, 0)] * ui.x + r[(1, 1)] * ui.y;
+        let a = r[(2, 0)] * ui.x + r[(2, 1)] * ui.y;
+        let d = qi - q_mean;
+        num += (px - a * qi.x) * d.x + (py - a * qi.y) * d.y;
+        p_mean += Vector2::new(px, py);
+        aq_mean += qi * a;
+    }
+    p_mean /= n;
+    aq_mean /= n;
+    let t3 = num / q_spread2;
+    let t12 = aq_mean + q_mean * t3 - p_mean;
+    Vector3::new(t12.x, t12.y, t3)
+}
+
+/// Mean and centred sum of squares of the image points (two passes, so a tight far-off cluster
+/// keeps its digits).
+pub fn image_moments(q: &[Vector2<f64>]) -> (Vector2<f64>, f64) {
+    let mut mean = Vector2::zeros();
+    for x in q {
+        mean += x;
+    }
+    mean /= q.len() as f64;
+    let spread2 = q.iter().map(|x| (x - mean).norm_squared()).sum();
+    (mean, spread2)
+}
+
+/// Algorithm 2 in the canonical frame: the two IPPE poses (unsorted: R1's pose first).
+///
+/// `u`: canonical model points (centred on their centroid, on z = 0); `q`: normalised image
+/// points; `h`: a homography from `u` to `q`; `u0`: where on the plane to take the local
+/// transform (the centroid, `0`, is the paper's choice). Errors when `J = 0` relative to the data
+/// (a rank < 2 homography) or when `u0` maps to infinity.
+pub fn solve_canonical(
+    u: &[Vector2<f64>],
+    q: &[Vector2<f64>],
+    h: &Matrix3<f64>,
+    u0: &Vector2<f64>,
+) -> Result<[Pose; 2]> {
+    let (q_mean, q_spread2) = image_moments(q);
+    solve_canonical_with_moments(u, q, h, u0, &q_mean, q_spread2)
+}
+
+/// [`solve_canonical`] with the image moments already computed.
+pub fn solve_canonical_with_moments(
+    u: &[Vector2<f64>],
+    q: &[Vector2<f64>],
+    h: &Matrix3<f64>,
+    u0: &Vector2<f64>,
+    q_mean: &Vector2<f64>,
+    q_spread2: f64,
+) -> Result<[Pose; 2]> {
+    let w = h[(2, 0)] * u0.x + h[(2, 1)] * u0.y + h[(2, 2)];
+    let hscale = h.abs().max();
+    if !(w.abs() > 1e-12 * hscale * (1.0 + u0.norm())) {
+        return Err(Error::DegenerateHomography);
+    }
+    let v = transfer(h, u0);
+    let j = jacobian(h, u0);
+    // J = 0 relative to the data: compare with the image spread per unit of model spread.
+    let u_spread2: f64 = u.iter().map(|x| (x - u0).norm_squared()).sum::<f64>();
+    let data_scale = (q_spread2 / u_spread2.max(f64::MIN_POSITIVE)).sqrt();
+    if !(j.norm() > 1e-12 * data_scale) || !(q_spread2 > 0.0) {
+        return Err(Error::DegenerateHomography);
+    }
+    let rot = ippe(&v, &j)?;
+    let t1 = translation(u, q, &rot.r1, q_mean, q_spread2);
+    let t2 = translation(u, q, &rot.r2, q_mean, q_spread2);
+    Ok([Pose::new(rot.r1, t1), Pose::new(rot.r2, t2)])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn check_proper(r: &Matrix3<f64>) {
+        assert!((r.transpose() * r - Matrix3::identity()).abs().max() < 1e-12);
+        assert!((r.determinant() - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn v_zero_gives_rv_identity_and_proper_rotations() {
+        let j = Matrix2::new(0.9, 0.1, -0.05, 0.7);
+        let r = ippe(&Vector2::zeros(), &j).unwrap();
+        check_proper(&r.r1);
+        check_proper(&r.r2);
+        // γ·R₂₂ = J when v = 0.
+        let r22 = r.r1.fixed_view::<2, 2>(0, 0) * r.gamma;
+        assert!((r22 - j).abs().max() < 1e-14);
+    }
+
+    #[test]
+    fn zero_jacobian_is_an_error() {
+        assert_eq!(
+            ippe(&Vector2::new(0.1, 0.2), &Matrix2::zeros()),
+            Err(Error::DegenerateHomography)
+        );
+    }
+
+    #[test]
+    fn rank_one_jacobian_still_solves() {
+        let j = Matrix2::new(1.0, 2.0, 0.5, 1.0);
+        let r = ippe(&Vector2::new(0.2, -0.1), &j).unwrap();
+        check_proper(&r.r1);
+        check_proper(&r.r2);
+    }
+}

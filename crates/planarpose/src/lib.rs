@@ -1,0 +1,36 @@
+//! planarpose: exact, fast planar pose estimation.
+//!
+//! The core is IPPE — "Infinitesimal Plane-based Pose Estimation", T. Collins and A. Bartoli,
+//! IJCV 109(3), 2014 — with both pose candidates and their reprojection errors. Around it: the
+//! homography estimators and the pose methods the paper compares, under one calling convention.
+//!
+//! Conventions: a pose maps object to camera coordinates, `X_c = R·X_o + t`, camera x right,
+//! y down, z forward (OpenCV's). RMS reprojection error is
+//! `sqrt(mean_i ‖projected_i − observed_i‖²)`, in pixels for pixel input. All tolerances are
+//! relative to the data's spread.
+//!
+//! Data flows one way: pixels ([`camera`]) → normalised points → canonical plane frame
+//! ([`plane`]) → homography ([`homography`]) → (v, J) → candidates ([`ippe`]) → the user's
+//! frame, scored and sorted ([`reprojection`], [`solve`]).
+
+pub mod camera;
+pub mod error;
+pub mod homography;
+pub mod ippe;
+pub mod methods;
+pub mod plane;
+pub mod pose;
+pub mod reprojection;
+pub mod rng;
+pub mod solve;
+
+pub use camera::{Camera, Distortion};
+pub use error::{Error, Result};
+pub use homography::HomographyMethod;
+pub use ippe::{ippe, IppeRotations};
+pub use plane::ModelPoints;
+pub use pose::{Candidate, Pose, Solution};
+pub use solve::{
+    solve, solve_normalized, solve_square, solve_square_normalized, square_object_points,
+    SolveOptions,
+};

@@ -1,0 +1,171 @@
+//! The pose-method family, one method per file, all behind one calling convention.
+//!
+//! A method sees the problem in the canonical frame: model points `u` centred on their centroid
+//! on z = 0, and undistorted normalised image points `q`. It returns up to
+//! [`MAX_SOLUTIONS`] poses of the canonical points. Everything else — validation, the
+//! canonical transform, normalisation, scoring, sorting — is done once by [`estimate`], so
+//! every method reports candidates the same way: best first, each with its RMS reprojection
+//! error and in-front flag.
+
+pub mod ippe;
+
+use crate::camera::Camera;
+use crate::error::{Error, Result};
+use crate::homography::HomographyMethod;
+use crate::plane::{canonicalize, ModelPoints, DEFAULT_PLANARITY_TOLERANCE};
+use crate::pose::{sort_candidates, Candidate, Pose};
+use crate::reprojection::{check_finite, score, Observations};
+use arrayvec::ArrayVec;
+use nalgebra::Vector2;
+
+/// The largest number of candidates any method returns.
+pub const MAX_SOLUTIONS: usize = 8;
+
+/// A method's raw output: poses of the canonical points.
+pub type Poses = ArrayVec<Pose, MAX_SOLUTIONS>;
+
+/// The problem as every method sees it.
+#[derive(Debug, Clone, Copy)]
+pub struct Problem<'a> {
+    /// Canonical model points: centred on their centroid, on the plane z = 0.
+    pub u: &'a [Vector2<f64>],
+    /// Undistorted normalised image points, `u[i] ↔ q[i]`.
+    pub q: &'a [Vector2<f64>],
+}
+
+/// Options shared by the methods; each method reads the ones it needs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MethodOptions {
+    /// Homography estimator for the homography-based methods.
+    pub homography: HomographyMethod,
+    /// Seed of every method that samples.
+    pub seed: u64,
+    /// Iteration cap of the iterative methods.
+    pub max_iterations: usize,
+    /// Largest accepted off-plane distance of 3D model points, relative to their spread.
+    pub planarity_tolerance: f64,
+    /// IPPE: where to take v and J, in canonical coordinates (None: the centroid).
+    pub u0: Option<Vector2<f64>>,
+}
+
+impl Default for MethodOptions {
+    fn default() -> Self {
+        MethodOptions {
+            homography: HomographyMethod::HarkerOLeary,
+            seed: 0,
+            max_iterations: 100,
+            planarity_tolerance: DEFAULT_PLANARITY_TOLERANCE,
+            u0: None,
+        }
+    }
+}
+
+/// Static facts about a method, for `methods()` listings and the README table.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct MethodInfo {
+    pub name: &'static str,
+    pub min_points: usize,
+    pub max_solutions: usize,
+    /// Recovers the pose to rounding error from noise-free data.
+    pub exact: bool,
+    pub citation: &'static str,
+}
+
+/// Every pose method.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Method {
+    /// IPPE with the homography of `MethodOptions::homography` (Collins & Bartoli 2014).
+    Ippe,
+}
+
+impl Method {
+    /// All methods, in the README table's order.
+    pub const ALL: &'static [Method] = &[Method::Ippe];
+
+    pub fn info(self) -> MethodInfo {
+        match self {
+            Method::Ippe => ippe::INFO,
+        }
+    }
+
+    pub fn from_name(name: &str) -> Result<Method> {
+        let lower = name.to_ascii_lowercase();
+        Method::ALL
+            .iter()
+            .copied()
+            .find(|m| m.info().name == lower)
+            .ok_or_else(|| {
+                let names: Vec<&str> = Method::ALL.iter().map(|m| m.info().name).collect();
+                Error::InvalidOption(format!(
+                    "unknown method {name:?}; expected one of {names:?}"
+                ))
+            })
+    }
+
+    /// Runs the method on a canonical problem.
+    pub fn run(self, problem: &Problem<'_>, opts: &MethodOptions) -> Result<Poses> {
+        match self {
+            Method::Ippe => ippe::solve(problem, opts),
+        }
+    }
+}
+
+/// Runs `method` on model points in any plane and image observations: canonicalises, normalises,
+/// solves, maps back to the user's frame, scores and sorts. Candidates come best first.
+pub fn estimate(
+    method: Method,
+    model: ModelPoints<'_>,
+    obs: Observations<'_>,
+    opts: &MethodOptions,
+) -> Result<Vec<Candidate>> {
+    let info = method.info();
+    crate::solve::check_counts(model.len(), obs.len(), info.min_points)?;
+    let mut q = Vec::with_capacity(obs.len());
+    match obs {
+        Observations::Pixels { camera, points } => camera.normalize_all(points, &mut q)?,
+        Observations::Normalized(points) => {
+            for (i, p) in points.iter().enumerate() {
+                if !(p[0].is_finite() && p[1].is_finite()) {
+                    return Err(Error::NonFinite {
+                        what: "image_points",
+                        index: i,
+                    });
+                }
+                q.push(Vector2::new(p[0], p[1]));
+            }
+        }
+    }
+    let mut u = Vec::new();
+    let frame = canonicalize(model, opts.planarity_tolerance, &mut u)?;
+    let poses = method.run(&Problem { u: &u, q: &q }, opts)?;
+    let mut out = Vec::with_capacity(poses.len());
+    for p in &poses {
+        let c = score(&frame.pose_to_user(p), model, obs);
+        check_finite(&c)?;
+        out.push(c);
+    }
+    if out.is_empty() {
+        return Err(Error::Numerical("the method returned no solution"));
+    }
+    sort_candidates(&mut out);
+    Ok(out)
+}
+
+/// [`estimate`] with pixels and a camera.
+pub fn estimate_pixels(
+    method: Method,
+    model: ModelPoints<'_>,
+    image: &[[f64; 2]],
+    camera: &Camera,
+    opts: &MethodOptions,
+) -> Result<Vec<Candidate>> {
+    estimate(
+        method,
+        model,
+        Observations::Pixels {
+            camera,
+            points: image,
+        },
+        opts,
+    )
+}

@@ -1,0 +1,266 @@
+//! Any plane → the canonical frame: model points centred on their centroid and rotated by a
+//! proper rotation (never a reflection) onto z = 0.
+//!
+//! With `X_o = origin + rotation·[u, 0]ᵀ`, a pose `(R', t')` of the canonical points `u` is the
+//! pose `(R'·rotationᵀ, t' − R'·rotationᵀ·origin)` of the user's points.
+
+use crate::error::{Error, Result};
+use crate::pose::Pose;
+use nalgebra::{Matrix3, SymmetricEigen, Vector2, Vector3};
+
+/// Default largest off-plane distance, relative to the points' RMS spread, accepted as coplanar.
+pub const DEFAULT_PLANARITY_TOLERANCE: f64 = 1e-6;
+
+/// Below this ratio of the second to the first principal spread, points are collinear.
+const COLLINEARITY_TOLERANCE: f64 = 1e-10;
+
+/// The model points, 2D on z = 0 or 3D on any plane, as row-major `(N, 2)` or `(N, 3)` arrays.
+#[derive(Debug, Clone, Copy)]
+pub enum ModelPoints<'a> {
+    Planar(&'a [[f64; 2]]),
+    Spatial(&'a [[f64; 3]]),
+}
+
+impl ModelPoints<'_> {
+    pub fn len(&self) -> usize {
+        match self {
+            ModelPoints::Planar(p) => p.len(),
+            ModelPoints::Spatial(p) => p.len(),
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Point `i` as a 3-vector (z = 0 for planar input).
+    #[inline]
+    pub fn point(&self, i: usize) -> Vector3<f64> {
+        match self {
+            ModelPoints::Planar(p) => Vector3::new(p[i][0], p[i][1], 0.0),
+            ModelPoints::Spatial(p) => Vector3::new(p[i][0], p[i][1], p[i][2]),
+        }
+    }
+}
+
+/// The transform between the user's object frame and the canonical plane frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CanonicalFrame {
+    /// Centroid of the model points, in the user's object frame.
+    pub origin: Vector3<f64>,
+    /// Proper rotation whose third column is the plane normal; the identity for z = const planes.
+    pub rotation: Matrix3<f64>,
+    /// RMS distance of the model points from their centroid (the scale every tolerance is relative to).
+    pub spread: f64,
+}
+
+impl CanonicalFrame {
+    /// Canonical 2D coordinates of a user-frame point (its off-plane component is dropped).
+    #[inline]
+    pub fn to_canonical(&self, x: &Vector3<f64>) -> Vector2<f64> {
+        let d = x - self.origin;
+        let r = &self.rotation;
+        Vector2::new(
+            r[(0, 0)] * d.x + r[(1, 0)] * d.y + r[(2, 0)] * d.z,
+            r[(0, 1)] * d.x + r[(1, 1)] * d.y + r[(2, 1)] * d.z,
+        )
+    }
+
+    /// Converts a pose of the canonical points into a pose of the user's points.
+    pub fn pose_to_user(&self, canonical: &Pose) -> Pose {
+        let r = canonical.r * self.rotation.transpose();
+        Pose {
+            r,
+            t: canonical.t - r * self.origin,
+        }
+    }
+
+    /// Converts a pose of the user's points into a pose of the canonical points.
+    pub fn pose_to_canonical(&self, user: &Pose) -> Pose {
+        Pose {
+            r: user.r * self.rotation,
+            t: user.t + user.r * self.origin,
+        }
+    }
+}
+
+/// The smallest rotation taking the z axis to the unit vector `n` (Eq. 23 in closed form).
+///
+/// Written as `I + K + K²/(1 + n_z)` with `K` the cross-product matrix of `e_z × n`, which needs
+/// no division by `|n_xy|` and so is exact at `n = e_z`. Requires `n_z > -1`; callers pass
+/// `n_z ≥ 0`.
+#[inline]
+pub fn rotation_z_to(n: &Vector3<f64>) -> Matrix3<f64> {
+    let (x, y, z) = (n.x, n.y, n.z);
+    let d = 1.0 / (1.0 + z);
+    Matrix3::new(
+        1.0 - x * x * d,
+        -x * y * d,
+        x,
+        -x * y * d,
+        1.0 - y * y * d,
+        y,
+        -x,
+        -y,
+        1.0 - (x * x + y * y) * d,
+    )
+}
+
+/// Finds the canonical frame of `model` and writes the canonical 2D points into `out`.
+///
+/// Checks: finite values, not all coincident, not collinear, and (3D input) coplanar to
+/// `planarity_tolerance` × spread. All checks are relative to the data's spread.
+pub fn canonicalize(
+    model: ModelPoints<'_>,
+    planarity_tolerance: f64,
+    out: &mut Vec<Vector2<f64>>,
+) -> Result<CanonicalFrame> {
+    let n = model.len();
+    let mut sum = Vector3::zeros();
+    for i in 0..n {
+        let p = model.point(i);
+        if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
+            return Err(Error::NonFinite {
+                what: "object_points",
+                index: i,
+            });
+        }
+        sum += p;
+    }
+    let mut origin = sum / n as f64;
+    // One correction pass makes the centroid exact to rounding even for large offsets.
+    let mut corr = Vector3::zeros();
+    for i in 0..n {
+        corr += model.point(i) - origin;
+    }
+    origin += corr / n as f64;
+
+    let mut cov = Matrix3::zeros();
+    for i in 0..n {
+        let d = model.point(i) - origin;
+        cov += d * d.transpose();
+    }
+    let scale_abs = origin.abs().max();
+    let spread2 = cov.trace() / n as f64;
+    let spread = spread2.sqrt();
+    if !(spread > 1e-12 * scale_abs) || spread == 0.0 || !spread.is_finite() {
+        return Err(Error::CoincidentPoints);
+    }
+
+    let planar_input = matches!(model, ModelPoints::Planar(_));
+    let all_same_z = planar_input || (0..n).all(|i| model.point(i).z == model.point(0).z);
+    let rotation = if all_same_z {
+        Matrix3::identity()
+    } else {
+        // Normal: eigenvector of the smallest eigenvalue of the scatter matrix.
+        let eig = SymmetricEigen::new(cov / spread2);
+        let k = eig.eigenvalues.imin();
+        let mut normal: Vector3<f64> = eig.eigenvectors.column(k).into_owned();
+        normal.normalize_mut();
+        // Either normal is a valid canonical frame; n_z ≥ 0 keeps rotation_z_to regular.
+        if normal.z < 0.0 {
+            normal = -normal;
+        }
+        rotation_z_to(&normal)
+    };
+
+    let frame = CanonicalFrame {
+        origin,
+        rotation,
+        spread,
+    };
+    out.clear();
+    out.reserve(n);
+    let mut max_off = 0.0f64;
+    let mut cov2 = nalgebra::Matrix2::zeros();
+    let normal = rotation.column(2).into_owned();
+    for i in 0..n {
+        let p = model.point(i);
+        let u = frame.to_canonical(&p);
+        if !all_same_z {
+            max_off = max_off.max((p - origin).dot(&normal).abs());
+        }
+        cov2 += u * u.transpose();
+        out.push(u);
+    }
+    let deviation = max_off / spread;
+    if deviation > planarity_tolerance {
+        return Err(Error::NotPlanar {
+            deviation,
+            tolerance: planarity_tolerance,
+        });
+    }
+    // Collinear: the second principal spread vanishes relative to the first.
+    let (a, b, c) = (cov2[(0, 0)], cov2[(0, 1)], cov2[(1, 1)]);
+    let disc = ((a - c) * (a - c) + 4.0 * b * b).sqrt();
+    let l1 = 0.5 * (a + c + disc);
+    let l2 = (a * c - b * b) / l1;
+    if !(l2 > COLLINEARITY_TOLERANCE * l1) {
+        return Err(Error::CollinearPoints);
+    }
+    Ok(frame)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rotation_z_to_is_proper_and_exact_at_z() {
+        assert_eq!(rotation_z_to(&Vector3::z()), Matrix3::identity());
+        let n = Vector3::new(0.3, -0.5, 0.2).normalize();
+        let r = rotation_z_to(&n);
+        assert!((r.column(2) - n).norm() < 1e-15);
+        assert!((r.transpose() * r - Matrix3::identity()).norm() < 1e-14);
+        assert!((r.determinant() - 1.0).abs() < 1e-14);
+    }
+
+    #[test]
+    fn tilted_plane_points_map_onto_z0() {
+        let n = Vector3::new(0.2, 0.9, -0.4).normalize();
+        let r = rotation_z_to(&n.map(|x: f64| x.abs()).normalize());
+        let pts: Vec<[f64; 3]> = (0..7)
+            .map(|i| {
+                let u = Vector3::new(
+                    (i as f64 * 1.3).sin() * 4.0,
+                    (i as f64 * 0.7).cos() * 3.0,
+                    0.0,
+                );
+                let x = r * u + Vector3::new(10.0, -3.0, 7.0);
+                [x.x, x.y, x.z]
+            })
+            .collect();
+        let mut out = Vec::new();
+        let f = canonicalize(ModelPoints::Spatial(&pts), 1e-9, &mut out).unwrap();
+        for (p, u) in pts.iter().zip(&out) {
+            let back = f.origin + f.rotation * Vector3::new(u.x, u.y, 0.0);
+            assert!((back - Vector3::new(p[0], p[1], p[2])).norm() < 1e-12);
+        }
+        assert!((f.rotation.determinant() - 1.0).abs() < 1e-14);
+    }
+
+    #[test]
+    fn degenerate_models_are_rejected() {
+        let mut out = Vec::new();
+        let same = [[1.0, 2.0]; 5];
+        assert_eq!(
+            canonicalize(ModelPoints::Planar(&same), 1e-6, &mut out),
+            Err(Error::CoincidentPoints)
+        );
+        let line = [[0.0, 0.0], [1.0, 1.0], [2.0, 2.0], [3.0, 3.0]];
+        assert_eq!(
+            canonicalize(ModelPoints::Planar(&line), 1e-6, &mut out),
+            Err(Error::CollinearPoints)
+        );
+        let cube = [
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.0, 0.0, 1.0],
+        ];
+        assert!(matches!(
+            canonicalize(ModelPoints::Spatial(&cube), 1e-6, &mut out),
+            Err(Error::NotPlanar { .. })
+        ));
+    }
+}

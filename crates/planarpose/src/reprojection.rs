@@ -1,0 +1,79 @@
+//! Observations and the honest fit of a pose to them: RMS reprojection error and the in-front flag.
+
+use crate::camera::Camera;
+use crate::error::{Error, Result};
+use crate::plane::ModelPoints;
+use crate::pose::{Candidate, Pose};
+use nalgebra::{Vector2, Vector3};
+
+/// What the image points are: pixels seen through a camera, or normalised coordinates.
+#[derive(Debug, Clone, Copy)]
+pub enum Observations<'a> {
+    /// Pixel coordinates; reprojection errors are in pixels through the full camera model
+    /// (intrinsics and distortion).
+    Pixels {
+        camera: &'a Camera,
+        points: &'a [[f64; 2]],
+    },
+    /// Undistorted normalised coordinates; reprojection errors are in normalised units.
+    Normalized(&'a [[f64; 2]]),
+}
+
+impl Observations<'_> {
+    pub fn len(&self) -> usize {
+        match self {
+            Observations::Pixels { points, .. } => points.len(),
+            Observations::Normalized(p) => p.len(),
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Squared distance between observation `i` and the projection of camera-frame point `x`.
+    #[inline]
+    pub fn squared_error(&self, i: usize, x: &Vector3<f64>) -> f64 {
+        let (proj, obs) = match self {
+            Observations::Pixels { camera, points } => (camera.project(x), points[i]),
+            Observations::Normalized(p) => (Vector2::new(x.x / x.z, x.y / x.z), p[i]),
+        };
+        (proj - Vector2::new(obs[0], obs[1])).norm_squared()
+    }
+}
+
+/// Scores `pose` against the data: `rms = sqrt(mean_i ‖proj(R·Xᵢ + t) − obsᵢ‖²)` and whether
+/// every point is in front of the camera. A point at or behind the camera plane makes the RMS
+/// infinite rather than NaN, so such a candidate always sorts last.
+pub fn score(pose: &Pose, model: ModelPoints<'_>, obs: Observations<'_>) -> Candidate {
+    let n = model.len();
+    let mut sum = 0.0;
+    let mut in_front = true;
+    for i in 0..n {
+        let x = pose.transform(&model.point(i));
+        if x.z <= 0.0 {
+            in_front = false;
+        }
+        if x.z == 0.0 {
+            sum = f64::INFINITY;
+            continue;
+        }
+        sum += obs.squared_error(i, &x);
+    }
+    let rms = (sum / n as f64).sqrt();
+    Candidate {
+        pose: *pose,
+        rms: if rms.is_nan() { f64::INFINITY } else { rms },
+        in_front,
+    }
+}
+
+/// Rejects a candidate whose pose contains NaN or infinity (a numerical failure is never
+/// reported as a success).
+pub fn check_finite(c: &Candidate) -> Result<()> {
+    if c.pose.r.iter().all(|x| x.is_finite()) && c.pose.t.iter().all(|x| x.is_finite()) {
+        Ok(())
+    } else {
+        Err(Error::Numerical("a pose came out non-finite"))
+    }
+}

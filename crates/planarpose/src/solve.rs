@@ -1,0 +1,195 @@
+//! The IPPE pipeline: pixels → normalised points → canonical plane frame → homography → (v, J)
+//! → two candidates → the user's frame, sorted by RMS reprojection error.
+
+use crate::camera::Camera;
+use crate::error::{Error, Result};
+use crate::homography::{self, square, HomographyMethod};
+use crate::ippe;
+use crate::plane::{canonicalize, CanonicalFrame, ModelPoints, DEFAULT_PLANARITY_TOLERANCE};
+use crate::pose::{Candidate, Pose, Solution};
+use crate::reprojection::{check_finite, score, Observations};
+use nalgebra::{Vector2, Vector3};
+
+/// Options of [`solve`] and [`solve_normalized`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SolveOptions {
+    /// Homography estimator (default: Harker–O'Leary, the paper's choice).
+    pub homography: HomographyMethod,
+    /// Where on the plane to take `v` and `J`, in object coordinates (projected onto the plane).
+    /// `None`: the centroid of the model points (the paper's choice, Theorem 1).
+    pub u0: Option<Vector3<f64>>,
+    /// Largest accepted off-plane distance of 3D model points, relative to their RMS spread.
+    pub planarity_tolerance: f64,
+}
+
+impl Default for SolveOptions {
+    fn default() -> Self {
+        SolveOptions {
+            homography: HomographyMethod::HarkerOLeary,
+            u0: None,
+            planarity_tolerance: DEFAULT_PLANARITY_TOLERANCE,
+        }
+    }
+}
+
+/// Checks counts and minimum size of a correspondence set.
+pub fn check_counts(model: usize, image: usize, needed: usize) -> Result<()> {
+    if model != image {
+        return Err(Error::CountMismatch {
+            object: model,
+            image,
+        });
+    }
+    if model < needed {
+        return Err(Error::TooFewPoints { needed, got: model });
+    }
+    Ok(())
+}
+
+/// IPPE for n ≥ 4 points on any plane, image points in pixels.
+///
+/// `model`: (N, 2) points on z = 0 or (N, 3) coplanar points, any units; `image`: (N, 2) pixels.
+/// Returns both candidates, best first, RMS in pixels.
+pub fn solve(
+    model: ModelPoints<'_>,
+    image: &[[f64; 2]],
+    camera: &Camera,
+    opts: &SolveOptions,
+) -> Result<Solution> {
+    check_counts(model.len(), image.len(), 4)?;
+    let mut q = Vec::new();
+    camera.normalize_all(image, &mut q)?;
+    solve_points(
+        model,
+        &q,
+        Observations::Pixels {
+            camera,
+            points: image,
+        },
+        opts,
+    )
+}
+
+/// IPPE for n ≥ 4 points on any plane, image points already in undistorted normalised
+/// coordinates. RMS in normalised units.
+pub fn solve_normalized(
+    model: ModelPoints<'_>,
+    image: &[[f64; 2]],
+    opts: &SolveOptions,
+) -> Result<Solution> {
+    check_counts(model.len(), image.len(), 4)?;
+    let mut q = Vec::with_capacity(image.len());
+    for (i, p) in image.iter().enumerate() {
+        if !(p[0].is_finite() && p[1].is_finite()) {
+            return Err(Error::NonFinite {
+                what: "image_points",
+                index: i,
+            });
+        }
+        q.push(Vector2::new(p[0], p[1]));
+    }
+    solve_points(model, &q, Observations::Normalized(image), opts)
+}
+
+/// The canonical-frame part shared by [`solve`] and [`solve_normalized`].
+fn solve_points(
+    model: ModelPoints<'_>,
+    q: &[Vector2<f64>],
+    obs: Observations<'_>,
+    opts: &SolveOptions,
+) -> Result<Solution> {
+    let mut u = Vec::new();
+    let frame = canonicalize(model, opts.planarity_tolerance, &mut u)?;
+    let h = homography::estimate(opts.homography, &u, q)?;
+    let u0 = opts
+        .u0
+        .map(|p| frame.to_canonical(&p))
+        .unwrap_or_else(Vector2::zeros);
+    let poses = ippe::solve_canonical(&u, q, &h, &u0)?;
+    finish(&frame, poses, model, obs)
+}
+
+/// Back to the user's frame, scored and sorted.
+fn finish(
+    frame: &CanonicalFrame,
+    poses: [Pose; 2],
+    model: ModelPoints<'_>,
+    obs: Observations<'_>,
+) -> Result<Solution> {
+    let mut c = poses.map(|p| score(&frame.pose_to_user(&p), model, obs));
+    for cand in &c {
+        check_finite(cand)?;
+    }
+    sort_pair(&mut c);
+    Ok(Solution { candidates: c })
+}
+
+#[inline]
+fn sort_pair(c: &mut [Candidate; 2]) {
+    if c[1].rms < c[0].rms {
+        c.swap(0, 1);
+    }
+}
+
+/// The model corners of a square marker of side `side` in OpenCV's SOLVEPNP_IPPE_SQUARE order:
+/// (−s/2, s/2, 0), (s/2, s/2, 0), (s/2, −s/2, 0), (−s/2, −s/2, 0).
+pub fn square_object_points(side: f64) -> [[f64; 3]; 4] {
+    let h = 0.5 * side;
+    [[-h, h, 0.0], [h, h, 0.0], [h, -h, 0.0], [-h, -h, 0.0]]
+}
+
+/// IPPE for a square marker from its 4 image corners in pixels (OpenCV's corner order).
+/// No heap allocation.
+pub fn solve_square(corners: &[[f64; 2]; 4], side: f64, camera: &Camera) -> Result<Solution> {
+    let mut q = [Vector2::zeros(); 4];
+    for (i, p) in corners.iter().enumerate() {
+        if !(p[0].is_finite() && p[1].is_finite()) {
+            return Err(Error::NonFinite {
+                what: "corners",
+                index: i,
+            });
+        }
+        q[i] = camera.normalize(Vector2::new(p[0], p[1]), i)?;
+    }
+    solve_square_points(
+        &q,
+        side,
+        Observations::Pixels {
+            camera,
+            points: corners,
+        },
+    )
+}
+
+/// [`solve_square`] with corners in undistorted normalised coordinates.
+pub fn solve_square_normalized(corners: &[[f64; 2]; 4], side: f64) -> Result<Solution> {
+    let mut q = [Vector2::zeros(); 4];
+    for (i, p) in corners.iter().enumerate() {
+        if !(p[0].is_finite() && p[1].is_finite()) {
+            return Err(Error::NonFinite {
+                what: "corners",
+                index: i,
+            });
+        }
+        q[i] = Vector2::new(p[0], p[1]);
+    }
+    solve_square_points(&q, side, Observations::Normalized(corners))
+}
+
+fn solve_square_points(
+    q: &[Vector2<f64>; 4],
+    side: f64,
+    obs: Observations<'_>,
+) -> Result<Solution> {
+    let h = square::homography(q, side)?;
+    let u = square::square_corners(side);
+    let poses = ippe::solve_canonical(&u, q, &h, &Vector2::zeros())?;
+    let object = square_object_points(side);
+    // The square's canonical frame is its own frame: no transform back.
+    let frame = CanonicalFrame {
+        origin: Vector3::zeros(),
+        rotation: nalgebra::Matrix3::identity(),
+        spread: side,
+    };
+    finish(&frame, poses, ModelPoints::Spatial(&object), obs)
+}
