@@ -18,7 +18,7 @@ pub const INFO: MethodInfo = MethodInfo {
 
 pub fn solve(p: &Problem<'_>, opts: &MethodOptions) -> Result<Poses> {
     let h = homography::estimate(opts.homography, p.u, p.q)?;
-    let u0 = opts.u0.unwrap_or_else(Vector2::zeros);
+    let u0 = opts.u0.map(|p| Vector2::new(p.x, p.y)).unwrap_or_else(Vector2::zeros);
     let [a, b] = crate::ippe::solve_canonical(p.u, p.q, &h, &u0)?;
     let mut out = Poses::new();
     out.push(a);

@@ -16,7 +16,7 @@ use crate::plane::{canonicalize, ModelPoints, DEFAULT_PLANARITY_TOLERANCE};
 use crate::pose::{sort_candidates, Candidate, Pose};
 use crate::reprojection::{check_finite, score, Observations};
 use arrayvec::ArrayVec;
-use nalgebra::Vector2;
+use nalgebra::{Vector2, Vector3};
 
 /// The largest number of candidates any method returns.
 pub const MAX_SOLUTIONS: usize = 8;
@@ -44,8 +44,10 @@ pub struct MethodOptions {
     pub max_iterations: usize,
     /// Largest accepted off-plane distance of 3D model points, relative to their spread.
     pub planarity_tolerance: f64,
-    /// IPPE: where to take v and J, in canonical coordinates (None: the centroid).
-    pub u0: Option<Vector2<f64>>,
+    /// IPPE: where on the plane to take v and J (None: the centroid). Given to [`estimate`] in
+    /// object coordinates; `estimate` converts it to the canonical frame (z = 0) before calling
+    /// [`Method::run`], so a method always sees it in canonical coordinates.
+    pub u0: Option<Vector3<f64>>,
 }
 
 impl Default for MethodOptions {
@@ -137,7 +139,12 @@ pub fn estimate(
     }
     let mut u = Vec::new();
     let frame = canonicalize(model, opts.planarity_tolerance, &mut u)?;
-    let poses = method.run(&Problem { u: &u, q: &q }, opts)?;
+    let mut canonical_opts = *opts;
+    canonical_opts.u0 = opts.u0.map(|p| {
+        let c = frame.to_canonical(&p);
+        Vector3::new(c.x, c.y, 0.0)
+    });
+    let poses = method.run(&Problem { u: &u, q: &q }, &canonical_opts)?;
     let mut out = Vec::with_capacity(poses.len());
     for p in &poses {
         let c = score(&frame.pose_to_user(p), model, obs);
