@@ -44,10 +44,16 @@ impl Distortion {
         coeffs[..d.len()].copy_from_slice(d);
         let (tx, ty) = (coeffs[12], coeffs[13]);
         let has_tilt = tx != 0.0 || ty != 0.0;
-        let tilt = tilt_projection(tx, ty);
-        let tilt_inv = tilt
-            .try_inverse()
-            .ok_or(Error::InvalidDistortion { len: d.len() })?;
+        // The tilt projection costs four trig calls: only build it when it is used.
+        let (tilt, tilt_inv) = if has_tilt {
+            let t = tilt_projection(tx, ty);
+            let ti = t
+                .try_inverse()
+                .ok_or(Error::InvalidDistortion { len: d.len() })?;
+            (t, ti)
+        } else {
+            (Matrix3::identity(), Matrix3::identity())
+        };
         Ok(Distortion {
             coeffs,
             tilt,
