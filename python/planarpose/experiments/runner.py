@@ -1,0 +1,226 @@
+"""Running the experiments: chunks of trials in worker processes, deterministic seeding, caching.
+
+Work is split into chunks of at most CHUNK trials per swept value. The samples and method seeds
+of a chunk come from ``numpy.random.SeedSequence([seed, experiment number, value index, chunk
+index])``, so the statistics do not depend on the number of workers or on the order in which
+chunks finish. Each finished chunk is written to OUT/cache/chunks/<experiment>/<hash>.npz at
+once, so an interrupted run resumes where it stopped; each finished experiment is written to
+OUT/cache/<experiment>.json under a key hashing its parameters, the trial count, the seed, the
+available methods and the code version (the experiment modules' source, planarpose's Python
+sources and the compiled extension).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import multiprocessing as mp
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import methods as mth
+from .experiments import EXPERIMENTS
+from .metrics import summarize
+from .simulation import generate
+
+CHUNK = 250
+_HERE = Path(__file__).resolve().parent
+#: Modules whose source decides the numbers (report/plot code does not invalidate the cache).
+_NUMERIC_MODULES = ("experiments.py", "simulation.py", "metrics.py", "methods.py", "runner.py")
+
+
+def _hash(obj) -> str:
+    return hashlib.sha256(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()[:20]
+
+
+def code_version() -> str:
+    h = hashlib.sha256()
+    for name in _NUMERIC_MODULES:
+        h.update((_HERE / name).read_bytes())
+    try:
+        import planarpose
+
+        h.update(str(getattr(planarpose, "__version__", "")).encode())
+        roots = [Path(p) for p in getattr(planarpose, "__path__", [])]
+    except Exception:  # noqa: BLE001
+        roots = []
+    for root in roots:
+        for p in sorted(root.glob("*")):
+            if p.suffix in (".so", ".pyd", ".py") and p.is_file():
+                h.update(p.name.encode())
+                h.update(p.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def experiment_specs(exp, probed: dict):
+    """(runnable specs, unavailable specs) of an experiment in this build (see methods.probe)."""
+    run = [s for s in exp.methods if probed.get(s.label) is None]
+    missing = [s for s in exp.methods if probed.get(s.label) is not None]
+    return run, missing
+
+
+def chunk_plan(trials: int):
+    """[(chunk index, count)] covering `trials`."""
+    out, ci, left = [], 0, trials
+    while left > 0:
+        out.append((ci, min(CHUNK, left)))
+        left -= CHUNK
+        ci += 1
+    return out
+
+
+def run_chunk(task):
+    """Worker: simulate and evaluate one chunk. Returns plain arrays (picklable)."""
+    name, vi, ci, count, seed, labels = task
+    exp = EXPERIMENTS[name]
+    specs = [s for s in exp.methods if s.label in labels]
+    p = exp.params_at(exp.values[vi])
+    ss = np.random.SeedSequence([seed, exp.number, vi, ci])
+    data_ss, method_ss = ss.spawn(2)
+    rng = np.random.default_rng(data_ss)
+    samples = generate(rng, count, f=p["f"], w=p["w"], n=p["n"], sigma_i=p["sigma_i"],
+                       sigma_m=p["sigma_m"], corners=exp.corners, mode=exp.mode)
+    seeds = np.random.default_rng(method_ss).integers(0, 2**63 - 1, size=count)
+    rot, tra, msgs = mth.evaluate_samples(specs, samples, p["f"], exp.mode, seeds)
+    sampling = np.array([samples.drawn, samples.rejected_geometry, samples.rejected_ambiguous, samples.accepted])
+    return name, vi, ci, rot, tra, sampling, msgs
+
+
+class Runner:
+    def __init__(self, out_dir, seed=0, jobs=None, progress=True, log=None):
+        self.out = Path(out_dir)
+        self.cache = self.out / "cache"
+        self.cache.mkdir(parents=True, exist_ok=True)
+        self.seed = int(seed)
+        self.jobs = max(1, int(jobs or os.cpu_count() or 1))
+        self.progress = progress
+        self.log = log or (lambda msg: print(msg, file=sys.stderr))
+        self.version = code_version()
+        self.avail = mth.available_methods()
+        self.probed = mth.probe([s for e in EXPERIMENTS.values() for s in e.methods])
+        self._pool = None
+        self.computed_chunks = 0
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        if self._pool is not None:
+            self._pool.terminate() if exc[0] else self._pool.close()
+            self._pool.join()
+            self._pool = None
+
+    def _map(self, tasks):
+        if self.jobs == 1 or len(tasks) == 1:
+            for t in tasks:
+                yield run_chunk(t)
+            return
+        if self._pool is None:
+            ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
+            self._pool = ctx.Pool(self.jobs)
+        yield from self._pool.imap_unordered(run_chunk, tasks)
+
+    def key(self, exp, trials, labels):
+        return _hash({"exp": exp.describe(), "trials": trials, "seed": self.seed, "version": self.version,
+                      "labels": labels, "chunk": CHUNK})
+
+    def run(self, exp, trials):
+        specs, missing = experiment_specs(exp, self.probed)
+        labels = [s.label for s in specs]
+        key = self.key(exp, trials, labels)
+        final = self.cache / f"{exp.name}.json"
+        if final.exists():
+            try:
+                cached = json.loads(final.read_text())
+                if cached.get("key") == key:
+                    res = cached["result"]
+                    res["from_cache"] = True
+                    res["computed_chunks"] = 0
+                    return res
+            except (OSError, ValueError):
+                pass
+        t0 = time.perf_counter()
+        chunk_dir = self.cache / "chunks" / exp.name
+        chunk_dir.mkdir(parents=True, exist_ok=True)
+        base = {"exp": exp.describe(), "seed": self.seed, "version": self.version, "labels": labels,
+                "chunk": CHUNK}
+        results, tasks = {}, []
+        for vi in range(len(exp.values)):
+            for ci, count in chunk_plan(trials):
+                path = chunk_dir / f"{_hash({**base, 'vi': vi, 'ci': ci, 'count': count})}.npz"
+                if path.exists():
+                    try:
+                        z = np.load(path, allow_pickle=False)
+                        results[(vi, ci)] = (z["rot"], z["tra"], z["sampling"], json.loads(str(z["msgs"])))
+                        continue
+                    except (OSError, ValueError, KeyError):
+                        pass
+                tasks.append(((exp.name, vi, ci, count, self.seed, labels), path))
+        bar = None
+        if self.progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=trials * len(exp.values), desc=exp.name, unit="trial", file=sys.stderr,
+                       leave=True, dynamic_ncols=True)
+            bar.update(sum(r[0].shape[1] for r in results.values()))
+        paths = {t[1:3]: p for t, p in tasks}
+        counts = {t[1:3]: t[3] for t, p in tasks}
+        for name, vi, ci, rot, tra, sampling, msgs in self._map([t for t, _ in tasks]):
+            np.savez(paths[(vi, ci)], rot=rot, tra=tra, sampling=sampling, msgs=np.array(json.dumps(msgs)))
+            results[(vi, ci)] = (rot, tra, sampling, msgs)
+            self.computed_chunks += 1
+            if bar is not None:
+                bar.update(counts[(vi, ci)])
+        if bar is not None:
+            bar.close()
+        res = aggregate(exp, trials, specs, missing, results, self.probed)
+        res.update(key=key, seed=self.seed, code_version=self.version, seconds=time.perf_counter() - t0,
+                   computed_chunks=len(tasks))
+        final.write_text(json.dumps({"key": key, "result": res}, allow_nan=True))
+        res["from_cache"] = False
+        return res
+
+
+def aggregate(exp, trials, specs, missing, results, probed):
+    """Statistics per method per swept value, pooled over the sweep, and sampling rates."""
+    nv = len(exp.values)
+    per_value, pooled_rot, pooled_tra = [], [[] for _ in specs], [[] for _ in specs]
+    msgs = {s.label: [] for s in specs}
+    for vi in range(nv):
+        cis = sorted(ci for (v, ci) in results if v == vi)
+        rot = np.concatenate([results[(vi, ci)][0] for ci in cis], axis=1) if specs else np.zeros((0, trials))
+        tra = np.concatenate([results[(vi, ci)][1] for ci in cis], axis=1) if specs else np.zeros((0, trials))
+        samp = np.sum([results[(vi, ci)][2] for ci in cis], axis=0)
+        for ci in cis:
+            for i, s in enumerate(specs):
+                for m in results[(vi, ci)][3][i]:
+                    if len(msgs[s.label]) < 3 and m not in msgs[s.label]:
+                        msgs[s.label].append(m)
+        stats = {}
+        for i, s in enumerate(specs):
+            stats[s.label] = {"rot": summarize(rot[i]), "trans": summarize(tra[i])}
+            pooled_rot[i].append(rot[i])
+            pooled_tra[i].append(tra[i])
+        drawn, rej_geo, rej_amb, acc = (int(x) for x in samp)
+        per_value.append({
+            "value": exp.values[vi], "params": exp.params_at(exp.values[vi]), "stats": stats,
+            "sampling": {"drawn": drawn, "rejected_geometry": rej_geo, "rejected_ambiguous": rej_amb,
+                         "accepted": acc,
+                         "ambiguous_fraction_of_valid": (rej_amb / (drawn - rej_geo)) if drawn > rej_geo else 0.0},
+        })
+    pooled = {s.label: {"rot": summarize(np.concatenate(pooled_rot[i])),
+                        "trans": summarize(np.concatenate(pooled_tra[i]))} for i, s in enumerate(specs)}
+    return {
+        "name": exp.name, "figure": exp.figure, "table": exp.table, "sweep": exp.sweep,
+        "values": list(exp.values), "mode": exp.mode, "corners": exp.corners,
+        "params": {k: getattr(exp, k) for k in ("f", "w", "n", "sigma_i", "sigma_m")},
+        "trials": trials, "methods": [s.label for s in specs],
+        "method_names": {s.label: s.method for s in specs},
+        "method_options": {s.label: dict(s.options) for s in specs},
+        "unavailable": [{"label": s.label, "method": s.method, "reason": probed.get(s.label)} for s in missing],
+        "per_value": per_value, "pooled": pooled, "failure_messages": {k: v for k, v in msgs.items() if v},
+    }
