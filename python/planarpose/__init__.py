@@ -1,0 +1,56 @@
+"""planarpose: exact, fast planar pose estimation.
+
+IPPE — "Infinitesimal Plane-based Pose Estimation", T. Collins and A. Bartoli, IJCV 2014 —
+in Rust, with both pose candidates and honest reprojection errors.
+
+Conventions: a pose maps object to camera coordinates, ``X_cam = R @ X_obj + t``, camera x
+right, y down, z forward (OpenCV's). RMS reprojection error is
+``sqrt(mean_i |projected_i - observed_i|^2)`` in pixels. Square-marker corners come in OpenCV's
+SOLVEPNP_IPPE_SQUARE order: (-s/2, s/2, 0), (s/2, s/2, 0), (s/2, -s/2, 0), (-s/2, -s/2, 0).
+
+Quick start::
+
+    import numpy as np, planarpose
+    sol = planarpose.solve_square(corners, 0.05, K, dist)   # corners: (4, 2) pixels
+    sol.best.R, sol.best.t, sol.best.rms, sol.ambiguity
+"""
+
+from ._api import (
+    BatchSolution,
+    Candidate,
+    PlanarPoseError,
+    Solution,
+    estimate,
+    homography,
+    ippe,
+    methods,
+    solve,
+    solve_batch,
+    solve_normalized,
+    solve_square,
+    solve_square_batch,
+    solve_square_normalized,
+)
+from .camera_io import load_camera
+from .interop import solve_pnp_generic
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "BatchSolution",
+    "Candidate",
+    "PlanarPoseError",
+    "Solution",
+    "estimate",
+    "homography",
+    "ippe",
+    "load_camera",
+    "methods",
+    "solve",
+    "solve_batch",
+    "solve_normalized",
+    "solve_pnp_generic",
+    "solve_square",
+    "solve_square_batch",
+    "solve_square_normalized",
+]
