@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import hashlib
 import html
 import json
 import math
@@ -103,8 +104,35 @@ def _plot_labels(res, p3p=False):
     return [m for m in ms if m not in P3P_LABELS]
 
 
+def _sidecar(path):
+    path = Path(path)
+    return path.parent / "cache" / "figures" / (path.name + ".sha")
+
+
+def _digest(payload):
+    return hashlib.sha256(json.dumps(_clean(payload), sort_keys=True, default=str).encode()).hexdigest()
+
+
+def _unchanged(path, payload) -> bool:
+    """True if `path` exists and was drawn from the same data (sidecar hash in OUT/cache/figures)."""
+    side = _sidecar(path)
+    return Path(path).exists() and side.exists() and side.read_text() == _digest(payload)
+
+
+def _save(fig, path, payload):
+    fig.savefig(path, dpi=80)
+    side = _sidecar(path)
+    side.parent.mkdir(parents=True, exist_ok=True)
+    side.write_text(_digest(payload))
+
+
 def plot_rows(rows, path, title):
-    """rows: [(result, labels, row title)]; 4 panels per row like the paper's Figures 1-6."""
+    """rows: [(result, labels, row title)]; 4 panels per row like the paper's Figures 1-6.
+    Skipped when the PNG already shows the same data."""
+    payload = [title] + [[r["values"], labels, rt, [{m: pv["stats"][m] for m in labels} for pv in r["per_value"]]]
+                         for r, labels, rt in rows]
+    if _unchanged(path, payload):
+        return
     import matplotlib
 
     matplotlib.use("Agg")
@@ -144,7 +172,7 @@ def plot_rows(rows, path, title):
         axes[r][3].legend(fontsize=7, loc="center left", bbox_to_anchor=(1.02, 0.5))
     fig.suptitle(title, fontsize=12)
     fig.tight_layout()
-    fig.savefig(path, dpi=80)
+    _save(fig, path, payload)
     plt.close(fig)
 
 
@@ -183,6 +211,8 @@ def make_figures(out, results, timing):
 
 
 def plot_timing(timing, path):
+    if _unchanged(path, timing["median_ms"]):
+        return
     import matplotlib
 
     matplotlib.use("Agg")
@@ -210,7 +240,7 @@ def plot_timing(timing, path):
     axes[1].legend(fontsize=7, loc="center left", bbox_to_anchor=(1.02, 0.5))
     fig.suptitle("Paper Figure 14 / Table 12: this run (dotted: outside peers)")
     fig.tight_layout()
-    fig.savefig(path, dpi=80)
+    _save(fig, path, timing["median_ms"])
     plt.close(fig)
 
 

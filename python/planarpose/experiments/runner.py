@@ -6,8 +6,8 @@ index])``, so the statistics do not depend on the number of workers or on the or
 chunks finish. Each finished chunk is written to OUT/cache/chunks/<experiment>/<hash>.npz at
 once, so an interrupted run resumes where it stopped; each finished experiment is written to
 OUT/cache/<experiment>.json under a key hashing its parameters, the trial count, the seed, the
-available methods and the code version (the experiment modules' source, planarpose's Python
-sources and the compiled extension).
+available methods and the code version (the numeric experiment modules' source, planarpose's
+version and its compiled extension).
 """
 
 from __future__ import annotations
@@ -48,9 +48,9 @@ def code_version() -> str:
         roots = [Path(p) for p in getattr(planarpose, "__path__", [])]
     except Exception:  # noqa: BLE001
         roots = []
-    for root in roots:
+    for root in roots:  # the compiled extension: the methods' numerics
         for p in sorted(root.glob("*")):
-            if p.suffix in (".so", ".pyd", ".py") and p.is_file():
+            if p.suffix in (".so", ".pyd") and p.is_file():
                 h.update(p.name.encode())
                 h.update(p.read_bytes())
     return h.hexdigest()[:16]
