@@ -11,7 +11,7 @@ pub mod normalization;
 pub mod square;
 
 use crate::error::{Error, Result};
-use nalgebra::{Matrix2, Matrix3, Vector2};
+use nalgebra::{Matrix2, Matrix3, SMatrix, SVector, Vector2};
 
 /// The homography estimators available to IPPE and to homography decomposition.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
@@ -54,6 +54,18 @@ pub fn estimate(
     u: &[Vector2<f64>],
     q: &[Vector2<f64>],
 ) -> Result<Matrix3<f64>> {
+    // With exactly four points every estimator's answer is the homography through them; the
+    // closed form computes it without squaring the conditioning of a near-collinear triple
+    // (the normal equations lose up to all digits there).
+    if u.len() == 4
+        && q.len() == 4
+        && matches!(
+            method,
+            HomographyMethod::HarkerOLeary | HomographyMethod::Dlt
+        )
+    {
+        return four_point::homography(&[u[0], u[1], u[2], u[3]], &[q[0], q[1], q[2], q[3]]);
+    }
     match method {
         HomographyMethod::HarkerOLeary => harker_oleary::homography(u, q),
         HomographyMethod::Dlt => dlt::homography(u, q),
@@ -111,6 +123,51 @@ pub(crate) fn finish(mut h: Matrix3<f64>) -> Result<Matrix3<f64>> {
         Ok(h)
     } else {
         Err(Error::DegenerateHomography)
+    }
+}
+
+/// With exactly four correspondences every least-squares estimator (DLT, Harker–O'Leary) returns
+/// the one homography through them, which the closed form computes faster and more accurately
+/// (the eigen-based estimators square the conditioning of thin quadrilaterals). `None` when the
+/// closed form does not apply (n ≠ 4, or three of the points collinear): the caller then runs
+/// its own algorithm.
+#[inline]
+pub(crate) fn four_point_shortcut(u: &[Vector2<f64>], q: &[Vector2<f64>]) -> Option<Matrix3<f64>> {
+    if u.len() != 4 || q.len() != 4 {
+        return None;
+    }
+    four_point::homography(&[u[0], u[1], u[2], u[3]], &[q[0], q[1], q[2], q[3]]).ok()
+}
+
+/// One Newton step towards the null vector of `DᵀD` with the residual computed from the rows of
+/// `D` themselves: `grad = Σ dᵢ(dᵢ·h)` (accumulated by the caller in a pass over the data),
+/// `h ← normalise(h − P·(DᵀD + tr·hhᵀ)⁻¹·grad)` with `P` the projection off `h`.
+///
+/// The eigenvector of the accumulated `DᵀD` is only accurate to `ε·κ(D)²` (the normal matrix
+/// squares the conditioning); the explicit residual brings it to `ε·κ(D)`, which is what makes
+/// near-fronto-parallel poses (where the tilt is a square root of J's error) exact. On noisy
+/// data the step leaves the smallest eigenvector where it is.
+pub(crate) fn refine_null_vector<const D: usize>(
+    dtd: &SMatrix<f64, D, D>,
+    h: &SVector<f64, D>,
+    grad: &SVector<f64, D>,
+) -> SVector<f64, D> {
+    // Dynamic-size LU: nalgebra's fixed-size LU is not generic over a const dimension.
+    let m = nalgebra::DMatrix::from_fn(D, D, |r, c| dtd[(r, c)] + h[r] * h[c] * dtd.trace());
+    let Some(d) = m
+        .lu()
+        .solve(&nalgebra::DVector::from_column_slice(grad.as_slice()))
+    else {
+        return *h;
+    };
+    let mut d = SVector::<f64, D>::from_column_slice(d.as_slice());
+    d -= h * h.dot(&d);
+    let w = h - d;
+    let norm = w.norm();
+    if norm.is_finite() && norm > 0.0 {
+        w / norm
+    } else {
+        *h
     }
 }
 
