@@ -1,0 +1,208 @@
+"""``planarpose demo``: the main job on embedded data.
+
+Seeded synthetic scenes — an AR marker near and far, a checkerboard, keypoint matches on a
+textured plane seen through a distorting lens — solved with planarpose and compared with the
+ground truth for both homography methods; then planarpose timed against OpenCV's
+SOLVEPNP_IPPE and SOLVEPNP_IPPE_SQUARE in the same run (when OpenCV is installed); then the
+marker-board image pipeline (when OpenCV is installed).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, List, Optional, Tuple
+
+import numpy as np
+
+from ._api import PlanarPoseError, solve, solve_square
+
+#: The demo camera: 1280x720, f = 1000 px, with mild barrel distortion for the keypoint scene.
+K = np.array([[1000.0, 0.0, 640.0], [0.0, 1000.0, 360.0], [0.0, 0.0, 1.0]])
+WIDTH, HEIGHT = 1280, 720
+DIST = np.array([-0.12, 0.05, 0.0005, -0.0003, 0.0])
+
+
+def rodrigues(rvec: np.ndarray) -> np.ndarray:
+    theta = np.linalg.norm(rvec)
+    if theta < 1e-12:
+        return np.eye(3)
+    k = rvec / theta
+    kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + np.sin(theta) * kx + (1 - np.cos(theta)) * kx @ kx
+
+
+def project(points: np.ndarray, R: np.ndarray, t: np.ndarray, dist: Optional[np.ndarray] = None) -> np.ndarray:
+    """Pixels of (N, 3) object points under (R, t) through K and OpenCV's 5-coefficient model."""
+    x = points @ R.T + t
+    xn = x[:, :2] / x[:, 2:3]
+    if dist is not None and np.any(dist):
+        k1, k2, p1, p2, k3 = dist
+        r2 = (xn**2).sum(1)
+        radial = 1 + k1 * r2 + k2 * r2**2 + k3 * r2**3
+        xd = xn[:, 0] * radial + 2 * p1 * xn[:, 0] * xn[:, 1] + p2 * (r2 + 2 * xn[:, 0] ** 2)
+        yd = xn[:, 1] * radial + p1 * (r2 + 2 * xn[:, 1] ** 2) + 2 * p2 * xn[:, 0] * xn[:, 1]
+        xn = np.stack([xd, yd], 1)
+    return xn @ K[:2, :2].T + K[:2, 2]
+
+
+def random_pose(rng: np.random.Generator, depth: Tuple[float, float], max_tilt_deg: float) -> Tuple[np.ndarray, np.ndarray]:
+    """A target facing the camera: centre on a ray through a random pixel of the central 60 %
+    of the image, tilted up to ``max_tilt_deg`` about a random in-plane axis, spun in-plane."""
+    px = rng.uniform([0.2 * WIDTH, 0.2 * HEIGHT], [0.8 * WIDTH, 0.8 * HEIGHT])
+    ray = np.linalg.solve(K, np.array([px[0], px[1], 1.0]))
+    t = ray / ray[2] * rng.uniform(*depth)
+    spin = rodrigues(np.array([0, 0, rng.uniform(0, 2 * np.pi)]))
+    a = rng.uniform(0, 2 * np.pi)
+    tilt = rodrigues(np.array([np.cos(a), np.sin(a), 0.0]) * np.radians(rng.uniform(0, max_tilt_deg)))
+    return tilt @ spin, t
+
+
+def rotation_error_deg(Ra: np.ndarray, Rb: np.ndarray) -> float:
+    c = np.clip((np.trace(Ra.T @ Rb) - 1) / 2, -1, 1)
+    return float(np.degrees(np.arccos(c)))
+
+
+@dataclass
+class Scene:
+    name: str
+    object_points: Callable[[np.random.Generator], np.ndarray]
+    depth: Tuple[float, float]
+    max_tilt_deg: float
+    noise_px: float
+    dist: Optional[np.ndarray]
+    square: Optional[float] = None
+
+
+def _marker(side: float):
+    h = side / 2
+    pts = np.array([[-h, h, 0], [h, h, 0], [h, -h, 0], [-h, -h, 0]], dtype=np.float64)
+    return lambda rng: pts
+
+
+def _checkerboard(cols: int, rows: int, square: float):
+    g = np.stack(np.meshgrid(np.arange(cols), np.arange(rows)), -1).reshape(-1, 2) * square
+    pts = np.hstack([g, np.zeros((len(g), 1))])
+    return lambda rng: pts
+
+
+def _keypoints(n: int, w: float, h: float):
+    return lambda rng: np.hstack([rng.uniform([0, 0], [w, h], (n, 2)), np.zeros((n, 1))])
+
+
+SCENES: List[Scene] = [
+    Scene("AR marker 5 cm, near (0.2-0.5 m)", _marker(0.05), (0.2, 0.5), 70, 0.3, None, square=0.05),
+    Scene("AR marker 5 cm, far (2-4 m)", _marker(0.05), (2.0, 4.0), 70, 0.3, None, square=0.05),
+    Scene("checkerboard 9x6, 25 mm (0.4-1 m)", _checkerboard(9, 6, 0.025), (0.4, 1.0), 60, 0.2, None),
+    Scene("200 keypoints on an A4 plane, distorted lens", _keypoints(200, 0.297, 0.21), (0.5, 1.2), 60, 1.0, DIST),
+]
+
+
+def _inside(px: np.ndarray) -> bool:
+    return bool(np.all((px[:, 0] >= 0) & (px[:, 0] < WIDTH) & (px[:, 1] >= 0) & (px[:, 1] < HEIGHT)))
+
+
+def evaluate(scene: Scene, trials: int, seed: int):
+    """Per solver: rotation errors (deg), translation errors (%), whether the best candidate was
+    the branch nearer the truth, and the count of failures."""
+    rng = np.random.default_rng(seed)
+    solvers = {"IPPE+HO": dict(homography="ho"), "IPPE+DLT": dict(homography="dlt")}
+    if scene.square is not None:
+        solvers = {"IPPE square (analytic H)": None, **solvers}
+    res = {k: ([], [], []) for k in solvers}
+    failures = {k: 0 for k in solvers}
+    done = 0
+    while done < trials:
+        R, t = random_pose(rng, scene.depth, scene.max_tilt_deg)
+        obj = scene.object_points(rng)
+        px = project(obj, R, t, scene.dist)
+        if not _inside(px):
+            continue
+        done += 1
+        noisy = px + rng.normal(0, scene.noise_px, px.shape)
+        for name, kw in solvers.items():
+            try:
+                if kw is None:
+                    sol = solve_square(noisy, scene.square, K, scene.dist)
+                else:
+                    sol = solve(obj, noisy, K, scene.dist, **kw)
+            except PlanarPoseError:
+                failures[name] += 1
+                continue
+            e = [rotation_error_deg(c.R, R) for c in sol]
+            rot, tra, branch = res[name]
+            rot.append(e[0])
+            tra.append(100 * np.linalg.norm(sol.best.t - t) / np.linalg.norm(t))
+            branch.append(e[0] <= e[1])
+    return res, failures
+
+
+def _median_time(f: Callable[[], object], repeats: int = 7, number: int = 300) -> float:
+    """Median over ``repeats`` blocks of the time per call, seconds."""
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(number):
+            f()
+        times.append((time.perf_counter() - t0) / number)
+    return float(np.median(times))
+
+
+def time_against_opencv(seed: int, stream) -> None:
+    try:
+        import cv2  # type: ignore
+    except ImportError:
+        print("\nTiming against OpenCV skipped: OpenCV is not installed (pip install 'planarpose[cv]').", file=stream)
+        return
+    rng = np.random.default_rng(seed)
+    print("\nTime per call, median of 7 blocks (this run, this machine; OpenCV", cv2.__version__ + "):", file=stream)
+    print(f"  {'problem':<28}{'planarpose':>12}{'OpenCV':>12}{'ratio':>8}", file=stream)
+    R, t = random_pose(rng, (0.3, 0.6), 50)
+    marker = _marker(0.05)(rng)
+    corners = project(marker, R, t)
+    tp = _median_time(lambda: solve_square(corners, 0.05, K))
+    tc = _median_time(lambda: cv2.solvePnPGeneric(marker, corners, K, None, flags=cv2.SOLVEPNP_IPPE_SQUARE))
+    print(f"  {'square marker (IPPE_SQUARE)':<28}{tp * 1e6:>10.2f}us{tc * 1e6:>10.2f}us{tc / tp:>7.1f}x", file=stream)
+    for n in (10, 100):
+        obj = _keypoints(n, 0.3, 0.2)(rng)
+        px = project(obj, R, t) + rng.normal(0, 0.5, (n, 2))
+        tp = _median_time(lambda: solve(obj, px, K))
+        tc = _median_time(lambda: cv2.solvePnPGeneric(obj, px, K, None, flags=cv2.SOLVEPNP_IPPE))
+        print(f"  {f'n = {n} points (IPPE)':<28}{tp * 1e6:>10.2f}us{tc * 1e6:>10.2f}us{tc / tp:>7.1f}x", file=stream)
+
+
+def run(trials: int = 500, seed: int = 2014, out: Optional[str] = "planarpose_demo", timing: bool = True, stream=None) -> int:
+    stream = stream or sys.stdout
+    if trials < 1:
+        raise PlanarPoseError(f"--trials must be >= 1, got {trials}")
+    print(f"planarpose demo: {trials} seeded scenes per configuration (seed {seed}), K f = 1000 px, {WIDTH}x{HEIGHT}", file=stream)
+    print("Errors against ground truth: rotation in degrees, translation in % of the distance.", file=stream)
+    header = f"  {'solver':<26}{'rot mean':>10}{'rot median':>12}{'t mean %':>10}{'t median %':>12}{'right branch':>14}"
+    for i, scene in enumerate(SCENES):
+        res, failures = evaluate(scene, trials, seed + i)
+        noise = f"noise {scene.noise_px} px" + (", 5-coefficient distortion" if scene.dist is not None else "")
+        print(f"\n{scene.name} ({noise})", file=stream)
+        print(header, file=stream)
+        for name, (rot, tra, branch) in res.items():
+            if not rot:
+                print(f"  {name:<26} all {failures[name]} failed", file=stream)
+                continue
+            rot, tra = np.array(rot), np.array(tra)
+            fail = f"  ({failures[name]} failed)" if failures[name] else ""
+            print(
+                f"  {name:<26}{rot.mean():>10.4f}{np.median(rot):>12.4f}{tra.mean():>10.4f}{np.median(tra):>12.4f}"
+                f"{100 * np.mean(branch):>13.1f}%{fail}",
+                file=stream,
+            )
+    if timing:
+        time_against_opencv(seed, stream)
+    try:
+        from .apps import demo_pipeline  # type: ignore
+    except ImportError as e:
+        print(f"\nImage pipeline skipped ({e}); install planarpose[cv] for it.", file=stream)
+        return 0
+    print("\nMarker-board image pipeline (rendered in memory, detected with OpenCV, posed with planarpose):", file=stream)
+    demo_pipeline.run(Path(out) if out else None, stream)
+    return 0
