@@ -153,9 +153,22 @@ pub fn canonicalize(
         Matrix3::identity()
     } else {
         // Normal: eigenvector of the smallest eigenvalue of the scatter matrix.
-        let eig = SymmetricEigen::new(cov / spread2);
+        let c = cov / cov.trace();
+        let eig = SymmetricEigen::new(c);
         let k = eig.eigenvalues.imin();
         let mut normal: Vector3<f64> = eig.eigenvectors.column(k).into_owned();
+        // The eigen solver leaves the normal ~1e-10 off for thin or tilted point sets; inverse
+        // iteration with a shift just below the smallest eigenvalue (the scatter of coplanar
+        // points is singular) takes it to rounding in one or two steps.
+        let lu = (c - Matrix3::identity() * (eig.eigenvalues[k] - 1e-12)).lu();
+        for _ in 0..2 {
+            match lu.solve(&normal) {
+                Some(w) if w.iter().all(|x| x.is_finite()) && w.norm() > 0.0 => {
+                    normal = w / w.norm()
+                }
+                _ => break,
+            }
+        }
         normal.normalize_mut();
         // Either normal is a valid canonical frame; n_z ≥ 0 keeps rotation_z_to regular.
         if normal.z < 0.0 {
