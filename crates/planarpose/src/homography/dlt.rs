@@ -5,23 +5,30 @@
 //! accumulated in O(1) memory and its smallest eigenvector taken.
 
 use super::normalization::Normalization;
-use super::{check_inputs, finish};
+use super::{check_inputs, finish, four_point_shortcut, refine_null_vector};
 use crate::error::Result;
 use nalgebra::{Matrix3, SMatrix, SVector, SymmetricEigen, Vector2};
 
 /// The normalised-DLT homography from `u` to `q` (`H[2,2] = 1`).
 pub fn homography(u: &[Vector2<f64>], q: &[Vector2<f64>]) -> Result<Matrix3<f64>> {
     check_inputs(u, q)?;
+    if let Some(h) = four_point_shortcut(u, q) {
+        return Ok(h);
+    }
     let na = Normalization::of(u)?;
     let nb = Normalization::of(q)?;
-    let mut ata = SMatrix::<f64, 9, 9>::zeros();
-    for (ui, qi) in u.iter().zip(q) {
+    let rows = |ui: &Vector2<f64>, qi: &Vector2<f64>| {
         let a = na.apply(ui);
         let b = nb.apply(qi);
         let rx =
             SVector::<f64, 9>::from([a.x, a.y, 1.0, 0.0, 0.0, 0.0, -b.x * a.x, -b.x * a.y, -b.x]);
         let ry =
             SVector::<f64, 9>::from([0.0, 0.0, 0.0, a.x, a.y, 1.0, -b.y * a.x, -b.y * a.y, -b.y]);
+        (rx, ry)
+    };
+    let mut ata = SMatrix::<f64, 9, 9>::zeros();
+    for (ui, qi) in u.iter().zip(q) {
+        let (rx, ry) = rows(ui, qi);
         ata += rx * rx.transpose() + ry * ry.transpose();
     }
     let eig = SymmetricEigen::new(ata);
@@ -35,6 +42,16 @@ pub fn homography(u: &[Vector2<f64>], q: &[Vector2<f64>]) -> Result<Matrix3<f64>
         if norm.is_finite() && norm > 0.0 {
             h = w / norm;
         }
+    }
+    // The residual of the rows, for one Newton step at ε·κ(A) instead of ε·κ(A)².
+    // Two steps: the solve with the normal matrix contracts the error by ε·κ(A)² per step.
+    for _ in 0..2 {
+        let mut grad = SVector::<f64, 9>::zeros();
+        for (ui, qi) in u.iter().zip(q) {
+            let (rx, ry) = rows(ui, qi);
+            grad += rx * rx.dot(&h) + ry * ry.dot(&h);
+        }
+        h = refine_null_vector(&ata, &h, &grad);
     }
     let hn = Matrix3::new(h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], h[8]);
     finish(nb.inverse_matrix() * hn * na.matrix())

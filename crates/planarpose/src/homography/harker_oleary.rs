@@ -14,55 +14,92 @@
 //! matrix of normalised model points.
 
 use super::normalization::Normalization;
-use super::{check_inputs, finish};
+use super::{check_inputs, finish, four_point_shortcut, refine_null_vector};
 use crate::error::{Error, Result};
 use nalgebra::{Matrix2, Matrix2x3, Matrix3, SymmetricEigen, Vector2, Vector3};
 
 /// The Harker–O'Leary homography from `u` to `q` (`H[2,2] = 1`).
 pub fn homography(u: &[Vector2<f64>], q: &[Vector2<f64>]) -> Result<Matrix3<f64>> {
     check_inputs(u, q)?;
+    if let Some(h) = four_point_shortcut(u, q) {
+        return Ok(h);
+    }
     let na = Normalization::of(u)?;
     let nb = Normalization::of(q)?;
     let n = u.len() as f64;
 
-    // Means of the bilinear columns −x'a, −x'b, −y'a, −y'b.
-    let mut mc = [0.0f64; 4];
-    for (ui, qi) in u.iter().zip(q) {
-        let a = na.apply(ui);
-        let b = nb.apply(qi);
-        mc[0] -= b.x * a.x;
-        mc[1] -= b.x * a.y;
-        mc[2] -= b.y * a.x;
-        mc[3] -= b.y * a.y;
-    }
-    for m in &mut mc {
-        *m /= n;
-    }
-
-    let mut mtm = Matrix3::zeros();
+    // Pass 1: means of the equation columns, AᵀA and Aᵀ·M (A: the normalised model points, M:
+    // the uncentred equation columns −x'a, −x'b, −x' and −y'a, −y'b, −y').
+    let mut sx = Vector3::zeros();
+    let mut sy = Vector3::zeros();
+    let mut sa = Vector2::zeros();
     let mut amx = Matrix2x3::zeros();
     let mut amy = Matrix2x3::zeros();
     let mut aat = Matrix2::zeros();
     for (ui, qi) in u.iter().zip(q) {
         let a = na.apply(ui);
         let b = nb.apply(qi);
-        let mx = Vector3::new(-b.x * a.x - mc[0], -b.x * a.y - mc[1], -b.x);
-        let my = Vector3::new(-b.y * a.x - mc[2], -b.y * a.y - mc[3], -b.y);
-        mtm += mx * mx.transpose() + my * my.transpose();
+        let mx = Vector3::new(-b.x * a.x, -b.x * a.y, -b.x);
+        let my = Vector3::new(-b.y * a.x, -b.y * a.y, -b.y);
+        sx += mx;
+        sy += my;
+        sa += a;
         amx += a * mx.transpose();
         amy += a * my.transpose();
         aat += a * a.transpose();
     }
+    let mcx = sx / n;
+    let mcy = sy / n;
+    // Aᵀ·(M − 1·m̄ᵀ): exact centring even where Σa is a rounding residue rather than 0.
+    amx -= sa * mcx.transpose();
+    amy -= sa * mcy.transpose();
     let aat_inv = aat.try_inverse().ok_or(Error::CollinearPoints)?;
     let bx = aat_inv * amx;
     let by = aat_inv * amy;
-    let dtd = mtm - amx.transpose() * bx - amy.transpose() * by;
+
+    // Pass 2: DᵀD accumulated from the explicit rows of D = (I − A(AᵀA)⁻¹Aᵀ)·(M − 1·m̄ᵀ).
+    // Forming it as MᵀM − (AM)ᵀ(AAᵀ)⁻¹(AM) would cancel catastrophically whenever the affine
+    // part explains most of M (distant views, thin point sets): D is then far smaller than M.
+    let rows = |ui: &Vector2<f64>, qi: &Vector2<f64>| {
+        let a = na.apply(ui);
+        let b = nb.apply(qi);
+        let dx = Vector3::new(-b.x * a.x, -b.x * a.y, -b.x) - mcx - bx.transpose() * a;
+        let dy = Vector3::new(-b.y * a.x, -b.y * a.y, -b.y) - mcy - by.transpose() * a;
+        (a, dx, dy)
+    };
+    let mut dtd = Matrix3::zeros();
+    for (ui, qi) in u.iter().zip(q) {
+        let (_, dx, dy) = rows(ui, qi);
+        dtd += dx * dx.transpose() + dy * dy.transpose();
+    }
     let h789 = smallest_eigenvector(&dtd);
 
-    let h12 = -(bx * h789);
-    let h45 = -(by * h789);
-    let h3 = -(mc[0] * h789.x + mc[1] * h789.y);
-    let h6 = -(mc[2] * h789.x + mc[3] * h789.y);
+    // Pass 3: the residual of the rows, for one Newton step at ε·κ(D) instead of ε·κ(D)². The
+    // same pass collects Σaᵢdᵢᵀ and Σdᵢ, which vanish in exact arithmetic: they correct the
+    // affine part (AᵀA)⁻¹AᵀM, a normal-equations solve that squares the conditioning of thin
+    // point sets, since the x-residual of point i is exactly dxᵢ·h789.
+    let mut grad = Vector3::zeros();
+    let (mut ex, mut ey) = (Matrix2x3::zeros(), Matrix2x3::zeros());
+    let (mut sdx, mut sdy) = (Vector3::zeros(), Vector3::zeros());
+    for (ui, qi) in u.iter().zip(q) {
+        let (a, dx, dy) = rows(ui, qi);
+        grad += dx * dx.dot(&h789) + dy * dy.dot(&h789);
+        ex += a * dx.transpose();
+        ey += a * dy.transpose();
+        sdx += dx;
+        sdy += dy;
+    }
+    let h789 = refine_null_vector(&dtd, &h789, &grad);
+
+    // Affine part by least squares given h789, corrected by the residuals r = d·h789.
+    let abar = sa / n;
+    let (rx, ry) = (sdx.dot(&h789) / n, sdy.dot(&h789) / n);
+    let cx = aat_inv * (ex * h789 - sa * rx);
+    let cy = aat_inv * (ey * h789 - sa * ry);
+    let h12 = -(bx * h789) - cx;
+    let h45 = -(by * h789) - cy;
+    let h3 = -mcx.dot(&h789) - (rx - abar.dot(&cx));
+    let h6 = -mcy.dot(&h789) - (ry - abar.dot(&cy));
     let hn = Matrix3::new(h12.x, h12.y, h3, h45.x, h45.y, h6, h789.x, h789.y, h789.z);
     finish(nb.inverse_matrix() * hn * na.matrix())
 }
