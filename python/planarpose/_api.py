@@ -65,8 +65,11 @@ class BatchSolution:
     __slots__ = ("_packed", "R", "t", "rvec", "rms", "in_front", "ok", "reasons")
 
     def __init__(self, raw):
-        packed, self.ok, self.reasons = raw
+        packed, self.ok, failed, messages = raw
         m = packed.shape[0]
+        self.reasons = [None] * m
+        for i, msg in zip(failed.tolist(), messages):
+            self.reasons[i] = msg
         self._packed = packed
         self.R = packed[..., :9].reshape(m, 2, 3, 3)
         self.t = packed[..., 9:12]

@@ -135,26 +135,6 @@ fn homography_method(name: &str) -> PyResult<HomographyMethod> {
 /// Values per candidate in the packed output: R (9, row-major), t (3), rvec (3), rms, in_front.
 const PACK: usize = 17;
 
-/// Packs candidates into one flat buffer, so a call returns a single array (one allocation)
-/// which the Python layer views as R, t, rvec, rms and in_front.
-fn pack_into(out: &mut Vec<f64>, c: &Candidate) {
-    let r = &c.pose.r;
-    for i in 0..3 {
-        for j in 0..3 {
-            out.push(r[(i, j)]);
-        }
-    }
-    out.extend_from_slice(c.pose.t.as_slice());
-    out.extend_from_slice(c.pose.rvec().as_slice());
-    out.push(c.rms);
-    out.push(if c.in_front { 1.0 } else { 0.0 });
-}
-
-fn pack_nan(out: &mut Vec<f64>) {
-    out.extend_from_slice(&[f64::NAN; PACK - 1]);
-    out.push(0.0);
-}
-
 fn packed<'py>(py: Python<'py>, data: Vec<f64>, lead: &[usize]) -> PyResult<Bound<'py, PyAny>> {
     let mut shape = lead.to_vec();
     shape.push(PACK);
@@ -441,8 +421,22 @@ fn solve_square_normalized<'py>(
     Ok(solution_out(&s))
 }
 
+/// Writes one candidate into a `PACK`-long slice.
+fn pack_slice(out: &mut [f64], c: &Candidate) {
+    let r = &c.pose.r;
+    for i in 0..3 {
+        for j in 0..3 {
+            out[3 * i + j] = r[(i, j)];
+        }
+    }
+    out[9..12].copy_from_slice(c.pose.t.as_slice());
+    out[12..15].copy_from_slice(c.pose.rvec().as_slice());
+    out[15] = c.rms;
+    out[16] = if c.in_front { 1.0 } else { 0.0 };
+}
+
 /// Runs `f(i)` for each item (in parallel for large batches); returns the packed (M, 2, 17)
-/// candidates (NaN for failed items), `ok` (M,) and the reasons.
+/// candidates (NaN for failed items), `ok` (M,), and the failures as (indices, messages).
 fn run_batch<'py, F>(py: Python<'py>, m: usize, f: F) -> PyResult<Bound<'py, PyTuple>>
 where
     F: Fn(usize) -> planarpose::Result<planarpose::Solution> + Sync,
@@ -452,20 +446,19 @@ where
     let mut errors: Vec<Option<Error>> = Vec::new();
     errors.resize_with(m, || None);
     let one = |(i, ((chunk, ok), e)): (usize, ((&mut [f64], &mut bool), &mut Option<Error>))| {
-        let mut buf = Vec::with_capacity(2 * PACK);
         match f(i) {
             Ok(s) => {
-                pack_into(&mut buf, &s.candidates[0]);
-                pack_into(&mut buf, &s.candidates[1]);
+                pack_slice(&mut chunk[..PACK], &s.candidates[0]);
+                pack_slice(&mut chunk[PACK..], &s.candidates[1]);
                 *ok = true;
             }
             Err(x) => {
-                pack_nan(&mut buf);
-                pack_nan(&mut buf);
+                chunk.fill(f64::NAN);
+                chunk[PACK - 1] = 0.0;
+                chunk[2 * PACK - 1] = 0.0;
                 *e = Some(x);
             }
         }
-        chunk.copy_from_slice(&buf);
     };
     py.detach(|| {
         if m >= PARALLEL_BATCH {
@@ -473,7 +466,7 @@ where
                 .zip(ok.par_iter_mut())
                 .zip(errors.par_iter_mut())
                 .enumerate()
-                .with_min_len(64)
+                .with_min_len(256)
                 .for_each(&one);
         } else {
             data.chunks_mut(2 * PACK)
@@ -483,17 +476,19 @@ where
                 .for_each(&one);
         }
     });
-    let reasons = PyList::empty(py);
-    for e in &errors {
-        match e {
-            Some(x) => reasons.append(x.to_string())?,
-            None => reasons.append(py.None())?,
-        }
-    }
+    let failed: Vec<usize> = errors
+        .iter()
+        .enumerate()
+        .filter_map(|(i, e)| e.as_ref().map(|_| i))
+        .collect();
+    let messages: Vec<String> = errors.iter().flatten().map(|e| e.to_string()).collect();
     let packed = packed(py, data, &[m, 2])?;
     let ok = PyArray1::from_vec(py, ok).into_any();
-    PyTuple::new(py, [packed, ok, reasons.into_any()])
+    let failed = PyArray1::from_vec(py, failed).into_any();
+    let messages = PyList::new(py, messages)?.into_any();
+    PyTuple::new(py, [packed, ok, failed, messages])
 }
+
 /// Raw batch IPPE. object_points (M,N,2|3) or shared (N,2|3); image_points (M,N,2).
 /// Returns (packed (M,2,17), ok (M,), reasons).
 #[pyfunction]
