@@ -111,7 +111,7 @@ def evaluate(scene: Scene, trials: int, seed: int):
     solvers = {"IPPE+HO": dict(homography="ho"), "IPPE+DLT": dict(homography="dlt")}
     if scene.square is not None:
         solvers = {"IPPE square (analytic H)": None, **solvers}
-    res = {k: ([], [], []) for k in solvers}
+    res = {k: ([], [], [], []) for k in solvers}
     failures = {k: 0 for k in solvers}
     done = 0
     while done < trials:
@@ -132,7 +132,8 @@ def evaluate(scene: Scene, trials: int, seed: int):
                 failures[name] += 1
                 continue
             e = [rotation_error_deg(c.R, R) for c in sol]
-            rot, tra, branch = res[name]
+            rot, tra, branch, amb = res[name]
+            amb.append(sol.ambiguity)
             rot.append(e[0])
             tra.append(100 * np.linalg.norm(sol.best.t - t) / np.linalg.norm(t))
             branch.append(e[0] <= e[1])
@@ -178,14 +179,19 @@ def run(trials: int = 500, seed: int = 2014, out: Optional[str] = "planarpose_de
     if trials < 1:
         raise PlanarPoseError(f"--trials must be >= 1, got {trials}")
     print(f"planarpose demo: {trials} seeded scenes per configuration (seed {seed}), K f = 1000 px, {WIDTH}x{HEIGHT}", file=stream)
-    print("Errors against ground truth: rotation in degrees, translation in % of the distance.", file=stream)
-    header = f"  {'solver':<26}{'rot mean':>10}{'rot median':>12}{'t mean %':>10}{'t median %':>12}{'right branch':>14}"
+    print("Errors against ground truth: rotation in degrees, translation in % of the distance. 'right branch':", file=stream)
+    print("how often the best candidate is the one nearer the truth; 'ambiguity': median rms2/rms1 (near 1:", file=stream)
+    print("the image cannot tell the two poses apart, and planarpose says so instead of guessing).", file=stream)
+    header = (
+        f"  {'solver':<26}{'rot mean':>10}{'rot median':>12}{'t mean %':>10}{'t median %':>12}"
+        f"{'right branch':>14}{'ambiguity':>11}"
+    )
     for i, scene in enumerate(SCENES):
         res, failures = evaluate(scene, trials, seed + i)
         noise = f"noise {scene.noise_px} px" + (", 5-coefficient distortion" if scene.dist is not None else "")
         print(f"\n{scene.name} ({noise})", file=stream)
         print(header, file=stream)
-        for name, (rot, tra, branch) in res.items():
+        for name, (rot, tra, branch, amb) in res.items():
             if not rot:
                 print(f"  {name:<26} all {failures[name]} failed", file=stream)
                 continue
@@ -193,7 +199,7 @@ def run(trials: int = 500, seed: int = 2014, out: Optional[str] = "planarpose_de
             fail = f"  ({failures[name]} failed)" if failures[name] else ""
             print(
                 f"  {name:<26}{rot.mean():>10.4f}{np.median(rot):>12.4f}{tra.mean():>10.4f}{np.median(tra):>12.4f}"
-                f"{100 * np.mean(branch):>13.1f}%{fail}",
+                f"{100 * np.mean(branch):>13.1f}%{np.median(amb):>11.3g}{fail}",
                 file=stream,
             )
     if timing:
