@@ -41,9 +41,13 @@ pub fn ippe(v: &Vector2<f64>, j: &Matrix2<f64>) -> Result<IppeRotations> {
             index: 0,
         });
     }
-    if j.iter().all(|&x| x == 0.0) {
+    // R depends on J only up to scale, γ linearly: work with J/max|J| so that no square below
+    // over- or underflows for any finite J.
+    let jscale = j.abs().max();
+    if !(jscale > 0.0) {
         return Err(Error::DegenerateHomography);
     }
+    let j = &(j / jscale);
     let s = (1.0 + v.norm_squared()).sqrt();
     let rv = rotation_z_to(&Vector3::new(v.x / s, v.y / s, 1.0 / s));
 
@@ -61,11 +65,12 @@ pub fn ippe(v: &Vector2<f64>, j: &Matrix2<f64>) -> Result<IppeRotations> {
     let (a00, a01, a10, a11) = (a[(0, 0)], a[(0, 1)], a[(1, 0)], a[(1, 1)]);
     let p = ((a00 + a11) * (a00 + a11) + (a01 - a10) * (a01 - a10)).sqrt();
     let q = ((a00 - a11) * (a00 - a11) + (a01 + a10) * (a01 + a10)).sqrt();
-    let gamma = 0.5 * (p + q);
+    let gamma_unit = 0.5 * (p + q);
+    let gamma = gamma_unit * jscale;
     if !(gamma > 0.0) || !gamma.is_finite() {
         return Err(Error::DegenerateHomography);
     }
-    let r22 = a / gamma;
+    let r22 = a / gamma_unit;
 
     // Right singular vector of the smaller singular value: eigenvector of AᵀA.
     let ata00 = a00 * a00 + a10 * a10;
@@ -171,9 +176,13 @@ pub fn solve_canonical_with_moments(
     q_mean: &Vector2<f64>,
     q_spread2: f64,
 ) -> Result<[Pose; 2]> {
+    // u0 maps to infinity when w vanishes against the terms of H·[u0, 1] (a unit-free test: the
+    // first two columns of H scale with 1/(model unit), u0 with the unit).
     let w = h[(2, 0)] * u0.x + h[(2, 1)] * u0.y + h[(2, 2)];
-    let hscale = h.abs().max();
-    if !(w.abs() > 1e-12 * hscale * (1.0 + u0.norm())) {
+    let mag = (0..3)
+        .map(|r| (h[(r, 0)] * u0.x).abs() + (h[(r, 1)] * u0.y).abs() + h[(r, 2)].abs())
+        .fold(0.0, f64::max);
+    if !(w.abs() > 1e-12 * mag) {
         return Err(Error::DegenerateHomography);
     }
     let v = transfer(h, u0);

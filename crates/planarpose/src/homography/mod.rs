@@ -113,9 +113,11 @@ pub fn jacobian(h: &Matrix3<f64>, u0: &Vector2<f64>) -> Matrix2<f64> {
 /// Rescales so that `H[2,2] = 1`, rejecting homographies that send the model centroid to
 /// infinity or contain non-finite values.
 pub(crate) fn finish(mut h: Matrix3<f64>) -> Result<Matrix3<f64>> {
-    let scale = h.abs().max();
+    // The centroid's image is the third column: compare H[2,2] with it alone, since the first two
+    // columns scale with 1/(model unit) and would make the test depend on the unit.
+    let scale = h[(0, 2)].abs().max(h[(1, 2)].abs()).max(h[(2, 2)].abs());
     let h22 = h[(2, 2)];
-    if !(h22.abs() > 1e-14 * scale) || !scale.is_finite() {
+    if !(h22.abs() > 1e-14 * scale) || !h.iter().all(|x| x.is_finite()) {
         return Err(Error::DegenerateHomography);
     }
     h /= h22;

@@ -25,7 +25,8 @@ impl Normalization {
             ss += (x - c).norm_squared();
         }
         let rms = (ss / n).sqrt();
-        if !(rms > 1e-14 * (1.0 + c.norm())) || !rms.is_finite() {
+        // Relative to the centroid only: model points in any unit (a 1e-20 wide target is fine).
+        if !(rms > 1e-14 * c.norm()) || !(rms > 0.0) || !rms.is_finite() {
             return Err(Error::DegenerateHomography);
         }
         Ok(Normalization {
