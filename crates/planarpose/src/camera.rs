@@ -196,7 +196,8 @@ impl Camera {
         if let Some(index) = k.iter().position(|x| !x.is_finite()) {
             return Err(Error::NonFinite {
                 what: "camera_matrix",
-                index: index / 3,
+                // nalgebra iterates column-major: report the row, as in the row-major input.
+                index: index % 3,
             });
         }
         if k[(1, 0)] != 0.0 || k[(2, 0)] != 0.0 || k[(2, 1)] != 0.0 {
