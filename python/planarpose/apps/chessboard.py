@@ -1,0 +1,158 @@
+"""Checkerboard pose (§5.2): OpenCV finds the inner corners and refines them to sub-pixel
+accuracy; planarpose gives the pose — both IPPE+HO candidates and the refined pose.
+
+Object points follow OpenCV's ``calcChessboardCorners``: corner k = i·cols + j sits at
+(j·square, i·square, 0) for row i, column j, in the order ``findChessboardCorners`` returns.
+
+The §5.2 protocol (:func:`subpattern_errors`): the gold standard is the refined pose from all
+corners; every m×m sub-grid of corners (m = 2 … min(cols, rows); m = 2 is one checker square,
+4 points) is solved by each compared method and scored against the gold standard.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+import cv2
+import numpy as np
+
+import planarpose
+
+from .geometry import Camera, CandidateRecord, ambiguity_of, as_camera, candidates_of, solve_refined
+from .io import InputError, check_image, to_gray
+from .protocol import PAPER_METHODS, available_methods, score_methods
+
+
+def parse_pattern(s: Any) -> tuple[int, int]:
+    """``"9x6"`` or (9, 6) → (cols, rows) of inner corners."""
+    if isinstance(s, str):
+        try:
+            a, b = s.lower().split("x")
+            cols, rows = int(a), int(b)
+        except ValueError:
+            raise planarpose.PlanarPoseError(f"pattern must look like 9x6, not {s!r}") from None
+    else:
+        cols, rows = int(s[0]), int(s[1])
+    if cols < 2 or rows < 2:
+        raise planarpose.PlanarPoseError("a pattern needs at least 2x2 inner corners")
+    return cols, rows
+
+
+def object_points(pattern, square: float) -> np.ndarray:
+    """(cols·rows, 3) board coordinates in OpenCV's corner order."""
+    cols, rows = parse_pattern(pattern)
+    j, i = np.meshgrid(np.arange(cols), np.arange(rows))
+    return np.c_[j.ravel() * square, i.ravel() * square, np.zeros(cols * rows)].astype(float)
+
+
+def find_corners(image: np.ndarray, pattern, *, subpix_window: int = 11) -> np.ndarray | None:
+    """Inner corners (N, 2) refined with cornerSubPix, or None when the pattern is not found."""
+    cols, rows = parse_pattern(pattern)
+    gray = to_gray(check_image(image))
+    flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+    found, corners = cv2.findChessboardCorners(gray, (cols, rows), flags=flags)
+    if not found or corners is None:
+        found, corners = cv2.findChessboardCornersSB(gray, (cols, rows), flags=cv2.CALIB_CB_ACCURACY)
+        if not found or corners is None:
+            return None
+        return np.asarray(corners, float).reshape(-1, 2)
+    criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 50, 1e-3)
+    w = subpix_window // 2
+    corners = cv2.cornerSubPix(gray, corners, (w, w), (-1, -1), criteria)
+    return np.asarray(corners, float).reshape(-1, 2)
+
+
+@dataclass
+class ChessboardRecord:
+    """Pose of one checkerboard view: both IPPE+HO candidates, best first, and the refined pose."""
+
+    source: str
+    frame: int | None
+    pattern: tuple[int, int]
+    square: float
+    corners: np.ndarray
+    candidates: list[CandidateRecord]
+    ambiguity: float
+    refined: CandidateRecord | None
+    subpatterns: list[dict] = field(default_factory=list)
+
+    @property
+    def pose(self) -> CandidateRecord:
+        return self.refined or self.candidates[0]
+
+    def csv_rows(self) -> list[dict]:
+        p = self.pose
+        return [{"source": self.source, "frame": self.frame, "n": len(self.corners),
+                 "rvec": p.rvec, "tvec": p.tvec, "rms": p.rms, "ippe_rvec": self.candidates[0].rvec,
+                 "ippe_tvec": self.candidates[0].tvec, "ippe_rms": self.candidates[0].rms,
+                 "ambiguity": self.ambiguity}]
+
+
+CSV_FIELDS = ["source", "frame", "n", "rvec", "tvec", "rms", "ippe_rvec", "ippe_tvec", "ippe_rms",
+              "ambiguity"]
+
+
+def pose_from_corners(corners: np.ndarray, obj: np.ndarray, camera: Any, *, refine: bool = True,
+                      homography: str = "ho") -> tuple[list[CandidateRecord], CandidateRecord | None]:
+    """(IPPE candidates best first, refined best pose or None) from given correspondences."""
+    cam = as_camera(camera)
+    sol = planarpose.solve(obj, corners, cam.K, cam.dist, homography=homography)
+    refined = None
+    if refine:
+        r = solve_refined(obj, corners, cam.K, cam.dist)
+        refined = None if r is None else CandidateRecord.from_candidate(r.best)
+    return candidates_of(sol), refined
+
+
+def chessboard_pose(image: np.ndarray, camera: Any, pattern="9x6", square: float = 25.0, *,
+                    refine: bool = True, source: str = "<image>", frame: int | None = None,
+                    corners: np.ndarray | None = None) -> ChessboardRecord:
+    """Detects the pattern (unless ``corners`` are given) and returns its pose.
+
+    Raises :class:`InputError` when the pattern is not found.
+    """
+    pat = parse_pattern(pattern)
+    if corners is None:
+        corners = find_corners(image, pat)
+        if corners is None:
+            raise InputError(f"{source}{'' if frame is None else f' frame {frame}'}: no "
+                             f"{pat[0]}x{pat[1]} chessboard found")
+    obj = object_points(pat, square)
+    cands, refined = pose_from_corners(corners, obj, camera, refine=refine)
+    return ChessboardRecord(source, frame, pat, float(square), np.asarray(corners, float), cands,
+                            ambiguity_of(cands), refined)
+
+
+def subpattern_errors(corners: np.ndarray, pattern, square: float, camera: Any, *,
+                      methods: Sequence[str] = PAPER_METHODS, sizes: Sequence[int] | None = None,
+                      gold: CandidateRecord | None = None, source: str = "") -> list[dict]:
+    """§5.2: every m×m sub-grid of corners, each method's error against the gold standard.
+
+    ``gold`` defaults to the refined pose from all corners. Returns one row per (sub-pattern,
+    method): source, m, i0, j0, n, method, rotation_deg, translation_pct (None on failure).
+    """
+    cam: Camera = as_camera(camera)
+    cols, rows = parse_pattern(pattern)
+    obj = object_points((cols, rows), square)
+    corners = np.asarray(corners, float).reshape(-1, 2)
+    if gold is None:
+        cands, refined = pose_from_corners(corners, obj, cam, refine=True)
+        gold = refined or cands[0]
+    methods = available_methods(methods)
+    sizes = list(sizes) if sizes else list(range(2, min(cols, rows) + 1))
+    grid = np.arange(cols * rows).reshape(rows, cols)
+    out = []
+    for m in sizes:
+        if m < 2 or m > min(cols, rows):
+            continue
+        for i0 in range(rows - m + 1):
+            for j0 in range(cols - m + 1):
+                idx = grid[i0:i0 + m, j0:j0 + m].ravel()
+                res = score_methods(methods, obj[idx], corners[idx], cam.K, cam.dist, gold)
+                for meth, e in res.items():
+                    out.append({"source": source, "m": m, "i0": i0, "j0": j0, "n": len(idx),
+                                "method": meth,
+                                "rotation_deg": None if e is None else e["rotation_deg"],
+                                "translation_pct": None if e is None else e["translation_pct"]})
+    return out

@@ -1,0 +1,127 @@
+"""Synthetic images of planar marker scenes with a known camera and pose (no downloaded data).
+
+Marker images come from ``cv2.aruco.generateImageMarker``; they are pasted at exact pixel
+positions into a texture, and the texture is warped with the exact plane-to-image homography
+``K·[r1 r2 t]`` into the image. Rendering is supersampled (default 4×, then area-averaged) for
+sub-pixel-exact geometry, then mildly blurred and noised with a seeded generator.
+
+Plane frame: OpenCV's board frame (x right, y down, z into the plane); the scene is seen from its
+front when the plane's z axis points away from the camera.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import cv2
+import numpy as np
+
+from .boards import BoardSpec, get_dictionary
+from .geometry import project, rodrigues
+
+
+@dataclass
+class PlanarScene:
+    """A texture lying on the plane z = 0: its top-left pixel *edge* is at ``origin`` and each
+    texture pixel is ``units_per_px`` wide."""
+
+    texture: np.ndarray  # uint8 gray
+    units_per_px: float
+    origin: tuple[float, float] = (0.0, 0.0)
+
+    def texture_to_plane(self) -> np.ndarray:
+        """3×3 map from texture pixel-centre coordinates (x, y, 1) to plane (X, Y, 1)."""
+        s = self.units_per_px
+        ox, oy = self.origin
+        return np.array([[s, 0, ox + 0.5 * s], [0, s, oy + 0.5 * s], [0, 0, 1.0]])
+
+
+def markers_scene(dictionary, placements: Sequence[tuple[int, float, float, float]], *,
+                  units_per_px: float, margin: float, extent: tuple[float, float] | None = None
+                  ) -> PlanarScene:
+    """White sheet with markers: ``placements`` = (id, x, y, side) — top-left corner (x, y) and
+    side of each marker's black square, in plane units. ``margin``: white border around the
+    markers' bounding box (plane units). Positions must fall on texture pixels."""
+    d = get_dictionary(dictionary)
+    xs = [p[1] for p in placements] + [p[1] + p[3] for p in placements]
+    ys = [p[2] for p in placements] + [p[2] + p[3] for p in placements]
+    x0, y0 = min(xs) - margin, min(ys) - margin
+    x1, y1 = max(xs) + margin, max(ys) + margin
+    if extent is not None:
+        x1, y1 = max(x1, x0 + extent[0]), max(y1, y0 + extent[1])
+    w = int(round((x1 - x0) / units_per_px))
+    h = int(round((y1 - y0) / units_per_px))
+    tex = np.full((h, w), 255, np.uint8)
+    for mid, x, y, side in placements:
+        n = side / units_per_px
+        px, py = (x - x0) / units_per_px, (y - y0) / units_per_px
+        if max(abs(n - round(n)), abs(px - round(px)), abs(py - round(py))) > 1e-3:
+            raise ValueError("marker positions and sides must be whole texture pixels")
+        n, px, py = int(round(n)), int(round(px)), int(round(py))
+        tex[py:py + n, px:px + n] = cv2.aruco.generateImageMarker(d, int(mid), n, borderBits=1)
+    return PlanarScene(tex, units_per_px, (x0, y0))
+
+
+def board_scene(board: BoardSpec, *, px_per_marker: int = 120, margin_markers: float = 0.5) -> PlanarScene:
+    """Texture of a GridBoard (markers at their board positions)."""
+    if board.kind != "grid":
+        raise ValueError("board_scene draws GridBoards")
+    s = board.marker_length / px_per_marker
+    places = []
+    for mid, c in board.marker_corners().items():
+        places.append((mid, float(c[:, 0].min()), float(c[:, 1].min()), board.marker_length))
+    margin = round(margin_markers * px_per_marker) * s
+    return markers_scene(board.dictionary, places, units_per_px=s, margin=margin)
+
+
+def render(scene: PlanarScene, K: np.ndarray, R: np.ndarray, t: np.ndarray, size: tuple[int, int], *,
+           supersample: int = 4, blur_sigma: float = 0.6, noise_sigma: float = 2.0,
+           background: int = 90, rng: np.random.Generator | None = None) -> np.ndarray:
+    """Gray uint8 image (h, w) = ``size`` (w, h) of the scene under pose (R, t) and intrinsics K
+    (no lens distortion)."""
+    w, h = int(size[0]), int(size[1])
+    ss = int(supersample)
+    # Low-res pixel centre u ↔ high-res pixel centre ss·u + (ss − 1)/2.
+    S = np.array([[ss, 0, (ss - 1) / 2.0], [0, ss, (ss - 1) / 2.0], [0, 0, 1.0]])
+    P = np.asarray(K, float) @ np.c_[np.asarray(R, float)[:, :2], np.asarray(t, float).reshape(3)]
+    Hm = S @ P @ scene.texture_to_plane()
+    hi = cv2.warpPerspective(scene.texture, Hm, (w * ss, h * ss), flags=cv2.INTER_LINEAR,
+                             borderMode=cv2.BORDER_CONSTANT, borderValue=int(background))
+    img = cv2.resize(hi, (w, h), interpolation=cv2.INTER_AREA).astype(np.float64)
+    if blur_sigma > 0:
+        img = cv2.GaussianBlur(img, (0, 0), blur_sigma)
+    if noise_sigma > 0:
+        rng = rng if rng is not None else np.random.default_rng(0)
+        img = img + rng.normal(0.0, noise_sigma, img.shape)
+    return np.clip(np.round(img), 0, 255).astype(np.uint8)
+
+
+def look_at_pose(distance: float, tilt_deg: float, tilt_axis_deg: float = 0.0, roll_deg: float = 0.0,
+                 centre: Sequence[float] = (0.0, 0.0, 0.0), offset: Sequence[float] = (0.0, 0.0)
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Pose (R, t) of a plane whose point ``centre`` sits ``distance`` in front of the camera
+    (shifted by ``offset`` in x, y), turned by ``roll_deg`` in its plane and tilted by
+    ``tilt_deg`` about an in-image axis at ``tilt_axis_deg`` from the x axis (0° tilt =
+    fronto-parallel)."""
+    a = math.radians(tilt_axis_deg)
+    axis = np.array([math.cos(a), math.sin(a), 0.0])
+    R = rodrigues(axis * math.radians(tilt_deg)) @ rodrigues([0, 0, math.radians(roll_deg)])
+    c = np.asarray(centre, float)
+    t = np.array([offset[0], offset[1], distance]) - R @ c
+    return R, t
+
+
+def marker_truth(board: BoardSpec, R: np.ndarray, t: np.ndarray) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+    """Ground-truth poses, in solve_square's marker frame, of every marker of a board at (R, t)."""
+    out = {}
+    for mid in board.marker_corners():
+        Rbm, tbm = board.marker_in_board(mid)
+        out[mid] = (R @ Rbm, R @ tbm + t)
+    return out
+
+
+def corner_truth(board: BoardSpec, R, t, K) -> dict[int, np.ndarray]:
+    """Ground-truth image corners (4, 2) of every marker."""
+    return {mid: project(c, R, t, K) for mid, c in board.marker_corners().items()}

@@ -1,0 +1,208 @@
+"""Pose of a textured planar template from keypoint matches (§5.1).
+
+OpenCV finds SIFT keypoints in the template and in each image, keeps Lowe's ratio-test matches
+and the inliers of a RANSAC homography; planarpose gives the pose of the template from the
+inlier correspondences (both IPPE+HO candidates, and the refined pose).
+
+Template frame: origin at the template image's top-left corner, x right, y down, z into the
+template; a template pixel centre (x, y) lies at ((x + ½)·W/w, (y + ½)·H/h, 0) for a template
+image of w×h pixels printed W×H (in the user's unit, which the translations come out in).
+
+The §5.1 protocol (:func:`window_errors`): the gold standard is the refined pose from all inliers;
+for every inlier (or a seeded sample of them) and every radius r, the inliers within r of it on
+the template (at least 4, i.e. 3 neighbours, as in the paper) are solved by each method and
+scored against the gold standard.
+"""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+import cv2
+import numpy as np
+
+import planarpose
+
+from .geometry import Camera, CandidateRecord, ambiguity_of, as_camera, candidates_of, solve_refined
+from .io import InputError, check_image, to_gray
+from .protocol import PAPER_METHODS, available_methods, score_methods
+
+#: Window radii as fractions of the template width: the paper's 5.22 … 41.1 mm on a 120 mm wide
+#: surface.
+DEFAULT_RADIUS_FRACTIONS = (0.0435, 0.087, 0.174, 0.2175, 0.3425)
+
+
+@dataclass
+class TemplateRecord:
+    """Pose of the template in one image."""
+
+    source: str
+    frame: int | None
+    template_size: tuple[float, float]
+    n_image_keypoints: int
+    n_matches: int
+    n_inliers: int
+    homography: np.ndarray
+    candidates: list[CandidateRecord]
+    ambiguity: float
+    refined: CandidateRecord | None
+    object_points: np.ndarray  # (n_inliers, 3) template-frame points
+    image_points: np.ndarray  # (n_inliers, 2) pixels
+    windows: list[dict] = field(default_factory=list)
+
+    @property
+    def pose(self) -> CandidateRecord:
+        return self.refined or self.candidates[0]
+
+    def csv_rows(self) -> list[dict]:
+        p = self.pose
+        return [{"source": self.source, "frame": self.frame, "matches": self.n_matches,
+                 "inliers": self.n_inliers, "rvec": p.rvec, "tvec": p.tvec, "rms": p.rms,
+                 "ippe_rvec": self.candidates[0].rvec, "ippe_tvec": self.candidates[0].tvec,
+                 "ippe_rms": self.candidates[0].rms, "ambiguity": self.ambiguity}]
+
+
+CSV_FIELDS = ["source", "frame", "matches", "inliers", "rvec", "tvec", "rms", "ippe_rvec",
+              "ippe_tvec", "ippe_rms", "ambiguity"]
+
+
+class TemplateMatcher:
+    """SIFT features of one template, matched against many images (thread-safe).
+
+    ``ratio``: Lowe's ratio test threshold. ``ransac_threshold``: RANSAC inlier threshold in
+    image pixels (the paper used 5). ``min_inliers``: fewer inliers → "template not found".
+    ``max_features``: cap on SIFT keypoints per image (0 = no cap).
+    """
+
+    def __init__(self, template: np.ndarray, template_size: Sequence[float], camera: Any, *,
+                 ratio: float = 0.75, ransac_threshold: float = 5.0, min_inliers: int = 12,
+                 refine: bool = True, max_features: int = 0, seed: int = 0):
+        template = check_image(template, "template")
+        self.camera: Camera = as_camera(camera)
+        W, H = (float(v) for v in template_size)
+        if not (W > 0 and H > 0):
+            raise planarpose.PlanarPoseError("template size must be positive")
+        self.template_size = (W, H)
+        self.ratio = float(ratio)
+        self.ransac_threshold = float(ransac_threshold)
+        self.min_inliers = int(min_inliers)
+        self.refine = refine
+        self.max_features = int(max_features)
+        self.seed = int(seed)
+        self._local = threading.local()
+        gray = to_gray(template)
+        self.template_shape = gray.shape
+        kps, desc = self._sift().detectAndCompute(gray, None)
+        if desc is None or len(kps) < 4:
+            raise InputError("template: too few SIFT keypoints (is it textured?)")
+        self.t_pts = np.array([k.pt for k in kps], dtype=float)
+        self.t_desc = desc
+        h, w = gray.shape
+        self.scale = np.array([W / w, H / h])
+
+    def _sift(self):
+        s = getattr(self._local, "sift", None)
+        if s is None:
+            s = cv2.SIFT_create(nfeatures=self.max_features)
+            self._local.sift = s
+        return s
+
+    def to_object(self, template_px: np.ndarray) -> np.ndarray:
+        """Template pixel centres → template-frame points (N, 3)."""
+        xy = (np.asarray(template_px, float).reshape(-1, 2) + 0.5) * self.scale
+        return np.c_[xy, np.zeros(len(xy))]
+
+    def outline(self) -> np.ndarray:
+        W, H = self.template_size
+        return np.array([[0, 0, 0], [W, 0, 0], [W, H, 0], [0, H, 0]], float)
+
+    def match(self, image: np.ndarray, source: str = "<image>") -> tuple[np.ndarray, np.ndarray, int, int, np.ndarray]:
+        """(template px (n,2), image px (n,2), image keypoints, ratio-test matches, H) of the
+        RANSAC inliers. Raises :class:`InputError` when the template is not found."""
+        gray = to_gray(check_image(image, source))
+        kps, desc = self._sift().detectAndCompute(gray, None)
+        n_kp = 0 if kps is None else len(kps)
+        if desc is None or n_kp < 4:
+            raise InputError(f"{source}: too few SIFT keypoints ({n_kp}); template not found")
+        knn = cv2.BFMatcher(cv2.NORM_L2).knnMatch(self.t_desc, desc, k=2)
+        good = [m[0] for m in knn if len(m) == 2 and m[0].distance < self.ratio * m[1].distance]
+        if len(good) < self.min_inliers:
+            raise InputError(f"{source}: only {len(good)} ratio-test matches; template not found")
+        src = self.t_pts[[m.queryIdx for m in good]]
+        dst = np.array([kps[m.trainIdx].pt for m in good], dtype=float)
+        cv2.setRNGSeed(self.seed)
+        H, mask = cv2.findHomography(src, dst, cv2.RANSAC, self.ransac_threshold, maxIters=5000,
+                                     confidence=0.999)
+        if H is None or mask is None:
+            raise InputError(f"{source}: RANSAC found no homography; template not found")
+        inl = mask.ravel().astype(bool)
+        if inl.sum() < self.min_inliers:
+            raise InputError(f"{source}: only {int(inl.sum())} RANSAC inliers (< {self.min_inliers}); "
+                             "template not found")
+        # One image point per template keypoint and vice versa (duplicates bias the pose).
+        src, dst = src[inl], dst[inl]
+        _, keep = np.unique(np.round(dst, 3), axis=0, return_index=True)
+        keep = np.sort(keep)
+        return src[keep], dst[keep], n_kp, len(good), H
+
+    def pose(self, image: np.ndarray, source: str = "<image>", frame: int | None = None) -> TemplateRecord:
+        t_px, img_px, n_kp, n_good, H = self.match(image, source)
+        obj = self.to_object(t_px)
+        K, dist = self.camera.K, self.camera.dist
+        sol = planarpose.solve(obj, img_px, K, dist)
+        refined = None
+        if self.refine:
+            r = solve_refined(obj, img_px, K, dist)
+            refined = None if r is None else CandidateRecord.from_candidate(r.best)
+        cands = candidates_of(sol)
+        return TemplateRecord(source, frame, self.template_size, n_kp, n_good, len(obj), H, cands,
+                              ambiguity_of(cands), refined, obj, img_px)
+
+
+def template_pose(template: np.ndarray, image: np.ndarray, camera: Any, template_size: Sequence[float],
+                  *, ratio: float = 0.75, ransac_threshold: float = 5.0, refine: bool = True,
+                  min_inliers: int = 12) -> TemplateRecord:
+    """Pose of ``template`` (printed ``template_size`` = (W, H)) in ``image``; see TemplateMatcher."""
+    return TemplateMatcher(template, template_size, camera, ratio=ratio,
+                           ransac_threshold=ransac_threshold, refine=refine,
+                           min_inliers=min_inliers).pose(image)
+
+
+def default_radii(template_size: Sequence[float]) -> list[float]:
+    return [float(template_size[0]) * f for f in DEFAULT_RADIUS_FRACTIONS]
+
+
+def window_errors(object_points: np.ndarray, image_points: np.ndarray, camera: Any,
+                  radii: Sequence[float], *, methods: Sequence[str] = PAPER_METHODS,
+                  gold: CandidateRecord | None = None, max_centres: int | None = 200,
+                  seed: int = 0, source: str = "") -> list[dict]:
+    """§5.1: circular sub-windows of the template. One row per (centre, radius, method):
+    source, r, centre, n, method, rotation_deg, translation_pct (None when the method fails).
+
+    ``max_centres``: a seeded random subset of window centres (None: every inlier)."""
+    cam = as_camera(camera)
+    obj = np.asarray(object_points, float).reshape(-1, 3)
+    img = np.asarray(image_points, float).reshape(-1, 2)
+    if gold is None:
+        r = solve_refined(obj, img, cam.K, cam.dist) or planarpose.solve(obj, img, cam.K, cam.dist)
+        gold = CandidateRecord.from_candidate(r.best)
+    methods = available_methods(methods)
+    centres = np.arange(len(obj))
+    if max_centres is not None and len(centres) > max_centres:
+        centres = np.sort(np.random.default_rng(seed).choice(centres, max_centres, replace=False))
+    d = np.linalg.norm(obj[:, None, :2] - obj[None, :, :2], axis=2)
+    out = []
+    for r in radii:
+        for c in centres:
+            idx = np.flatnonzero(d[c] <= r)
+            if len(idx) < 4:
+                continue
+            res = score_methods(methods, obj[idx], img[idx], cam.K, cam.dist, gold)
+            for meth, e in res.items():
+                out.append({"source": source, "r": float(r), "centre": int(c), "n": len(idx),
+                            "method": meth,
+                            "rotation_deg": None if e is None else e["rotation_deg"],
+                            "translation_pct": None if e is None else e["translation_pct"]})
+    return out
