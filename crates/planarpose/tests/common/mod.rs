@@ -31,8 +31,12 @@ pub fn facing_pose(rng: &mut SplitMix64, depth: f64, max_tilt_deg: f64, fov: f64
     let ray = Vector3::new(rng.range(-fov, fov), rng.range(-fov, fov), 1.0);
     let t = ray * depth;
     // Start fronto-parallel to the ray, spin in-plane, tilt about a random in-plane axis.
-    let align = Rotation3::rotation_between(&Vector3::z(), &ray.normalize()).unwrap_or_else(Rotation3::identity);
-    let spin = Rotation3::from_axis_angle(&Vector3::z_axis(), rng.range(0.0, 2.0 * std::f64::consts::PI));
+    let align = Rotation3::rotation_between(&Vector3::z(), &ray.normalize())
+        .unwrap_or_else(Rotation3::identity);
+    let spin = Rotation3::from_axis_angle(
+        &Vector3::z_axis(),
+        rng.range(0.0, 2.0 * std::f64::consts::PI),
+    );
     let a = rng.range(0.0, 2.0 * std::f64::consts::PI);
     let tilt_axis = Unit::new_normalize(Vector3::new(a.cos(), a.sin(), 0.0));
     let tilt = Rotation3::from_axis_angle(&tilt_axis, rng.range(0.0, max_tilt_deg.to_radians()));
@@ -43,7 +47,9 @@ pub fn facing_pose(rng: &mut SplitMix64, depth: f64, max_tilt_deg: f64, fov: f64
 
 /// `n` points uniform on a `w × w` square on z = 0, centred at the origin.
 pub fn uniform_square_points(rng: &mut SplitMix64, n: usize, w: f64) -> Vec<[f64; 2]> {
-    (0..n).map(|_| [rng.range(-w / 2.0, w / 2.0), rng.range(-w / 2.0, w / 2.0)]).collect()
+    (0..n)
+        .map(|_| [rng.range(-w / 2.0, w / 2.0), rng.range(-w / 2.0, w / 2.0)])
+        .collect()
 }
 
 /// Projects object points (3D) through a pose into normalised coordinates.
@@ -62,7 +68,10 @@ pub fn lift(pts: &[[f64; 2]]) -> Vec<[f64; 3]> {
 
 /// Relative pose error: (rotation angle in radians, ‖Δt‖/‖t‖).
 pub fn pose_error(est: &Pose, truth: &Pose) -> (f64, f64) {
-    (est.rotation_distance(truth), (est.t - truth.t).norm() / truth.t.norm())
+    (
+        est.rotation_distance(truth),
+        (est.t - truth.t).norm() / truth.t.norm(),
+    )
 }
 
 pub fn v2(p: [f64; 2]) -> Vector2<f64> {
