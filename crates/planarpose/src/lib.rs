@@ -17,6 +17,7 @@ pub mod camera;
 pub mod error;
 pub mod homography;
 pub mod ippe;
+pub(crate) mod lm;
 pub mod methods;
 pub mod plane;
 pub mod pose;

@@ -9,6 +9,16 @@ use super::{check_inputs, finish};
 use crate::error::Result;
 use nalgebra::{Matrix3, SMatrix, SVector, SymmetricEigen, Vector2};
 
+/// The two DLT equations `rₓ·h = 0`, `r_y·h = 0` of the correspondence `a → b`
+/// (h = H row-major).
+#[inline]
+pub(crate) fn equations(a: &Vector2<f64>, b: &Vector2<f64>) -> (SVector<f64, 9>, SVector<f64, 9>) {
+    (
+        SVector::<f64, 9>::from([a.x, a.y, 1.0, 0.0, 0.0, 0.0, -b.x * a.x, -b.x * a.y, -b.x]),
+        SVector::<f64, 9>::from([0.0, 0.0, 0.0, a.x, a.y, 1.0, -b.y * a.x, -b.y * a.y, -b.y]),
+    )
+}
+
 /// The normalised-DLT homography from `u` to `q` (`H[2,2] = 1`).
 pub fn homography(u: &[Vector2<f64>], q: &[Vector2<f64>]) -> Result<Matrix3<f64>> {
     check_inputs(u, q)?;
@@ -16,12 +26,7 @@ pub fn homography(u: &[Vector2<f64>], q: &[Vector2<f64>]) -> Result<Matrix3<f64>
     let nb = Normalization::of(q)?;
     let mut ata = SMatrix::<f64, 9, 9>::zeros();
     for (ui, qi) in u.iter().zip(q) {
-        let a = na.apply(ui);
-        let b = nb.apply(qi);
-        let rx =
-            SVector::<f64, 9>::from([a.x, a.y, 1.0, 0.0, 0.0, 0.0, -b.x * a.x, -b.x * a.y, -b.x]);
-        let ry =
-            SVector::<f64, 9>::from([0.0, 0.0, 0.0, a.x, a.y, 1.0, -b.y * a.x, -b.y * a.y, -b.y]);
+        let (rx, ry) = equations(&na.apply(ui), &nb.apply(qi));
         ata += rx * rx.transpose() + ry * ry.transpose();
     }
     let eig = SymmetricEigen::new(ata);

@@ -7,8 +7,11 @@
 pub mod dlt;
 pub mod four_point;
 pub mod harker_oleary;
+pub mod ml_gauss_newton;
 pub mod normalization;
 pub mod square;
+pub mod symmetric_transfer;
+pub mod taubin;
 
 use crate::error::{Error, Result};
 use nalgebra::{Matrix2, Matrix3, Vector2};
@@ -23,6 +26,12 @@ pub enum HomographyMethod {
     Dlt,
     /// The exact homography through four points (requires n = 4).
     FourPoint,
+    /// Taubin's gradient-weighted algebraic fit (TAUB).
+    Taubin,
+    /// Maximum likelihood for image noise by Gauss–Newton (MLGN).
+    MlGaussNewton,
+    /// Symmetric transfer error by Gauss–Newton (STGN), for noisy models.
+    SymmetricTransfer,
 }
 
 impl HomographyMethod {
@@ -32,17 +41,24 @@ impl HomographyMethod {
             HomographyMethod::HarkerOLeary => "ho",
             HomographyMethod::Dlt => "dlt",
             HomographyMethod::FourPoint => "four_point",
+            HomographyMethod::Taubin => "taubin",
+            HomographyMethod::MlGaussNewton => "mlgn",
+            HomographyMethod::SymmetricTransfer => "stgn",
         }
     }
 
-    /// Parses a short name (`"ho"`, `"dlt"`, `"four_point"`).
+    /// Parses a short name (`"ho"`, `"dlt"`, `"four_point"`, `"taubin"`, `"mlgn"`, `"stgn"`).
     pub fn from_name(name: &str) -> Result<Self> {
         match name.to_ascii_lowercase().as_str() {
             "ho" | "harker_oleary" => Ok(HomographyMethod::HarkerOLeary),
             "dlt" => Ok(HomographyMethod::Dlt),
             "four_point" | "4pt" => Ok(HomographyMethod::FourPoint),
+            "taubin" => Ok(HomographyMethod::Taubin),
+            "mlgn" => Ok(HomographyMethod::MlGaussNewton),
+            "stgn" => Ok(HomographyMethod::SymmetricTransfer),
             other => Err(Error::InvalidOption(format!(
-                "unknown homography method {other:?}; expected one of \"ho\", \"dlt\", \"four_point\""
+                "unknown homography method {other:?}; expected one of \"ho\", \"dlt\", \"four_point\", \
+                 \"taubin\", \"mlgn\", \"stgn\""
             ))),
         }
     }
@@ -66,6 +82,9 @@ pub fn estimate(
             }
             four_point::homography(&[u[0], u[1], u[2], u[3]], &[q[0], q[1], q[2], q[3]])
         }
+        HomographyMethod::Taubin => taubin::homography(u, q),
+        HomographyMethod::MlGaussNewton => ml_gauss_newton::homography(u, q),
+        HomographyMethod::SymmetricTransfer => symmetric_transfer::homography(u, q),
     }
 }
 
