@@ -7,7 +7,11 @@
 //! every method reports candidates the same way: best first, each with its RMS reprojection
 //! error and in-front flag.
 
+pub mod hd_sturm;
+pub mod hd_zhang;
 pub mod ippe;
+pub mod ippe_affine;
+pub mod ippe_optimal_u0;
 
 use crate::camera::Camera;
 use crate::error::{Error, Result};
@@ -76,15 +80,37 @@ pub struct MethodInfo {
 pub enum Method {
     /// IPPE with the homography of `MethodOptions::homography` (Collins & Bartoli 2014).
     Ippe,
+    /// Zhang's homography decomposition (HDZh).
+    HdZhang,
+    /// Sturm's homography decomposition (HDSt).
+    HdSturm,
+    /// IPPE with the para-perspective camera (Appendix A); not exact for perspective images.
+    IppeParaperspective,
+    /// IPPE with the weak-perspective camera (Appendix A); not exact for perspective images.
+    IppeWeakPerspective,
+    /// IPPE at the `u0` minimising the first-order uncertainty of `J` (§3.2.2).
+    IppeOptimalU0,
 }
 
 impl Method {
     /// All methods, in the README table's order.
-    pub const ALL: &'static [Method] = &[Method::Ippe];
+    pub const ALL: &'static [Method] = &[
+        Method::Ippe,
+        Method::HdZhang,
+        Method::HdSturm,
+        Method::IppeParaperspective,
+        Method::IppeWeakPerspective,
+        Method::IppeOptimalU0,
+    ];
 
     pub fn info(self) -> MethodInfo {
         match self {
             Method::Ippe => ippe::INFO,
+            Method::HdZhang => hd_zhang::INFO,
+            Method::HdSturm => hd_sturm::INFO,
+            Method::IppeParaperspective => ippe_affine::paraperspective::INFO,
+            Method::IppeWeakPerspective => ippe_affine::weak_perspective::INFO,
+            Method::IppeOptimalU0 => ippe_optimal_u0::INFO,
         }
     }
 
@@ -106,6 +132,11 @@ impl Method {
     pub fn run(self, problem: &Problem<'_>, opts: &MethodOptions) -> Result<Poses> {
         match self {
             Method::Ippe => ippe::solve(problem, opts),
+            Method::HdZhang => hd_zhang::solve(problem, opts),
+            Method::HdSturm => hd_sturm::solve(problem, opts),
+            Method::IppeParaperspective => ippe_affine::paraperspective::solve(problem, opts),
+            Method::IppeWeakPerspective => ippe_affine::weak_perspective::solve(problem, opts),
+            Method::IppeOptimalU0 => ippe_optimal_u0::solve(problem, opts),
         }
     }
 }
