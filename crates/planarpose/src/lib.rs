@@ -21,6 +21,7 @@ pub(crate) mod lm;
 pub mod methods;
 pub mod plane;
 pub mod pose;
+pub mod refine;
 pub mod reprojection;
 pub mod rng;
 pub mod solve;

@@ -20,6 +20,9 @@ pub struct SolveOptions {
     pub u0: Option<Vector3<f64>>,
     /// Largest accepted off-plane distance of 3D model points, relative to their RMS spread.
     pub planarity_tolerance: f64,
+    /// Refine both candidates on the reprojection error ([`crate::refine::refine_solution`])
+    /// and re-sort them. Default: false.
+    pub refine: bool,
 }
 
 impl Default for SolveOptions {
@@ -28,6 +31,7 @@ impl Default for SolveOptions {
             homography: HomographyMethod::HarkerOLeary,
             u0: None,
             planarity_tolerance: DEFAULT_PLANARITY_TOLERANCE,
+            refine: false,
         }
     }
 }
@@ -106,7 +110,12 @@ fn solve_points(
         .map(|p| frame.to_canonical(&p))
         .unwrap_or_else(Vector2::zeros);
     let poses = ippe::solve_canonical(&u, q, &h, &u0)?;
-    finish(&frame, poses, model, obs)
+    let solution = finish(&frame, poses, model, obs)?;
+    if opts.refine {
+        crate::refine::refine_solution(&solution, model, obs)
+    } else {
+        Ok(solution)
+    }
 }
 
 /// Back to the user's frame, scored and sorted.

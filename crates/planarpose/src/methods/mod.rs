@@ -7,6 +7,7 @@
 //! every method reports candidates the same way: best first, each with its RMS reprojection
 //! error and in-front flag.
 
+pub mod geomref;
 pub mod hd_sturm;
 pub mod hd_zhang;
 pub mod ippe;
@@ -90,6 +91,8 @@ pub enum Method {
     IppeWeakPerspective,
     /// IPPE at the `u0` minimising the first-order uncertainty of `J` (§3.2.2).
     IppeOptimalU0,
+    /// GEOMREF: the best of several methods refined on the reprojection error (§4.5).
+    Geomref,
 }
 
 impl Method {
@@ -101,6 +104,7 @@ impl Method {
         Method::IppeParaperspective,
         Method::IppeWeakPerspective,
         Method::IppeOptimalU0,
+        Method::Geomref,
     ];
 
     pub fn info(self) -> MethodInfo {
@@ -111,6 +115,7 @@ impl Method {
             Method::IppeParaperspective => ippe_affine::paraperspective::INFO,
             Method::IppeWeakPerspective => ippe_affine::weak_perspective::INFO,
             Method::IppeOptimalU0 => ippe_optimal_u0::INFO,
+            Method::Geomref => geomref::INFO,
         }
     }
 
@@ -137,6 +142,7 @@ impl Method {
             Method::IppeParaperspective => ippe_affine::paraperspective::solve(problem, opts),
             Method::IppeWeakPerspective => ippe_affine::weak_perspective::solve(problem, opts),
             Method::IppeOptimalU0 => ippe_optimal_u0::solve(problem, opts),
+            Method::Geomref => geomref::solve(problem, opts),
         }
     }
 }

@@ -1,0 +1,402 @@
+//! GEOMREF: iterative refinement of a plane's pose on a geometric cost (Collins & Bartoli, IJCV
+//! 2014, §4.5: the ML reprojection error for image noise, the symmetric transfer error when the
+//! model is noisy too), by Levenberg–Marquardt (Marquardt, SIAM J. Appl. Math. 11, 1963).
+//!
+//! Contract: `refine_pose(pose, model, obs, opts)` → a pose whose cost is never higher than the
+//! input's, and a report of both costs. Six parameters: the rotation is perturbed on the right,
+//! `R·exp([δω]ₓ)`, the translation additively, `t + δt`; the iteration runs in the canonical
+//! plane frame (centred model) for conditioning and maps back.
+//!
+//! Costs (all sums of squares):
+//! * [`RefineCost::Reprojection`]: `Σ ‖proj(R·Xᵢ + t) − obsᵢ‖²`, in normalised units for
+//!   [`Observations::Normalized`], in pixels through the full camera for
+//!   [`Observations::Pixels`] (analytic Jacobian through the intrinsics; central differences
+//!   for the distortion model).
+//! * [`RefineCost::SymmetricTransfer`]: the reprojection term plus, for each image point, the
+//!   distance on the plane between the model point and the back-projection of the
+//!   (undistorted, normalised) image point through the plane's homography `H = [r1 r2 t]`,
+//!   scaled by `s_obs/s_model` (ratio of the RMS spreads of the observations and of the model)
+//!   so both terms are in observation units.
+
+use crate::camera::Camera;
+use crate::error::{Error, Result};
+use crate::lm::{minimize, LeastSquares};
+use crate::plane::{canonicalize, ModelPoints, DEFAULT_PLANARITY_TOLERANCE};
+use crate::pose::{rvec_to_rotation, skew, sort_candidates, Candidate, Pose, Solution};
+use crate::reprojection::{check_finite, score, Observations};
+use nalgebra::{Matrix2x3, Matrix3, SMatrix, SVector, Vector2, Vector3};
+
+/// The geometric cost to refine on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum RefineCost {
+    /// Maximum likelihood for image noise: the reprojection error.
+    #[default]
+    Reprojection,
+    /// Reprojection plus back-projection onto the plane: for noise in model and image.
+    SymmetricTransfer,
+}
+
+/// Options of [`refine_pose`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RefineOptions {
+    pub cost: RefineCost,
+    /// Cap on accepted Levenberg–Marquardt steps.
+    pub max_iterations: usize,
+    /// Largest accepted off-plane distance of 3D model points, relative to their spread.
+    pub planarity_tolerance: f64,
+}
+
+impl Default for RefineOptions {
+    fn default() -> Self {
+        RefineOptions {
+            cost: RefineCost::Reprojection,
+            max_iterations: 100,
+            planarity_tolerance: DEFAULT_PLANARITY_TOLERANCE,
+        }
+    }
+}
+
+/// What a refinement did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RefineReport {
+    /// Cost (sum of squares) of the input pose; infinite when undefined there (a model point on
+    /// the camera plane), in which case the pose is returned unchanged.
+    pub initial_cost: f64,
+    /// Cost of the returned pose, `≤ initial_cost`.
+    pub final_cost: f64,
+    /// Accepted steps.
+    pub iterations: usize,
+    /// A local minimum was reached to working precision (not merely the iteration cap).
+    pub converged: bool,
+}
+
+/// Projection residual `proj(R·x + t) − obs` of object point `x` (canonical or not) and its
+/// Jacobian with respect to `(δω, δt)` for the pose `(R·exp([δω]ₓ), t + δt)`. Normalised
+/// coordinates when `camera` is `None`, pixels through the camera otherwise. `None` when the
+/// point is on the camera plane.
+pub fn projection_residual(
+    pose: &Pose,
+    x: &Vector3<f64>,
+    obs: &Vector2<f64>,
+    camera: Option<&Camera>,
+) -> Option<(Vector2<f64>, SMatrix<f64, 2, 6>)> {
+    let xc = pose.transform(x);
+    if xc.z == 0.0 || !xc.z.is_finite() {
+        return None;
+    }
+    let iz = 1.0 / xc.z;
+    let xn = Vector2::new(xc.x * iz, xc.y * iz);
+    let jpi = Matrix2x3::new(iz, 0.0, -xn.x * iz, 0.0, iz, -xn.y * iz);
+    // ∂(R·exp([δω]ₓ)·x)/∂δω = −R·[x]ₓ.
+    let dx_dw = -(pose.r * skew(x));
+    let (r, jimg) = match camera {
+        None => (xn - obs, jpi),
+        Some(cam) => {
+            let k2 = nalgebra::Matrix2::new(cam.k[(0, 0)], cam.k[(0, 1)], 0.0, cam.k[(1, 1)]);
+            let jd = if cam.distortion.is_zero() {
+                nalgebra::Matrix2::identity()
+            } else {
+                distortion_jacobian(cam, &xn)
+            };
+            (cam.denormalize(xn) - obs, k2 * jd * jpi)
+        }
+    };
+    let mut j = SMatrix::<f64, 2, 6>::zeros();
+    j.fixed_view_mut::<2, 3>(0, 0).copy_from(&(jimg * dx_dw));
+    j.fixed_view_mut::<2, 3>(0, 3).copy_from(&jimg);
+    Some((r, j))
+}
+
+/// Central-difference Jacobian of the distortion model at the normalised point `p`.
+fn distortion_jacobian(cam: &Camera, p: &Vector2<f64>) -> nalgebra::Matrix2<f64> {
+    let d = &cam.distortion;
+    let h = 1e-6 * (1.0 + p.norm());
+    let ex = Vector2::new(h, 0.0);
+    let ey = Vector2::new(0.0, h);
+    let cx = (d.distort(p + ex) - d.distort(p - ex)) / (2.0 * h);
+    let cy = (d.distort(p + ey) - d.distort(p - ey)) / (2.0 * h);
+    nalgebra::Matrix2::from_columns(&[cx, cy])
+}
+
+/// Back-projection residual on the plane, `π(H⁻¹·[q, 1]) − u` with `H = [r1 r2 t]` the
+/// homography of the canonical plane (z = 0) under `pose`, and its Jacobian with respect to
+/// `(δω, δt)`. `None` when `H` is singular or `q` back-projects to infinity.
+pub fn backprojection_residual(
+    pose: &Pose,
+    u: &Vector2<f64>,
+    q: &Vector2<f64>,
+) -> Option<(Vector2<f64>, SMatrix<f64, 2, 6>)> {
+    let r = &pose.r;
+    let h = Matrix3::from_columns(&[r.column(0).into_owned(), r.column(1).into_owned(), pose.t]);
+    let g = h.try_inverse()?;
+    backprojection_with_inverse(pose, &g, u, q)
+}
+
+#[inline]
+fn backprojection_with_inverse(
+    pose: &Pose,
+    g: &Matrix3<f64>,
+    u: &Vector2<f64>,
+    q: &Vector2<f64>,
+) -> Option<(Vector2<f64>, SMatrix<f64, 2, 6>)> {
+    let p = g * Vector3::new(q.x, q.y, 1.0);
+    if p.z == 0.0 || !p.z.is_finite() {
+        return None;
+    }
+    let iz = 1.0 / p.z;
+    let b = Vector2::new(p.x * iz, p.y * iz);
+    let jpi = Matrix2x3::new(iz, 0.0, -b.x * iz, 0.0, iz, -b.y * iz);
+    // dH·p = −R·[(p1, p2, 0)]ₓ·δω + p3·δt and dp = −H⁻¹·dH·p.
+    let dhp_dw = -(pose.r * skew(&Vector3::new(p.x, p.y, 0.0)));
+    let jw = -(jpi * g * dhp_dw);
+    let jt = -(jpi * g) * p.z;
+    let mut j = SMatrix::<f64, 2, 6>::zeros();
+    j.fixed_view_mut::<2, 3>(0, 0).copy_from(&jw);
+    j.fixed_view_mut::<2, 3>(0, 3).copy_from(&jt);
+    Some((b - u, j))
+}
+
+/// The pose cost in the canonical frame.
+struct PoseCost<'a> {
+    /// Canonical model points.
+    u: &'a [Vector2<f64>],
+    /// Undistorted normalised image points (for the normalised residual and back-projection).
+    q: &'a [Vector2<f64>],
+    /// Pixel observations and their camera, when the residual is in pixels.
+    pixels: Option<(&'a Camera, &'a [[f64; 2]])>,
+    /// Squared weight of the back-projection term; 0 for the reprojection cost.
+    w2: f64,
+}
+
+impl PoseCost<'_> {
+    /// Visits every residual block with its Jacobian; `None` if one is undefined.
+    fn for_each(
+        &self,
+        pose: &Pose,
+        mut f: impl FnMut(&Vector2<f64>, &SMatrix<f64, 2, 6>),
+    ) -> Option<()> {
+        let g = if self.w2 > 0.0 {
+            let r = &pose.r;
+            let h = Matrix3::from_columns(&[
+                r.column(0).into_owned(),
+                r.column(1).into_owned(),
+                pose.t,
+            ]);
+            Some(h.try_inverse()?)
+        } else {
+            None
+        };
+        let w = self.w2.sqrt();
+        for (i, (ui, qi)) in self.u.iter().zip(self.q).enumerate() {
+            let x = Vector3::new(ui.x, ui.y, 0.0);
+            let (r, j) = match self.pixels {
+                None => projection_residual(pose, &x, qi, None)?,
+                Some((cam, px)) => {
+                    projection_residual(pose, &x, &Vector2::new(px[i][0], px[i][1]), Some(cam))?
+                }
+            };
+            f(&r, &j);
+            if let Some(g) = &g {
+                let (rb, jb) = backprojection_with_inverse(pose, g, ui, qi)?;
+                f(&(rb * w), &(jb * w));
+            }
+        }
+        Some(())
+    }
+}
+
+impl LeastSquares<6> for PoseCost<'_> {
+    type Params = Pose;
+
+    fn cost(&self, pose: &Pose) -> Option<f64> {
+        let mut c = 0.0;
+        self.for_each(pose, |r, _| c += r.norm_squared())?;
+        c.is_finite().then_some(c)
+    }
+
+    fn normal_equations(&self, pose: &Pose) -> Option<(f64, SMatrix<f64, 6, 6>, SVector<f64, 6>)> {
+        let mut c = 0.0;
+        let mut jtj = SMatrix::<f64, 6, 6>::zeros();
+        let mut jtr = SVector::<f64, 6>::zeros();
+        self.for_each(pose, |r, j| {
+            c += r.norm_squared();
+            jtj += j.transpose() * j;
+            jtr += j.transpose() * r;
+        })?;
+        c.is_finite().then_some((c, jtj, jtr))
+    }
+
+    fn retract(&self, pose: &Pose, d: &SVector<f64, 6>) -> Pose {
+        let dw = Vector3::new(d[0], d[1], d[2]);
+        let dt = Vector3::new(d[3], d[4], d[5]);
+        Pose::new(pose.r * rvec_to_rotation(&dw), pose.t + dt)
+    }
+}
+
+/// RMS spread (distance to the centroid) of a point set.
+fn spread(points: impl Iterator<Item = Vector2<f64>> + Clone) -> f64 {
+    let (mut n, mut mean) = (0.0, Vector2::zeros());
+    for p in points.clone() {
+        mean += p;
+        n += 1.0;
+    }
+    mean /= n;
+    (points.map(|p| (p - mean).norm_squared()).sum::<f64>() / n).sqrt()
+}
+
+fn run(cost: &PoseCost<'_>, pose: &Pose, max_iterations: usize) -> (Pose, RefineReport) {
+    match minimize(cost, *pose, max_iterations) {
+        Some(o) => (
+            o.params,
+            RefineReport {
+                initial_cost: o.initial_cost,
+                final_cost: o.final_cost,
+                iterations: o.iterations,
+                converged: o.converged,
+            },
+        ),
+        None => (
+            *pose,
+            RefineReport {
+                initial_cost: f64::INFINITY,
+                final_cost: f64::INFINITY,
+                iterations: 0,
+                converged: false,
+            },
+        ),
+    }
+}
+
+fn check_pose(pose: &Pose) -> Result<()> {
+    if pose.r.iter().chain(pose.t.iter()).all(|x| x.is_finite()) {
+        Ok(())
+    } else {
+        Err(Error::NonFinite {
+            what: "pose",
+            index: 0,
+        })
+    }
+}
+
+/// Refines a pose of canonical model points `u` (centred, z = 0) seen at undistorted normalised
+/// image points `q`; residuals in normalised units.
+pub fn refine_canonical(
+    pose: &Pose,
+    u: &[Vector2<f64>],
+    q: &[Vector2<f64>],
+    opts: &RefineOptions,
+) -> Result<(Pose, RefineReport)> {
+    crate::solve::check_counts(u.len(), q.len(), 3)?;
+    check_pose(pose)?;
+    let w2 = match opts.cost {
+        RefineCost::Reprojection => 0.0,
+        RefineCost::SymmetricTransfer => {
+            (spread(q.iter().copied()) / spread(u.iter().copied())).powi(2)
+        }
+    };
+    let cost = PoseCost {
+        u,
+        q,
+        pixels: None,
+        w2: if w2.is_finite() { w2 } else { 0.0 },
+    };
+    Ok(run(&cost, pose, opts.max_iterations))
+}
+
+/// Refines `pose` (object → camera, in the user's frame) of `model` seen at `obs`.
+pub fn refine_pose(
+    pose: &Pose,
+    model: ModelPoints<'_>,
+    obs: Observations<'_>,
+    opts: &RefineOptions,
+) -> Result<(Pose, RefineReport)> {
+    crate::solve::check_counts(model.len(), obs.len(), 3)?;
+    check_pose(pose)?;
+    let mut q = Vec::with_capacity(obs.len());
+    let pixels = match obs {
+        Observations::Pixels { camera, points } => {
+            camera.normalize_all(points, &mut q)?;
+            Some((camera, points))
+        }
+        Observations::Normalized(points) => {
+            for (i, p) in points.iter().enumerate() {
+                if !(p[0].is_finite() && p[1].is_finite()) {
+                    return Err(Error::NonFinite {
+                        what: "image_points",
+                        index: i,
+                    });
+                }
+                q.push(Vector2::new(p[0], p[1]));
+            }
+            None
+        }
+    };
+    let mut u = Vec::new();
+    let frame = canonicalize(model, opts.planarity_tolerance, &mut u)?;
+    let w2 = match opts.cost {
+        RefineCost::Reprojection => 0.0,
+        RefineCost::SymmetricTransfer => {
+            let s_obs = match pixels {
+                Some((_, px)) => spread(px.iter().map(|p| Vector2::new(p[0], p[1]))),
+                None => spread(q.iter().copied()),
+            };
+            (s_obs / spread(u.iter().copied())).powi(2)
+        }
+    };
+    let cost = PoseCost {
+        u: &u,
+        q: &q,
+        pixels,
+        w2: if w2.is_finite() { w2 } else { 0.0 },
+    };
+    let (p, report) = run(&cost, &frame.pose_to_canonical(pose), opts.max_iterations);
+    Ok((frame.pose_to_user(&p), report))
+}
+
+/// Refines every candidate, re-scores it (RMS reprojection error in the observations' units)
+/// and sorts the result best first.
+pub fn refine_candidates(
+    candidates: &[Candidate],
+    model: ModelPoints<'_>,
+    obs: Observations<'_>,
+    opts: &RefineOptions,
+) -> Result<Vec<Candidate>> {
+    let mut out = Vec::with_capacity(candidates.len());
+    for c in candidates {
+        let (p, _) = refine_pose(&c.pose, model, obs, opts)?;
+        let mut scored = score(&p, model, obs);
+        check_finite(&scored)?;
+        if opts.cost == RefineCost::Reprojection {
+            // The cost never rises; keep the input if the frame round trip's rounding made the
+            // RMS a few ulps worse (a refinement that found nothing to improve).
+            let before = score(&c.pose, model, obs);
+            if !(scored.rms <= before.rms) && check_finite(&before).is_ok() {
+                scored = before;
+            }
+        }
+        out.push(scored);
+    }
+    sort_candidates(&mut out);
+    Ok(out)
+}
+
+/// Refines both candidates of an IPPE solution on the reprojection error (in the observations'
+/// units) and re-sorts them: the refinement step of `solve(..., refine = true)`.
+pub fn refine_solution(
+    solution: &Solution,
+    model: ModelPoints<'_>,
+    obs: Observations<'_>,
+) -> Result<Solution> {
+    // The solve has validated the model already (with its own planarity tolerance).
+    let opts = RefineOptions {
+        planarity_tolerance: f64::INFINITY,
+        ..RefineOptions::default()
+    };
+    let refined = refine_candidates(&solution.candidates, model, obs, &opts)?;
+    match refined.as_slice() {
+        [a, b] => Ok(Solution {
+            candidates: [*a, *b],
+        }),
+        _ => Err(Error::Numerical("refinement lost a candidate")),
+    }
+}
