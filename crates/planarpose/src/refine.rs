@@ -160,7 +160,8 @@ fn backprojection_with_inverse(
 struct PoseCost<'a> {
     /// Canonical model points.
     u: &'a [Vector2<f64>],
-    /// Undistorted normalised image points (for the normalised residual and back-projection).
+    /// Undistorted normalised image points, one per model point, for the normalised residual
+    /// and the back-projection (empty for the pixel reprojection cost, which does not read it).
     q: &'a [Vector2<f64>],
     /// Pixel observations and their camera, when the residual is in pixels.
     pixels: Option<(&'a Camera, &'a [[f64; 2]])>,
@@ -187,17 +188,17 @@ impl PoseCost<'_> {
             None
         };
         let w = self.w2.sqrt();
-        for (i, (ui, qi)) in self.u.iter().zip(self.q).enumerate() {
+        for (i, ui) in self.u.iter().enumerate() {
             let x = Vector3::new(ui.x, ui.y, 0.0);
             let (r, j) = match self.pixels {
-                None => projection_residual(pose, &x, qi, None)?,
+                None => projection_residual(pose, &x, &self.q[i], None)?,
                 Some((cam, px)) => {
                     projection_residual(pose, &x, &Vector2::new(px[i][0], px[i][1]), Some(cam))?
                 }
             };
             f(&r, &j);
             if let Some(g) = &g {
-                let (rb, jb) = backprojection_with_inverse(pose, g, ui, qi)?;
+                let (rb, jb) = backprojection_with_inverse(pose, g, ui, &self.q[i])?;
                 f(&(rb * w), &(jb * w));
             }
         }
@@ -313,9 +314,21 @@ pub fn refine_pose(
     crate::solve::check_counts(model.len(), obs.len(), 3)?;
     check_pose(pose)?;
     let mut q = Vec::with_capacity(obs.len());
+    let symmetric = opts.cost == RefineCost::SymmetricTransfer;
     let pixels = match obs {
         Observations::Pixels { camera, points } => {
-            camera.normalize_all(points, &mut q)?;
+            // Undistortion is only needed for the back-projection term.
+            if symmetric {
+                camera.normalize_all(points, &mut q)?;
+            } else if let Some(i) = points
+                .iter()
+                .position(|p| !(p[0].is_finite() && p[1].is_finite()))
+            {
+                return Err(Error::NonFinite {
+                    what: "image_points",
+                    index: i,
+                });
+            }
             Some((camera, points))
         }
         Observations::Normalized(points) => {
