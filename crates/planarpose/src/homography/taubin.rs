@@ -85,6 +85,9 @@ pub fn homography(u: &[Vector2<f64>], q: &[Vector2<f64>]) -> Result<Matrix3<f64>
         .solve_lower_triangular(&x.transpose())
         .ok_or(Error::Numerical("Taubin: triangular solve failed"))?;
     let c = (c + c.transpose()) * 0.5;
+    if c.iter().any(|x| !x.is_finite()) {
+        return Err(Error::DegenerateHomography);
+    }
     let scale = c.abs().max().max(f64::MIN_POSITIVE);
     let eig = SymmetricEigen::new(c / scale);
     let k = eig.eigenvalues.imin();

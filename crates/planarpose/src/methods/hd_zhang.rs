@@ -32,7 +32,8 @@ pub fn solve(p: &Problem<'_>, opts: &MethodOptions) -> Result<Poses> {
 pub fn decompose(h: &Matrix3<f64>) -> Result<Pose> {
     let (h1, h2, h3) = (h.column(0), h.column(1), h.column(2));
     let (n1, n2) = (h1.norm(), h2.norm());
-    if !(n1 > 0.0 && n2 > 0.0) || !(n1.is_finite() && n2.is_finite()) {
+    let usable = |x: f64| x > 0.0 && x.is_finite();
+    if !(usable(n1) && usable(n2)) {
         return Err(Error::DegenerateHomography);
     }
     // Front-facing sign: t_z = λ·H33 must be positive.
