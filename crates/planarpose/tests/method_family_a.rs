@@ -689,7 +689,8 @@ fn degenerate_inputs_give_the_cores_typed_errors() {
     let collinear = [[0.0, 0.0], [1.0, 1.0], [2.0, 2.0], [3.0, 3.0], [4.0, 4.0]];
     let coincident = [[1.0, 2.0]; 5];
     let coincident_image = [[0.1, 0.2]; 5];
-    let cases: Vec<(&str, &[[f64; 2]], &[[f64; 2]])> = vec![
+    type Case<'a> = (&'a str, &'a [[f64; 2]], &'a [[f64; 2]]);
+    let cases: Vec<Case> = vec![
         ("collinear model", &collinear, &good_image),
         ("coincident model", &coincident, &good_image),
         ("coincident image", &good_model, &coincident_image),
@@ -746,4 +747,40 @@ fn degenerate_inputs_give_the_cores_typed_errors() {
             }
         }
     }
+}
+
+#[test]
+fn noisy_accuracy_follows_the_papers_ranking() {
+    let mut rng = SplitMix64::from_name("noisy_accuracy_follows_the_papers_ranking");
+    let configs = [
+        (Method::Ippe, HomographyMethod::HarkerOLeary),
+        (Method::Ippe, HomographyMethod::MlGaussNewton),
+        (Method::IppeOptimalU0, HomographyMethod::HarkerOLeary),
+        (Method::HdZhang, HomographyMethod::Dlt),
+        (Method::HdSturm, HomographyMethod::Dlt),
+        (Method::IppeParaperspective, HomographyMethod::HarkerOLeary),
+        (Method::Geomref, HomographyMethod::HarkerOLeary),
+    ];
+    let trials = 500;
+    let mut mean = [0.0f64; 7];
+    for k in 0..trials {
+        let mut s = scene(&mut rng, 8 + k % 8, false);
+        s.image = add_noise(&mut rng, &s.image, 1.0 / 800.0);
+        for (i, &(m, h)) in configs.iter().enumerate() {
+            let c = run(m, h, &s).unwrap();
+            // Mode 1: the lowest-RMS candidate is judged.
+            mean[i] += pose_error(&c[0].pose, &s.pose).0.to_degrees() / trials as f64;
+        }
+    }
+    for (i, (m, h)) in configs.iter().enumerate() {
+        println!(
+            "{:>24}+{:<5} mean rotation error {:.4}°",
+            m.info().name,
+            h.name(),
+            mean[i]
+        );
+    }
+    let [ippe, _, _, hdzh, hdst, _, geomref] = mean;
+    assert!(ippe < hdzh && ippe < hdst, "{mean:?}");
+    assert!(geomref <= ippe, "{mean:?}");
 }
