@@ -1,1 +1,157 @@
-fn main() {}
+//! Time per pose of the IPPE core, single thread, noise-free synthetic scenes (seeded).
+//!
+//! `cargo bench -p planarpose --bench ippe -- --warm-up-time 1 --measurement-time 3`
+//!
+//! * `square`: `solve_square` with a camera (both candidates with their RMS).
+//! * `ippe_vj`: Algorithm 1 alone.
+//! * `points/{ho,dlt}/n`: `solve` on n random points in pixels through a camera without
+//!   distortion, n = 4, 10, 50, 500, 1000.
+//! * `points_distorted/{ho,dlt}/10`: the same with OpenCV 5-coefficient distortion.
+
+use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion};
+use nalgebra::{Matrix2, Matrix3, Rotation3, Unit, Vector2, Vector3};
+use planarpose::rng::SplitMix64;
+use planarpose::{
+    ippe, solve, solve_square, square_object_points, Camera, HomographyMethod, ModelPoints, Pose,
+    SolveOptions,
+};
+
+fn camera(distorted: bool) -> Camera {
+    let k = Matrix3::new(800.0, 0.0, 320.0, 0.0, 780.0, 240.0, 0.0, 0.0, 1.0);
+    let d: &[f64] = if distorted {
+        &[-0.21, 0.05, 8e-4, -6e-4, 0.012]
+    } else {
+        &[]
+    };
+    Camera::new(k, d).unwrap()
+}
+
+/// A plane facing the camera with a random tilt up to 60°, at depth 3–6 target widths.
+fn pose(rng: &mut SplitMix64) -> Pose {
+    let ray = Vector3::new(rng.range(-0.3, 0.3), rng.range(-0.3, 0.3), 1.0);
+    let align = Rotation3::rotation_between(&Vector3::z(), &ray.normalize()).unwrap();
+    let a = rng.range(0.0, 6.283);
+    let tilt = Rotation3::from_axis_angle(
+        &Unit::new_normalize(Vector3::new(a.cos(), a.sin(), 0.0)),
+        rng.range(0.0, 60f64.to_radians()),
+    );
+    let spin = Rotation3::from_axis_angle(&Vector3::z_axis(), rng.range(0.0, 6.283));
+    Pose::new(
+        align.matrix() * tilt.matrix() * spin.matrix(),
+        ray * rng.range(3.0, 6.0),
+    )
+}
+
+fn project(pose: &Pose, cam: &Camera, p: &[f64; 3]) -> [f64; 2] {
+    let x = cam.project(&pose.transform(&Vector3::new(p[0], p[1], p[2])));
+    [x.x, x.y]
+}
+
+/// A set of scenes to cycle through, so that branch prediction does not learn one input.
+const SCENES: usize = 64;
+
+fn bench_square(c: &mut Criterion) {
+    let mut rng = SplitMix64::from_name("bench_square");
+    let cam = camera(false);
+    let side = 0.1;
+    let obj = square_object_points(side);
+    let corners: Vec<[[f64; 2]; 4]> = (0..SCENES)
+        .map(|_| {
+            let mut p = pose(&mut rng);
+            p.t *= side;
+            obj.map(|o| project(&p, &cam, &o))
+        })
+        .collect();
+    let mut i = 0;
+    c.bench_function("square", |b| {
+        b.iter(|| {
+            i = (i + 1) % SCENES;
+            solve_square(black_box(&corners[i]), black_box(side), &cam).unwrap()
+        })
+    });
+}
+
+fn bench_ippe_vj(c: &mut Criterion) {
+    let mut rng = SplitMix64::from_name("bench_ippe_vj");
+    let inputs: Vec<(Vector2<f64>, Matrix2<f64>)> = (0..SCENES)
+        .map(|_| {
+            let p = pose(&mut rng);
+            let (r, t) = (p.r, p.t);
+            let v = Vector2::new(t.x / t.z, t.y / t.z);
+            let j = Matrix2::new(
+                r[(0, 0)] - v.x * r[(2, 0)],
+                r[(0, 1)] - v.x * r[(2, 1)],
+                r[(1, 0)] - v.y * r[(2, 0)],
+                r[(1, 1)] - v.y * r[(2, 1)],
+            ) / t.z;
+            (v, j)
+        })
+        .collect();
+    let mut i = 0;
+    c.bench_function("ippe_vj", |b| {
+        b.iter(|| {
+            i = (i + 1) % SCENES;
+            let (v, j) = &inputs[i];
+            ippe(black_box(v), black_box(j)).unwrap()
+        })
+    });
+}
+
+fn scenes(name: &str, n: usize, cam: &Camera) -> Vec<(Vec<[f64; 2]>, Vec<[f64; 2]>)> {
+    let mut rng = SplitMix64::from_name(name);
+    (0..SCENES.min(16))
+        .map(|_| {
+            let p = pose(&mut rng);
+            let m: Vec<[f64; 2]> = (0..n)
+                .map(|_| [rng.range(-0.5, 0.5), rng.range(-0.5, 0.5)])
+                .collect();
+            let px = m
+                .iter()
+                .map(|q| project(&p, cam, &[q[0], q[1], 0.0]))
+                .collect();
+            (m, px)
+        })
+        .collect()
+}
+
+fn bench_points(c: &mut Criterion) {
+    for (distorted, sizes) in [(false, &[4usize, 10, 50, 500, 1000][..]), (true, &[10][..])] {
+        let cam = camera(distorted);
+        let group_name = if distorted {
+            "points_distorted"
+        } else {
+            "points"
+        };
+        let mut g = c.benchmark_group(group_name);
+        for &n in sizes {
+            let data = scenes(&format!("bench_points_{n}_{distorted}"), n, &cam);
+            for (h, tag) in [
+                (HomographyMethod::HarkerOLeary, "ho"),
+                (HomographyMethod::Dlt, "dlt"),
+            ] {
+                let opts = SolveOptions {
+                    homography: h,
+                    ..SolveOptions::default()
+                };
+                let mut i = 0;
+                g.bench_with_input(BenchmarkId::new(tag, n), &n, |b, _| {
+                    b.iter(|| {
+                        i = (i + 1) % data.len();
+                        let (m, px) = &data[i];
+                        solve(
+                            ModelPoints::Planar(black_box(m)),
+                            black_box(px),
+                            &cam,
+                            &opts,
+                        )
+                        .unwrap()
+                    })
+                });
+            }
+        }
+        g.finish();
+    }
+}
+
+criterion_group!(benches, bench_square, bench_ippe_vj, bench_points);
+criterion_main!(benches);
