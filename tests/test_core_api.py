@@ -306,3 +306,16 @@ def test_2d_object_points_equal_3d_on_z0(rng):
     a, b = planarpose.solve(obj, px, K), planarpose.solve(obj[:, :2], px, K)
     for ca, cb in zip(a, b):
         assert np.array_equal(ca.R, cb.R) and np.array_equal(ca.t, cb.t)
+
+
+def test_refine_never_worsens_the_fit_and_keeps_both_candidates(rng):
+    for _ in range(100):
+        R, t = facing_pose(rng)
+        obj = np.hstack([rng.uniform(-1, 1, (8, 2)), np.zeros((8, 1))])
+        px = project_px(obj, R, t) + rng.normal(0, 1.5, (8, 2))
+        plain, refined = planarpose.solve(obj, px, K), planarpose.solve(obj, px, K, refine=True)
+        assert len(refined) == 2 and refined[0].rms <= refined[1].rms
+        assert refined.best.rms <= plain.best.rms * (1 + 1e-12)
+        corners = project_px(SQUARE(0.3), R, t) + rng.normal(0, 1.0, (4, 2))
+        ps, rs = planarpose.solve_square(corners, 0.3, K), planarpose.solve_square(corners, 0.3, K, refine=True)
+        assert rs.best.rms <= ps.best.rms * (1 + 1e-12)

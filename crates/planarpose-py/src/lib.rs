@@ -321,12 +321,10 @@ fn solve_options(
         }
         None => None,
     };
-    if refine {
-        return Err(bad("refine=True is not available in this build".into()));
-    }
     Ok(SolveOptions {
         homography: homography_method(homography)?,
         u0,
+        refine,
         ..SolveOptions::default()
     })
 }
@@ -401,11 +399,13 @@ fn solve_square<'py>(
 ) -> PyResult<PySolution> {
     let c = corners4(corners)?;
     let cam = camera(camera_matrix, dist_coeffs)?;
-    if refine {
-        return Err(bad("refine=True is not available in this build".into()));
-    }
     // ~100 ns of work: releasing the GIL would cost more than it frees.
-    let s = planarpose::solve_square(&c, side_length, &cam).map_err(err)?;
+    let s = if refine {
+        planarpose::solve::solve_square_refined(&c, side_length, &cam)
+    } else {
+        planarpose::solve_square(&c, side_length, &cam)
+    }
+    .map_err(err)?;
     Ok(solution_out(&s))
 }
 

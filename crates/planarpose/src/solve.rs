@@ -202,3 +202,22 @@ fn solve_square_points(
     };
     finish(&frame, poses, ModelPoints::Spatial(&object), obs)
 }
+
+/// [`solve_square`], then both candidates refined on the pixel reprojection error
+/// (Levenberg–Marquardt, [`crate::refine::refine_solution`]) and re-sorted.
+pub fn solve_square_refined(
+    corners: &[[f64; 2]; 4],
+    side: f64,
+    camera: &Camera,
+) -> Result<Solution> {
+    let s = solve_square(corners, side, camera)?;
+    let object = square_object_points(side);
+    crate::refine::refine_solution(
+        &s,
+        ModelPoints::Spatial(&object),
+        Observations::Pixels {
+            camera,
+            points: corners,
+        },
+    )
+}
