@@ -24,10 +24,14 @@ def _pt(p) -> tuple[int, int]:
 
 def text(img: np.ndarray, s: str, org, color=WHITE, scale: float | None = None) -> None:
     """Text with a dark outline, readable on any background."""
-    scale = scale or max(0.35, img.shape[1] / 1800.0)
+    scale = scale or max(0.5, img.shape[1] / 1400.0)
     th = max(1, int(round(scale * 2)))
-    cv2.putText(img, s, _pt(org), cv2.FONT_HERSHEY_SIMPLEX, scale, BLACK, th + 2, cv2.LINE_AA)
-    cv2.putText(img, s, _pt(org), cv2.FONT_HERSHEY_SIMPLEX, scale, color, th, cv2.LINE_AA)
+    # Hershey glyph advances grow with the stroke thickness, so the outline is drawn as offset
+    # copies at the same thickness rather than one thicker pass (which would drift sideways).
+    x, y = _pt(org)
+    for dx, dy in ((-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (1, 1), (-1, 1), (1, -1)):
+        cv2.putText(img, s, (x + dx, y + dy), cv2.FONT_HERSHEY_SIMPLEX, scale, BLACK, th, cv2.LINE_AA)
+    cv2.putText(img, s, (x, y), cv2.FONT_HERSHEY_SIMPLEX, scale, color, th, cv2.LINE_AA)
 
 
 def axes(img: np.ndarray, camera: Camera, R, t, length: float, thickness: int = 2,
