@@ -279,6 +279,9 @@ impl Camera {
     pub fn normalize_all(&self, pixels: &[[f64; 2]], out: &mut Vec<Vector2<f64>>) -> Result<()> {
         out.clear();
         out.reserve(pixels.len());
+        // The distortion test once, not per point (it reads 14 coefficients).
+        let undistorted = self.distortion.is_zero();
+        let ki = &self.k_inv;
         for (i, p) in pixels.iter().enumerate() {
             if !(p[0].is_finite() && p[1].is_finite()) {
                 return Err(Error::NonFinite {
@@ -286,7 +289,15 @@ impl Camera {
                     index: i,
                 });
             }
-            out.push(self.normalize(Vector2::new(p[0], p[1]), i)?);
+            let d = Vector2::new(
+                ki[(0, 0)] * p[0] + ki[(0, 1)] * p[1] + ki[(0, 2)],
+                ki[(1, 1)] * p[1] + ki[(1, 2)],
+            );
+            out.push(if undistorted {
+                d
+            } else {
+                self.distortion.undistort(d, i)?
+            });
         }
         Ok(())
     }

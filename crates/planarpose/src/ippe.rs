@@ -60,7 +60,15 @@ pub fn ippe(v: &Vector2<f64>, j: &Matrix2<f64>) -> Result<IppeRotations> {
     );
     let det_b = b[(0, 0)] * b[(1, 1)] - b[(0, 1)] * b[(1, 0)];
     let b_inv = Matrix2::new(b[(1, 1)], -b[(0, 1)], -b[(1, 0)], b[(0, 0)]) / det_b;
+    // A, too, is rescaled to max|A| = 1 (B⁻¹ shrinks by up to ‖[v; 1]‖ along one direction):
+    // then the squares and products below neither underflow nor overflow.
     let a = b_inv * j;
+    let ascale = a.abs().max();
+    if !(ascale > 0.0) || !ascale.is_finite() {
+        return Err(Error::DegenerateHomography);
+    }
+    let a = a / ascale;
+    let jscale = jscale * ascale;
 
     let (a00, a01, a10, a11) = (a[(0, 0)], a[(0, 1)], a[(1, 0)], a[(1, 1)]);
     let p = ((a00 + a11) * (a00 + a11) + (a01 - a10) * (a01 - a10)).sqrt();
@@ -72,12 +80,28 @@ pub fn ippe(v: &Vector2<f64>, j: &Matrix2<f64>) -> Result<IppeRotations> {
     }
     let r22 = a / gamma_unit;
 
-    // Right singular vector of the smaller singular value: eigenvector of AᵀA.
-    let ata00 = a00 * a00 + a10 * a10;
-    let ata11 = a01 * a01 + a11 * a11;
-    let ata01 = a00 * a01 + a10 * a11;
-    let theta = 0.5 * (2.0 * ata01).atan2(ata00 - ata11);
-    let (sin_t, cos_t) = theta.sin_cos();
+    // Right singular vector of the smaller singular value, without trigonometry. With
+    // E, F, G, H the conformal and anticonformal parts, A = Q·Rot(a2) + R·Rot(a1)·diag(1, −1)
+    // (Q = p/2, R = q/2, a2 = arg(E + iH), a1 = arg(F + iG)), and the right singular vectors are
+    // the columns of Rot(θ), θ = (a1 − a2)/2: e^{2iθ} ∝ z = (F + iG)·(E − iH), and e^{iθ} is the
+    // direction of z + |z| (or, near the negative real axis, of −i·(z − |z|), up to a sign that
+    // the convention below fixes). No cancellation: E..H come straight from A's entries.
+    let (e, f) = (0.5 * (a00 + a11), 0.5 * (a00 - a11));
+    let (g, h) = (0.5 * (a10 + a01), 0.5 * (a10 - a01));
+    let (zr, zi) = (f * e + g * h, g * e - f * h);
+    // Plain square roots, not hypot: A = B⁻¹J/max|J| has entries of order 1 (no overflow).
+    let zn = (zr * zr + zi * zi).sqrt();
+    let (cw, sw) = if zr >= 0.0 {
+        (zr + zn, zi)
+    } else {
+        (zi, zn - zr)
+    };
+    let wn = (cw * cw + sw * sw).sqrt();
+    let (cos_t, sin_t) = if wn > 0.0 {
+        (cw / wn, sw / wn)
+    } else {
+        (1.0, 0.0)
+    };
     let rho = 2.0 * (p * q).sqrt() / (p + q);
     let mut bvec = Vector2::new(-sin_t * rho, cos_t * rho);
     // The paper's sign convention: first component of b non-negative.

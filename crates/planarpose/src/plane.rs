@@ -68,7 +68,12 @@ impl CanonicalFrame {
 
     /// Converts a pose of the canonical points into a pose of the user's points.
     pub fn pose_to_user(&self, canonical: &Pose) -> Pose {
-        let r = canonical.r * self.rotation.transpose();
+        // z = const planes and squares: the frame's rotation is the identity.
+        let r = if self.rotation == Matrix3::identity() {
+            canonical.r
+        } else {
+            canonical.r * self.rotation.transpose()
+        };
         Pose {
             r,
             t: canonical.t - r * self.origin,

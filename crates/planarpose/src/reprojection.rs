@@ -46,6 +46,28 @@ impl Observations<'_> {
 /// every point is in front of the camera. A point at or behind the camera plane makes the RMS
 /// infinite rather than NaN, so such a candidate always sorts last.
 pub fn score(pose: &Pose, model: ModelPoints<'_>, obs: Observations<'_>) -> Candidate {
+    // Fast path: pixels through a camera without distortion (the test hoisted out of the loop).
+    if let Observations::Pixels { camera, points } = obs {
+        if camera.distortion.is_zero() {
+            let k = &camera.k;
+            let (k00, k01, k02, k11, k12) = (k[(0, 0)], k[(0, 1)], k[(0, 2)], k[(1, 1)], k[(1, 2)]);
+            return score_with(pose, model, |i, x| {
+                let (px, py) = (x.x / x.z, x.y / x.z);
+                let dx = k00 * px + k01 * py + k02 - points[i][0];
+                let dy = k11 * py + k12 - points[i][1];
+                dx * dx + dy * dy
+            });
+        }
+    }
+    score_with(pose, model, |i, x| obs.squared_error(i, x))
+}
+
+#[inline(always)]
+fn score_with(
+    pose: &Pose,
+    model: ModelPoints<'_>,
+    squared_error: impl Fn(usize, &Vector3<f64>) -> f64,
+) -> Candidate {
     let n = model.len();
     let mut sum = 0.0;
     let mut in_front = true;
@@ -58,7 +80,7 @@ pub fn score(pose: &Pose, model: ModelPoints<'_>, obs: Observations<'_>) -> Cand
             sum = f64::INFINITY;
             continue;
         }
-        sum += obs.squared_error(i, &x);
+        sum += squared_error(i, &x);
     }
     let rms = (sum / n as f64).sqrt();
     Candidate {

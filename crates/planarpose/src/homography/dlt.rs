@@ -5,7 +5,7 @@
 //! accumulated in O(1) memory and its smallest eigenvector taken.
 
 use super::normalization::Normalization;
-use super::{check_inputs, finish, four_point_shortcut, refine_null_vector};
+use super::{check_inputs, finish, four_point_shortcut, refine_null_vector9};
 use crate::error::Result;
 use nalgebra::{Matrix3, SMatrix, SVector, SymmetricEigen, Vector2};
 
@@ -53,7 +53,7 @@ pub fn homography(u: &[Vector2<f64>], q: &[Vector2<f64>]) -> Result<Matrix3<f64>
             let (rx, ry) = rows(ui, qi);
             grad += rx * rx.dot(&h) + ry * ry.dot(&h);
         }
-        h = refine_null_vector(&ata, &h, &grad);
+        h = refine_null_vector9(&ata, &h, &grad);
     }
     let hn = Matrix3::new(h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], h[8]);
     finish(nb.inverse_matrix() * hn * na.matrix())

@@ -14,7 +14,7 @@
 //! matrix of normalised model points.
 
 use super::normalization::Normalization;
-use super::{check_inputs, finish, four_point_shortcut, refine_null_vector};
+use super::{check_inputs, finish, four_point_shortcut, refine_null_vector3};
 use crate::error::{Error, Result};
 use nalgebra::{Matrix2, Matrix2x3, Matrix3, SymmetricEigen, Vector2, Vector3};
 
@@ -89,7 +89,7 @@ pub fn homography(u: &[Vector2<f64>], q: &[Vector2<f64>]) -> Result<Matrix3<f64>
         sdx += dx;
         sdy += dy;
     }
-    let h789 = refine_null_vector(&dtd, &h789, &grad);
+    let h789 = refine_null_vector3(&dtd, &h789, &grad);
 
     // Affine part by least squares given h789, corrected by the residuals r = d·h789.
     let abar = sa / n;

@@ -167,30 +167,32 @@ pub(crate) fn four_point_shortcut(u: &[Vector2<f64>], q: &[Vector2<f64>]) -> Opt
 /// The eigenvector of the accumulated `DᵀD` is only accurate to `ε·κ(D)²` (the normal matrix
 /// squares the conditioning); the explicit residual brings it to `ε·κ(D)`, which is what makes
 /// near-fronto-parallel poses (where the tilt is a square root of J's error) exact. On noisy
-/// data the step leaves the smallest eigenvector where it is.
-pub(crate) fn refine_null_vector<const D: usize>(
-    dtd: &SMatrix<f64, D, D>,
-    h: &SVector<f64, D>,
-    grad: &SVector<f64, D>,
-) -> SVector<f64, D> {
-    // Dynamic-size LU: nalgebra's fixed-size LU is not generic over a const dimension.
-    let m = nalgebra::DMatrix::from_fn(D, D, |r, c| dtd[(r, c)] + h[r] * h[c] * dtd.trace());
-    let Some(d) = m
-        .lu()
-        .solve(&nalgebra::DVector::from_column_slice(grad.as_slice()))
-    else {
-        return *h;
+/// data the step leaves the smallest eigenvector where it is. One function per dimension
+/// (3 for Harker–O'Leary, 9 for the DLT), fixed-size and allocation-free.
+macro_rules! refine_null_vector_impl {
+    ($name:ident, $d:literal) => {
+        pub(crate) fn $name(
+            dtd: &SMatrix<f64, $d, $d>,
+            h: &SVector<f64, $d>,
+            grad: &SVector<f64, $d>,
+        ) -> SVector<f64, $d> {
+            let m = dtd + h * h.transpose() * dtd.trace();
+            let Some(mut d) = m.lu().solve(grad) else {
+                return *h;
+            };
+            d -= h * h.dot(&d);
+            let w = h - d;
+            let norm = w.norm();
+            if norm.is_finite() && norm > 0.0 {
+                w / norm
+            } else {
+                *h
+            }
+        }
     };
-    let mut d = SVector::<f64, D>::from_column_slice(d.as_slice());
-    d -= h * h.dot(&d);
-    let w = h - d;
-    let norm = w.norm();
-    if norm.is_finite() && norm > 0.0 {
-        w / norm
-    } else {
-        *h
-    }
 }
+refine_null_vector_impl!(refine_null_vector3, 3);
+refine_null_vector_impl!(refine_null_vector9, 9);
 
 /// Checks the shared preconditions of the n ≥ 4 estimators.
 pub(crate) fn check_inputs(u: &[Vector2<f64>], q: &[Vector2<f64>]) -> Result<()> {
