@@ -7,7 +7,15 @@
 //! every method reports candidates the same way: best first, each with its RMS reprojection
 //! error and in-front flag.
 
+pub mod epnp;
 pub mod ippe;
+pub mod p3p;
+pub mod p3p_random;
+pub mod p3p_regular;
+pub mod rpnp;
+pub mod rpnp_virtual;
+pub mod rpp_sp;
+mod support;
 
 use crate::camera::Camera;
 use crate::error::{Error, Result};
@@ -76,15 +84,41 @@ pub struct MethodInfo {
 pub enum Method {
     /// IPPE with the homography of `MethodOptions::homography` (Collins & Bartoli 2014).
     Ippe,
+    /// EPnP, planar case (Lepetit, Moreno-Noguer & Fua 2009).
+    Epnp,
+    /// RPnP (Li, Xu & Xie 2012).
+    Rpnp,
+    /// RPP-SP: orthogonal iteration and the second minimum (Schweighofer & Pinz 2006).
+    RppSp,
+    /// P3P on three random virtual correspondences from the homography (§4.6).
+    P3pRandom,
+    /// P3P on three bounding-box corners as virtual correspondences (§4.6).
+    P3pRegular,
+    /// RPnP on image points predicted by the homography (§4.6).
+    RpnpVirtual,
 }
 
 impl Method {
     /// All methods, in the README table's order.
-    pub const ALL: &'static [Method] = &[Method::Ippe];
+    pub const ALL: &'static [Method] = &[
+        Method::Ippe,
+        Method::Epnp,
+        Method::Rpnp,
+        Method::RppSp,
+        Method::P3pRandom,
+        Method::P3pRegular,
+        Method::RpnpVirtual,
+    ];
 
     pub fn info(self) -> MethodInfo {
         match self {
             Method::Ippe => ippe::INFO,
+            Method::Epnp => epnp::INFO,
+            Method::Rpnp => rpnp::INFO,
+            Method::RppSp => rpp_sp::INFO,
+            Method::P3pRandom => p3p_random::INFO,
+            Method::P3pRegular => p3p_regular::INFO,
+            Method::RpnpVirtual => rpnp_virtual::INFO,
         }
     }
 
@@ -106,6 +140,12 @@ impl Method {
     pub fn run(self, problem: &Problem<'_>, opts: &MethodOptions) -> Result<Poses> {
         match self {
             Method::Ippe => ippe::solve(problem, opts),
+            Method::Epnp => epnp::solve(problem, opts),
+            Method::Rpnp => rpnp::solve(problem, opts),
+            Method::RppSp => rpp_sp::solve(problem, opts),
+            Method::P3pRandom => p3p_random::solve(problem, opts),
+            Method::P3pRegular => p3p_regular::solve(problem, opts),
+            Method::RpnpVirtual => rpnp_virtual::solve(problem, opts),
         }
     }
 }
