@@ -7,12 +7,20 @@
 //! every method reports candidates the same way: best first, each with its RMS reprojection
 //! error and in-front flag.
 
+pub mod epnp;
 pub mod geomref;
 pub mod hd_sturm;
 pub mod hd_zhang;
 pub mod ippe;
 pub mod ippe_affine;
 pub mod ippe_optimal_u0;
+pub mod p3p;
+pub mod p3p_random;
+pub mod p3p_regular;
+pub mod rpnp;
+pub mod rpnp_virtual;
+pub mod rpp_sp;
+mod support;
 
 use crate::camera::Camera;
 use crate::error::{Error, Result};
@@ -93,6 +101,18 @@ pub enum Method {
     IppeWeakPerspective,
     /// IPPE at the `u0` minimising the first-order uncertainty of `J` (§3.2.2).
     IppeOptimalU0,
+    /// EPnP, planar case (Lepetit, Moreno-Noguer & Fua 2009).
+    Epnp,
+    /// RPnP (Li, Xu & Xie 2012).
+    Rpnp,
+    /// RPP-SP: orthogonal iteration and the second minimum (Schweighofer & Pinz 2006).
+    RppSp,
+    /// P3P on three random virtual correspondences from the homography (§4.6).
+    P3pRandom,
+    /// P3P on three bounding-box corners as virtual correspondences (§4.6).
+    P3pRegular,
+    /// RPnP on image points predicted by the homography (§4.6).
+    RpnpVirtual,
     /// GEOMREF: the best of several methods refined on the reprojection error (§4.5).
     Geomref,
 }
@@ -106,6 +126,12 @@ impl Method {
         Method::IppeParaperspective,
         Method::IppeWeakPerspective,
         Method::IppeOptimalU0,
+        Method::Epnp,
+        Method::Rpnp,
+        Method::RppSp,
+        Method::P3pRandom,
+        Method::P3pRegular,
+        Method::RpnpVirtual,
         Method::Geomref,
     ];
 
@@ -117,6 +143,12 @@ impl Method {
             Method::IppeParaperspective => ippe_affine::paraperspective::INFO,
             Method::IppeWeakPerspective => ippe_affine::weak_perspective::INFO,
             Method::IppeOptimalU0 => ippe_optimal_u0::INFO,
+            Method::Epnp => epnp::INFO,
+            Method::Rpnp => rpnp::INFO,
+            Method::RppSp => rpp_sp::INFO,
+            Method::P3pRandom => p3p_random::INFO,
+            Method::P3pRegular => p3p_regular::INFO,
+            Method::RpnpVirtual => rpnp_virtual::INFO,
             Method::Geomref => geomref::INFO,
         }
     }
@@ -144,6 +176,12 @@ impl Method {
             Method::IppeParaperspective => ippe_affine::paraperspective::solve(problem, opts),
             Method::IppeWeakPerspective => ippe_affine::weak_perspective::solve(problem, opts),
             Method::IppeOptimalU0 => ippe_optimal_u0::solve(problem, opts),
+            Method::Epnp => epnp::solve(problem, opts),
+            Method::Rpnp => rpnp::solve(problem, opts),
+            Method::RppSp => rpp_sp::solve(problem, opts),
+            Method::P3pRandom => p3p_random::solve(problem, opts),
+            Method::P3pRegular => p3p_regular::solve(problem, opts),
+            Method::RpnpVirtual => rpnp_virtual::solve(problem, opts),
             Method::Geomref => geomref::solve(problem, opts),
         }
     }
