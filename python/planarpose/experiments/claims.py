@@ -38,6 +38,8 @@ class _Ctx:
     def __init__(self, results, timing):
         self.r = results or {}
         self.timing = timing
+        self.sig_holds = 0  # holding mean comparisons with paired z < -2
+        self.noise_fails = 0  # violated mean comparisons with paired |z| < 2
 
     def missing(self, exps, labels):
         """Why a claim cannot be tested, or None."""
@@ -65,9 +67,27 @@ def _claim(cid, section, statement, test, status, evidence, fails=None):
             "evidence": evidence, "violations": (fails or [])[:12], "n_violations": len(fails or [])}
 
 
+def _z(paired, a, b, metric):
+    """(mean of err(a) - err(b)) / its standard error on the same trials, or None."""
+    if not paired:
+        return None
+    if f"{a}|{b}" in paired:
+        m, se, _ = paired[f"{a}|{b}"][metric]
+    elif f"{b}|{a}" in paired:
+        m, se, _ = paired[f"{b}|{a}"][metric]
+        m = -m
+    else:
+        return None
+    if m is None or se is None or not (math.isfinite(m) and math.isfinite(se)) or se == 0:
+        return None
+    return m / se
+
+
 def _compare_every(ctx, exps, a, others, metric="rot", stat="mean", cond=None, factor=1.0):
     """Check stat(a) < factor * stat(b) for every b in others, every value (cond filters values).
-    Returns (checked, violations list of strings)."""
+    Returns (checked, violations list of strings). For means, each violation is annotated with
+    the paired z-score of the difference (|z| < 2: within sampling noise), and ctx.sig counts
+    the holding comparisons whose paired difference is beyond 2 standard errors."""
     checked, fails = 0, []
     for e in exps:
         for vi, v in enumerate(ctx.values(e)):
@@ -78,8 +98,14 @@ def _compare_every(ctx, exps, a, others, metric="rot", stat="mean", cond=None, f
                 xb = ctx.stat(e, b, vi, metric, stat)
                 checked += 1
                 ok = factor * xb > xa if factor == 1.0 else xa <= factor * xb
+                z = _z(ctx.r[e]["per_value"][vi].get("paired"), a, b, metric) if stat == "mean" else None
                 if not (math.isfinite(xa) and math.isfinite(xb) and ok):
-                    fails.append(f"{e} {ctx.r[e]['sweep']}={v}: {a} {_fmt(xa)} vs {b} {_fmt(xb)}")
+                    zs = f" (paired z = {z:+.1f})" if z is not None else ""
+                    fails.append(f"{e} {ctx.r[e]['sweep']}={v}: {a} {_fmt(xa)} vs {b} {_fmt(xb)}{zs}")
+                    if z is not None and abs(z) < 2:
+                        ctx.noise_fails += 1
+                elif z is not None and z < -2:
+                    ctx.sig_holds += 1
     return checked, fails
 
 
@@ -92,8 +118,12 @@ def _every_claim(ctx, cid, section, statement, test, exps, a, others, metric="ro
     why = ctx.missing(exps, [a, *others])
     if why:
         return _claim(cid, section, statement, test, NOT_TESTED, why)
+    ctx.sig_holds = ctx.noise_fails = 0
     checked, fails = _compare_every(ctx, exps, a, others, metric, stat, cond, factor)
     ev = f"{checked - len(fails)} of {checked} comparisons hold"
+    if stat == "mean":
+        ev += (f" ({ctx.sig_holds} of the holding ones by more than 2 paired standard errors; "
+               f"{ctx.noise_fails} of the {len(fails)} violations within 2 standard errors)")
     return _claim(cid, section, statement, test, _status_all(checked, fails), ev, fails)
 
 
@@ -113,6 +143,7 @@ def evaluate(results: dict, timing: dict | None) -> list:
         out.append(_claim("C1", "4.4", stmt, test, NOT_TESTED, why))
     else:
         fails, checked = [], 0
+        sig = 0
         for e in e15:
             for h in HE_METHODS:
                 for m in ("rot", "trans"):
@@ -120,10 +151,13 @@ def evaluate(results: dict, timing: dict | None) -> list:
                     for o in ("HDZh", "HDSt"):
                         checked += 1
                         xo = c.pooled(e, lab(o, h), m)
+                        z = _z(c.r[e].get("pooled_paired"), lab("IPPE", h), lab(o, h), m)
+                        sig += int(z is not None and z < -2)
                         if not xi < xo:
                             fails.append(f"{e} {m}: IPPE+{HE_LABEL[h]} {_fmt(xi)} vs {o}+{HE_LABEL[h]} {_fmt(xo)}")
         out.append(_claim("C1", "4.4", stmt, test, _status_all(checked, fails),
-                          f"{checked - len(fails)} of {checked} comparisons hold", fails))
+                          f"{checked - len(fails)} of {checked} comparisons hold ({sig} by more than 2 paired "
+                          "standard errors)", fails))
 
     stmt = "Figure 1: a clear improvement for IPPE in all error statistics across all experiments (HD methods with DLT)."
     test = ("For each of E1-E5, every swept value, each IPPE+h (h of the five HE methods) and each statistic of "
@@ -142,34 +176,44 @@ def evaluate(results: dict, timing: dict | None) -> list:
         out.append(_claim("C2", "4.4", stmt, test, _status_all(checked, fails),
                           f"{checked - len(fails)} of {checked} comparisons hold", fails))
 
+    def he_set(e):
+        """The paper's four HE columns: MLGN where sigma_M = 0 (E1-E3), STGN in its place where
+        model noise is swept (E4, E5)."""
+        it = "stgn" if c.r[e]["sweep"] == "sigma_m" or c.r[e]["params"]["sigma_m"] > 0 else "mlgn"
+        return ("dlt", "taubin", "ho", it)
+
     def he_rank_claim(cid, stmt, test, pose_methods, pick, want):
+        test += (" The HE methods ranked are the paper's four per experiment: DLT, TAUB, HO and MLGN in E1-E3, "
+                 "STGN in place of MLGN in E4-E5 (model noise).")
         why = c.missing(e15, labels)
         if why:
             return _claim(cid, "4.4", stmt, test, NOT_TESTED, why)
         fails, ev, checked = [], [], 0
         for e in e15:
             for p in pose_methods:
-                vals = {h: c.pooled(e, lab(p, h)) for h in HE_METHODS}
+                vals = {h: c.pooled(e, lab(p, h)) for h in he_set(e)}
                 got = pick(vals)
                 checked += 1
                 ev.append(f"{e} {p}: " + ", ".join(f"{HE_LABEL[h]} {_fmt(v)}" for h, v in vals.items()))
                 if got != want:
-                    fails.append(f"{e} {p}: {HE_LABEL[got]} instead of {HE_LABEL[want]}")
+                    z = _z(c.r[e].get("pooled_paired"), lab(p, want), lab(p, got), "rot")
+                    zs = f", paired z of {HE_LABEL[want]} - {HE_LABEL[got]} = {z:+.1f}" if z is not None else ""
+                    fails.append(f"{e} {p}: {HE_LABEL[got]} instead of {HE_LABEL[want]}{zs}")
         return _claim(cid, "4.4", stmt, test, _status_all(checked, fails),
                       f"{checked - len(fails)} of {checked} hold; pooled mean rotation errors (deg): " + "; ".join(ev),
                       fails)
 
     out.append(he_rank_claim(
         "C3", "TAUB consistently performs the worst for HDZh, HDSt and IPPE.",
-        "For each of E1-E5 and each of IPPE, HDZh, HDSt: TAUB gives the highest pooled mean rotation error of the five HE methods.",
+        "For each of E1-E5 and each of IPPE, HDZh, HDSt: TAUB gives the highest pooled mean rotation error of the HE methods.",
         ("IPPE", "HDZh", "HDSt"), lambda v: max(v, key=v.get), "taubin"))
     out.append(he_rank_claim(
         "C4", "Using the DLT gives the lowest errors for HDZh and HDSt.",
-        "For each of E1-E5 and each of HDZh, HDSt: DLT gives the lowest pooled mean rotation error of the five HE methods.",
+        "For each of E1-E5 and each of HDZh, HDSt: DLT gives the lowest pooled mean rotation error of the HE methods.",
         ("HDZh", "HDSt"), lambda v: min(v, key=v.get), "dlt"))
     out.append(he_rank_claim(
         "C5", "The best performing HE method for IPPE is HO (very closely followed by DLT; about the same as ML).",
-        "For each of E1-E5: HO gives IPPE's lowest pooled mean rotation error of the five HE methods.",
+        "For each of E1-E5: HO gives IPPE's lowest pooled mean rotation error of the HE methods.",
         ("IPPE",), lambda v: min(v, key=v.get), "ho"))
 
     stmt = "IPPE is rather insensitive to the choice of HE method."

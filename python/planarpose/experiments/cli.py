@@ -15,7 +15,7 @@ from pathlib import Path
 DEFAULT_TRIALS = 5000
 QUICK_TRIALS = 40
 QUICK_TIMING_CONFIGS = 8
-DEFAULT_TIMING_CONFIGS = 100
+DEFAULT_TIMING_CONFIGS = 500
 
 DESCRIPTION = """\
 Rerun the simulation experiments E1-E29 of section 4 (Tables 2-10, Figures 1-6) and the timing

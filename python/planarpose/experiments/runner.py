@@ -205,15 +205,18 @@ def aggregate(exp, trials, specs, missing, results, probed):
             stats[s.label] = {"rot": summarize(rot[i]), "trans": summarize(tra[i])}
             pooled_rot[i].append(rot[i])
             pooled_tra[i].append(tra[i])
+        paired = paired_differences(specs, rot, tra)
         drawn, rej_geo, rej_amb, acc = (int(x) for x in samp)
         per_value.append({
-            "value": exp.values[vi], "params": exp.params_at(exp.values[vi]), "stats": stats,
+            "value": exp.values[vi], "params": exp.params_at(exp.values[vi]), "stats": stats, "paired": paired,
             "sampling": {"drawn": drawn, "rejected_geometry": rej_geo, "rejected_ambiguous": rej_amb,
                          "accepted": acc,
                          "ambiguous_fraction_of_valid": (rej_amb / (drawn - rej_geo)) if drawn > rej_geo else 0.0},
         })
     pooled = {s.label: {"rot": summarize(np.concatenate(pooled_rot[i])),
                         "trans": summarize(np.concatenate(pooled_tra[i]))} for i, s in enumerate(specs)}
+    pooled_paired = paired_differences(specs, np.array([np.concatenate(x) for x in pooled_rot]).reshape(len(specs), -1),
+                                       np.array([np.concatenate(x) for x in pooled_tra]).reshape(len(specs), -1))
     return {
         "name": exp.name, "figure": exp.figure, "table": exp.table, "sweep": exp.sweep,
         "values": list(exp.values), "mode": exp.mode, "corners": exp.corners,
@@ -222,5 +225,25 @@ def aggregate(exp, trials, specs, missing, results, probed):
         "method_names": {s.label: s.method for s in specs},
         "method_options": {s.label: dict(s.options) for s in specs},
         "unavailable": [{"label": s.label, "method": s.method, "reason": probed.get(s.label)} for s in missing],
-        "per_value": per_value, "pooled": pooled, "failure_messages": {k: v for k, v in msgs.items() if v},
+        "per_value": per_value, "pooled": pooled, "pooled_paired": pooled_paired, "failure_messages": {k: v for k, v in msgs.items() if v},
     }
+
+
+def paired_differences(specs, rot, tra):
+    """For every ordered pair "a|b" (a before b in the spec order): the mean over trials of
+    error(a) - error(b) on the same samples, its standard error and the number of trials where
+    both succeeded, for rotation and translation. Lets a claim say whether a difference is
+    larger than sampling noise."""
+    out = {}
+    for i in range(len(specs)):
+        for j in range(i + 1, len(specs)):
+            entry = {}
+            for key, arr in (("rot", rot), ("trans", tra)):
+                d = arr[i] - arr[j]
+                d = d[np.isfinite(d)]
+                if d.size > 1:
+                    entry[key] = [float(np.mean(d)), float(np.std(d, ddof=1) / np.sqrt(d.size)), int(d.size)]
+                else:
+                    entry[key] = [float(np.mean(d)) if d.size else float("nan"), float("nan"), int(d.size)]
+            out[f"{specs[i].label}|{specs[j].label}"] = entry
+    return out

@@ -103,7 +103,7 @@ def _time_call(call, min_seconds):
         reps = max(reps * 2, int(reps * min_seconds / max(elapsed, 1e-9)) + 1)
 
 
-def run_timing(probed: dict, configs=100, grid=GRID, seed=0, min_seconds=2e-4, budget_per_cell=3.0,
+def run_timing(probed: dict, configs=500, grid=GRID, seed=0, min_seconds=2e-4, budget_per_cell=3.0,
                progress=True):
     """Median seconds per call, per method label and n. Returns a JSON-ready dict."""
     from .runner import code_version
