@@ -717,6 +717,41 @@ fn estimate<'py>(
     Ok(cands.into_iter().map(|c| PyCandidate { c }).collect())
 }
 
+/// P3P (Gao et al. 2003): every pose mapping 3 object points (3, 3) onto the rays through 3
+/// normalised image points (3, 2). Returns a list of 0 to 4 Candidates, unscored (rms = NaN).
+#[pyfunction]
+fn p3p(
+    object_points: PyReadonlyArrayDyn<'_, f64>,
+    normalized_points: PyReadonlyArrayDyn<'_, f64>,
+) -> PyResult<Vec<PyCandidate>> {
+    if object_points.shape() != [3, 3] {
+        return Err(bad(format!(
+            "object_points must have shape (3, 3), got {}",
+            shape_str(object_points.shape())
+        )));
+    }
+    let q = points2(&normalized_points, "normalized_points")?;
+    if q.len() != 3 {
+        return Err(bad(format!(
+            "normalized_points must have shape (3, 2), got ({}, 2)",
+            q.len()
+        )));
+    }
+    let o = contiguous(&object_points, "object_points")?;
+    let model = [0, 1, 2].map(|i| Vector3::new(o[3 * i], o[3 * i + 1], o[3 * i + 2]));
+    let bearings = [0, 1, 2].map(|i| Vector3::new(q[i][0], q[i][1], 1.0));
+    Ok(planarpose::methods::p3p::p3p(model, bearings)
+        .into_iter()
+        .map(|pose| PyCandidate {
+            c: Candidate {
+                pose,
+                rms: f64::NAN,
+                in_front: true,
+            },
+        })
+        .collect())
+}
+
 #[pymodule]
 fn _planarpose(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("PlanarPoseError", m.py().get_type::<PlanarPoseError>())?;
@@ -732,5 +767,6 @@ fn _planarpose(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(homography, m)?)?;
     m.add_function(wrap_pyfunction!(methods_info, m)?)?;
     m.add_function(wrap_pyfunction!(estimate, m)?)?;
+    m.add_function(wrap_pyfunction!(p3p, m)?)?;
     Ok(())
 }
