@@ -517,6 +517,14 @@ def build_report(run_info, results, timing, claims, figures):
             f"Load average {timing['loadavg_start']:.2f} at the start and {timing['loadavg_end']:.2f} at the end on "
             f"{timing['cpu_count']} CPUs: the machine is shared, so treat small differences as noise. Every time "
             "includes one Python call into the library's binding.")
+        labs = timing["methods"]
+        own = [m for m in labs if m not in timing["outside_peers"] and "4" in timing["median_ms"][m]]
+        if own:
+            fastest = min(own, key=lambda m: timing["median_ms"][m]["4"])
+            d.p(f"The cheapest planarpose call measured ({fastest}, n = 4: "
+                f"{timing['median_ms'][fastest]['4'] * 1e3:.2f} µs) bounds the fixed per-call cost of the Python "
+                "binding (argument conversion, result objects) from above; for the fast methods that fixed cost is "
+                "a large share of the time, which compresses the ratios against the paper's Matlab timings.")
         if "figure14" in figures:
             d.img(figures["figure14"], "Figure 14: median time per call against n")
         labs = timing["methods"]
