@@ -10,7 +10,10 @@ use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
 /// `k1 k2 p1 p2 [k3 [k4 k5 k6 [s1 s2 s3 s4 [τx τy]]]]`. Missing trailing coefficients are zero.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Distortion {
-    pub coeffs: [f64; 14],
+    coeffs: [f64; 14],
+    /// Every coefficient is zero: projection and normalisation skip the model (read per point,
+    /// so it is cached rather than recomputed from the 14 coefficients).
+    zero: bool,
     /// Precomputed tilt projection (identity unless τx or τy is non-zero).
     tilt: Matrix3<f64>,
     tilt_inv: Matrix3<f64>,
@@ -21,6 +24,7 @@ impl Default for Distortion {
     fn default() -> Self {
         Distortion {
             coeffs: [0.0; 14],
+            zero: true,
             tilt: Matrix3::identity(),
             tilt_inv: Matrix3::identity(),
             has_tilt: false,
@@ -56,15 +60,21 @@ impl Distortion {
         };
         Ok(Distortion {
             coeffs,
+            zero: coeffs.iter().all(|&c| c == 0.0),
             tilt,
             tilt_inv,
             has_tilt,
         })
     }
 
+    /// OpenCV's 14 coefficients, zero-padded.
+    pub fn coefficients(&self) -> &[f64; 14] {
+        &self.coeffs
+    }
+
     /// True when every coefficient is zero (the fast path: no iteration).
     pub fn is_zero(&self) -> bool {
-        self.coeffs.iter().all(|&c| c == 0.0)
+        self.zero
     }
 
     /// Applies the distortion to an undistorted normalised point `(x, y)`.

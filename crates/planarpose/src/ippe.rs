@@ -47,9 +47,10 @@ pub fn ippe(v: &Vector2<f64>, j: &Matrix2<f64>) -> Result<IppeRotations> {
     if !(jscale > 0.0) {
         return Err(Error::DegenerateHomography);
     }
-    let j = &(j / jscale);
-    let s = (1.0 + v.norm_squared()).sqrt();
-    let rv = rotation_z_to(&Vector3::new(v.x / s, v.y / s, 1.0 / s));
+    // Divisions are ~15 cycles of latency each: one reciprocal per scale, then multiplications.
+    let j = &(j * (1.0 / jscale));
+    let inv_s = 1.0 / (1.0 + v.norm_squared()).sqrt();
+    let rv = rotation_z_to(&Vector3::new(v.x * inv_s, v.y * inv_s, inv_s));
 
     // [B | 0] = [I₂ | −v]·R_v (Alg. 1, line 3).
     let b = Matrix2::new(
@@ -59,7 +60,7 @@ pub fn ippe(v: &Vector2<f64>, j: &Matrix2<f64>) -> Result<IppeRotations> {
         rv[(1, 1)] - v.y * rv[(2, 1)],
     );
     let det_b = b[(0, 0)] * b[(1, 1)] - b[(0, 1)] * b[(1, 0)];
-    let b_inv = Matrix2::new(b[(1, 1)], -b[(0, 1)], -b[(1, 0)], b[(0, 0)]) / det_b;
+    let b_inv = Matrix2::new(b[(1, 1)], -b[(0, 1)], -b[(1, 0)], b[(0, 0)]) * (1.0 / det_b);
     // A, too, is rescaled to max|A| = 1 (B⁻¹ shrinks by up to ‖[v; 1]‖ along one direction):
     // then the squares and products below neither underflow nor overflow.
     let a = b_inv * j;
@@ -67,7 +68,7 @@ pub fn ippe(v: &Vector2<f64>, j: &Matrix2<f64>) -> Result<IppeRotations> {
     if !(ascale > 0.0) || !ascale.is_finite() {
         return Err(Error::DegenerateHomography);
     }
-    let a = a / ascale;
+    let a = a * (1.0 / ascale);
     let jscale = jscale * ascale;
 
     let (a00, a01, a10, a11) = (a[(0, 0)], a[(0, 1)], a[(1, 0)], a[(1, 1)]);
@@ -78,7 +79,7 @@ pub fn ippe(v: &Vector2<f64>, j: &Matrix2<f64>) -> Result<IppeRotations> {
     if !(gamma > 0.0) || !gamma.is_finite() {
         return Err(Error::DegenerateHomography);
     }
-    let r22 = a / gamma_unit;
+    let r22 = a * (1.0 / gamma_unit);
 
     // Right singular vector of the smaller singular value, without trigonometry. With
     // E, F, G, H the conformal and anticonformal parts, A = Q·Rot(a2) + R·Rot(a1)·diag(1, −1)
@@ -98,7 +99,7 @@ pub fn ippe(v: &Vector2<f64>, j: &Matrix2<f64>) -> Result<IppeRotations> {
     };
     let wn = (cw * cw + sw * sw).sqrt();
     let (cos_t, sin_t) = if wn > 0.0 {
-        (cw / wn, sw / wn)
+        (cw * (1.0 / wn), sw * (1.0 / wn))
     } else {
         (1.0, 0.0)
     };
@@ -143,36 +144,46 @@ pub fn translation(
     q_mean: &Vector2<f64>,
     q_spread2: f64,
 ) -> Vector3<f64> {
-    let n = u.len() as f64;
-    let mut num = 0.0;
-    let mut p_mean = Vector2::zeros();
-    let mut aq_mean = Vector2::zeros();
+    let [t] = translations(u, q, [r], q_mean, q_spread2);
+    t
+}
+
+/// [`translation`] for several rotations in one pass over the data.
+pub fn translations<const K: usize>(
+    u: &[Vector2<f64>],
+    q: &[Vector2<f64>],
+    r: [&Matrix3<f64>; K],
+    q_mean: &Vector2<f64>,
+    q_spread2: f64,
+) -> [Vector3<f64>; K] {
+    let mut num = [0.0; K];
+    let mut p_mean = [Vector2::zeros(); K];
+    let mut aq_mean = [Vector2::zeros(); K];
     for (ui, qi) in u.iter().zip(q) {
-        let px = r[(0, 0)] * ui.x + r[(0, 1)] * ui.y;
-        let py = r[(1, 0)] * ui.x + r[(1, 1)] * ui.y;
-        let a = r[(2, 0)] * ui.x + r[(2, 1)] * ui.y;
         let d = qi - q_mean;
-        num += (px - a * qi.x) * d.x + (py - a * qi.y) * d.y;
-        p_mean += Vector2::new(px, py);
-        aq_mean += qi * a;
+        for k in 0..K {
+            let r = r[k];
+            let px = r[(0, 0)] * ui.x + r[(0, 1)] * ui.y;
+            let py = r[(1, 0)] * ui.x + r[(1, 1)] * ui.y;
+            let a = r[(2, 0)] * ui.x + r[(2, 1)] * ui.y;
+            num[k] += (px - a * qi.x) * d.x + (py - a * qi.y) * d.y;
+            p_mean[k] += Vector2::new(px, py);
+            aq_mean[k] += qi * a;
+        }
     }
-    p_mean /= n;
-    aq_mean /= n;
-    let t3 = num / q_spread2;
-    let t12 = aq_mean + q_mean * t3 - p_mean;
-    Vector3::new(t12.x, t12.y, t3)
+    let inv_n = 1.0 / u.len() as f64;
+    let inv_spread2 = 1.0 / q_spread2;
+    std::array::from_fn(|k| {
+        let t3 = num[k] * inv_spread2;
+        let t12 = (aq_mean[k] - p_mean[k]) * inv_n + q_mean * t3;
+        Vector3::new(t12.x, t12.y, t3)
+    })
 }
 
 /// Mean and centred sum of squares of the image points (two passes, so a tight far-off cluster
 /// keeps its digits).
 pub fn image_moments(q: &[Vector2<f64>]) -> (Vector2<f64>, f64) {
-    let mut mean = Vector2::zeros();
-    for x in q {
-        mean += x;
-    }
-    mean /= q.len() as f64;
-    let spread2 = q.iter().map(|x| (x - mean).norm_squared()).sum();
-    (mean, spread2)
+    crate::homography::normalization::centred_moments(q)
 }
 
 /// Algorithm 2 in the canonical frame: the two IPPE poses (unsorted: R1's pose first).
@@ -202,15 +213,31 @@ pub fn solve_canonical_with_moments(
 ) -> Result<[Pose; 2]> {
     // u0 maps to infinity when w vanishes against the terms of H·[u0, 1] (a unit-free test: the
     // first two columns of H scale with 1/(model unit), u0 with the unit).
-    let w = h[(2, 0)] * u0.x + h[(2, 1)] * u0.y + h[(2, 2)];
-    let mag = (0..3)
-        .map(|r| (h[(r, 0)] * u0.x).abs() + (h[(r, 1)] * u0.y).abs() + h[(r, 2)].abs())
-        .fold(0.0, f64::max);
-    if !(w.abs() > 1e-12 * mag) {
-        return Err(Error::DegenerateHomography);
+    let at_centroid = u0.x == 0.0 && u0.y == 0.0 && h[(2, 2)] == 1.0;
+    if !at_centroid {
+        let w = h[(2, 0)] * u0.x + h[(2, 1)] * u0.y + h[(2, 2)];
+        let mag = (0..3)
+            .map(|r| (h[(r, 0)] * u0.x).abs() + (h[(r, 1)] * u0.y).abs() + h[(r, 2)].abs())
+            .fold(0.0, f64::max);
+        if !(w.abs() > 1e-12 * mag) {
+            return Err(Error::DegenerateHomography);
+        }
     }
-    let v = transfer(h, u0);
-    let j = jacobian(h, u0);
+    let (v, j) = if at_centroid {
+        // Algorithm 2, lines 5–9: the centroid with H₃₃ = 1 needs no quotient.
+        let (h13, h23) = (h[(0, 2)], h[(1, 2)]);
+        (
+            Vector2::new(h13, h23),
+            Matrix2::new(
+                h[(0, 0)] - h[(2, 0)] * h13,
+                h[(0, 1)] - h[(2, 1)] * h13,
+                h[(1, 0)] - h[(2, 0)] * h23,
+                h[(1, 1)] - h[(2, 1)] * h23,
+            ),
+        )
+    } else {
+        (transfer(h, u0), jacobian(h, u0))
+    };
     // J = 0 relative to the data: compare with the image spread per unit of model spread.
     let u_spread2: f64 = u.iter().map(|x| (x - u0).norm_squared()).sum::<f64>();
     let data_scale = (q_spread2 / u_spread2.max(f64::MIN_POSITIVE)).sqrt();
@@ -218,8 +245,7 @@ pub fn solve_canonical_with_moments(
         return Err(Error::DegenerateHomography);
     }
     let rot = ippe(&v, &j)?;
-    let t1 = translation(u, q, &rot.r1, q_mean, q_spread2);
-    let t2 = translation(u, q, &rot.r2, q_mean, q_spread2);
+    let [t1, t2] = translations(u, q, [&rot.r1, &rot.r2], q_mean, q_spread2);
     Ok([Pose::new(rot.r1, t1), Pose::new(rot.r2, t2)])
 }
 

@@ -111,6 +111,79 @@ pub fn rotation_z_to(n: &Vector3<f64>) -> Matrix3<f64> {
     )
 }
 
+/// The common case in two passes: 2D input, or 3D points all at the same z. Returns `None` for
+/// any other plane (handled by the general path) after the first pass.
+fn canonicalize_level(
+    model: ModelPoints<'_>,
+    out: &mut Vec<Vector2<f64>>,
+) -> Result<Option<CanonicalFrame>> {
+    let n = model.len();
+    if n == 0 {
+        return Err(Error::CoincidentPoints);
+    }
+    // Pass 1: finiteness, whether z is constant, and the moments about the first point (which
+    // keeps the centred scatter stable however far the target lies from the origin).
+    let p0 = model.point(0);
+    let (mut sx, mut sy, mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    let mut level = true;
+    for i in 0..n {
+        let p = model.point(i);
+        if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
+            return Err(Error::NonFinite {
+                what: "object_points",
+                index: i,
+            });
+        }
+        level &= p.z == p0.z;
+        let (dx, dy) = (p.x - p0.x, p.y - p0.y);
+        sx += dx;
+        sy += dy;
+        sxx += dx * dx;
+        sxy += dx * dy;
+        syy += dy * dy;
+    }
+    if !level {
+        return Ok(None);
+    }
+    let nf = n as f64;
+    let origin = Vector3::new(p0.x + sx / nf, p0.y + sy / nf, p0.z);
+    let (a, b, c) = (
+        (sxx - sx * sx / nf).max(0.0),
+        sxy - sx * sy / nf,
+        (syy - sy * sy / nf).max(0.0),
+    );
+    let spread2 = (a + c) / nf;
+    let spread = spread2.sqrt();
+    if !(spread > 1e-12 * origin.abs().max()) || spread == 0.0 || !spread.is_finite() {
+        return Err(Error::CoincidentPoints);
+    }
+    check_not_collinear(a, b, c)?;
+    // Pass 2: the canonical points.
+    out.clear();
+    out.reserve(n);
+    for i in 0..n {
+        let p = model.point(i);
+        out.push(Vector2::new(p.x - origin.x, p.y - origin.y));
+    }
+    Ok(Some(CanonicalFrame {
+        origin,
+        rotation: Matrix3::identity(),
+        spread,
+    }))
+}
+
+/// Collinear: the second principal spread of the 2×2 scatter `[[a, b], [b, c]]` vanishes
+/// relative to the first.
+fn check_not_collinear(a: f64, b: f64, c: f64) -> Result<()> {
+    let disc = ((a - c) * (a - c) + 4.0 * b * b).sqrt();
+    let l1 = 0.5 * (a + c + disc);
+    let l2 = (a * c - b * b) / l1;
+    if !(l2 > COLLINEARITY_TOLERANCE * l1) {
+        return Err(Error::CollinearPoints);
+    }
+    Ok(())
+}
+
 /// Finds the canonical frame of `model` and writes the canonical 2D points into `out`.
 ///
 /// Checks: finite values, not all coincident, not collinear, and (3D input) coplanar to
@@ -121,6 +194,9 @@ pub fn canonicalize(
     out: &mut Vec<Vector2<f64>>,
 ) -> Result<CanonicalFrame> {
     let n = model.len();
+    if let Some(frame) = canonicalize_level(model, out)? {
+        return Ok(frame);
+    }
     let mut sum = Vector3::zeros();
     for i in 0..n {
         let p = model.point(i);
@@ -208,14 +284,7 @@ pub fn canonicalize(
             tolerance: planarity_tolerance,
         });
     }
-    // Collinear: the second principal spread vanishes relative to the first.
-    let (a, b, c) = (cov2[(0, 0)], cov2[(0, 1)], cov2[(1, 1)]);
-    let disc = ((a - c) * (a - c) + 4.0 * b * b).sqrt();
-    let l1 = 0.5 * (a + c + disc);
-    let l2 = (a * c - b * b) / l1;
-    if !(l2 > COLLINEARITY_TOLERANCE * l1) {
-        return Err(Error::CollinearPoints);
-    }
+    check_not_collinear(cov2[(0, 0)], cov2[(0, 1)], cov2[(1, 1)])?;
     Ok(frame)
 }
 

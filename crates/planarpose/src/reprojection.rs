@@ -46,54 +46,93 @@ impl Observations<'_> {
 /// every point is in front of the camera. A point at or behind the camera plane makes the RMS
 /// infinite rather than NaN, so such a candidate always sorts last.
 pub fn score(pose: &Pose, model: ModelPoints<'_>, obs: Observations<'_>) -> Candidate {
+    let [c] = score_poses(&[*pose], model, obs);
+    c
+}
+
+/// [`score`] for both candidates in one pass over the data (shared loads, and two independent
+/// dependency chains for the CPU to overlap).
+pub fn score_pair(
+    poses: &[Pose; 2],
+    model: ModelPoints<'_>,
+    obs: Observations<'_>,
+) -> [Candidate; 2] {
+    score_poses(poses, model, obs)
+}
+
+fn score_poses<const K: usize>(
+    poses: &[Pose; K],
+    model: ModelPoints<'_>,
+    obs: Observations<'_>,
+) -> [Candidate; K] {
     // Fast path: pixels through a camera without distortion (the test hoisted out of the loop).
     if let Observations::Pixels { camera, points } = obs {
         if camera.distortion.is_zero() {
             let k = &camera.k;
             let (k00, k01, k02, k11, k12) = (k[(0, 0)], k[(0, 1)], k[(0, 2)], k[(1, 1)], k[(1, 2)]);
-            return score_with(pose, model, |i, x| {
-                let (px, py) = (x.x / x.z, x.y / x.z);
+            return score_with(poses, model, |i, x| {
+                let iz = 1.0 / x.z;
+                let (px, py) = (x.x * iz, x.y * iz);
                 let dx = k00 * px + k01 * py + k02 - points[i][0];
                 let dy = k11 * py + k12 - points[i][1];
                 dx * dx + dy * dy
             });
         }
     }
-    score_with(pose, model, |i, x| obs.squared_error(i, x))
+    score_with(poses, model, |i, x| obs.squared_error(i, x))
 }
 
-#[inline(always)]
-fn score_with(
-    pose: &Pose,
+fn score_with<const K: usize>(
+    poses: &[Pose; K],
     model: ModelPoints<'_>,
     squared_error: impl Fn(usize, &Vector3<f64>) -> f64,
-) -> Candidate {
+) -> [Candidate; K] {
     let n = model.len();
-    let mut sum = 0.0;
-    let mut in_front = true;
+    let mut sum = [0.0f64; K];
+    let mut in_front = [true; K];
+    let planar = matches!(model, ModelPoints::Planar(_));
     for i in 0..n {
-        let x = pose.transform(&model.point(i));
-        if x.z <= 0.0 {
-            in_front = false;
+        let p = model.point(i);
+        for k in 0..K {
+            let (r, t) = (&poses[k].r, &poses[k].t);
+            // z = 0 model points: skip the third column (IEEE forbids the compiler to drop x·0).
+            let x = if planar {
+                Vector3::new(
+                    r[(0, 0)] * p.x + r[(0, 1)] * p.y + t.x,
+                    r[(1, 0)] * p.x + r[(1, 1)] * p.y + t.y,
+                    r[(2, 0)] * p.x + r[(2, 1)] * p.y + t.z,
+                )
+            } else {
+                r * p + t
+            };
+            if x.z <= 0.0 {
+                in_front[k] = false;
+            }
+            if x.z == 0.0 {
+                sum[k] = f64::INFINITY;
+                continue;
+            }
+            sum[k] += squared_error(i, &x);
         }
-        if x.z == 0.0 {
-            sum = f64::INFINITY;
-            continue;
+    }
+    let inv_n = 1.0 / n as f64;
+    std::array::from_fn(|k| {
+        let rms = (sum[k] * inv_n).sqrt();
+        Candidate {
+            pose: poses[k],
+            rms: if rms.is_nan() { f64::INFINITY } else { rms },
+            in_front: in_front[k],
         }
-        sum += squared_error(i, &x);
-    }
-    let rms = (sum / n as f64).sqrt();
-    Candidate {
-        pose: *pose,
-        rms: if rms.is_nan() { f64::INFINITY } else { rms },
-        in_front,
-    }
+    })
 }
 
 /// Rejects a candidate whose pose contains NaN or infinity (a numerical failure is never
 /// reported as a success).
 pub fn check_finite(c: &Candidate) -> Result<()> {
-    if c.pose.r.iter().all(|x| x.is_finite()) && c.pose.t.iter().all(|x| x.is_finite()) {
+    // NaN and ±inf propagate through a sum, so one test covers all twelve entries (a finite
+    // sum can only overflow for translations near 1e308, which are rejected as well).
+    let sum: f64 = c.pose.r.iter().chain(c.pose.t.iter()).sum();
+    if sum.is_finite() {
         Ok(())
     } else {
         Err(Error::Numerical("a pose came out non-finite"))

@@ -7,7 +7,7 @@ use crate::homography::{self, square, HomographyMethod};
 use crate::ippe;
 use crate::plane::{canonicalize, CanonicalFrame, ModelPoints, DEFAULT_PLANARITY_TOLERANCE};
 use crate::pose::{Candidate, Pose, Solution};
-use crate::reprojection::{check_finite, score, Observations};
+use crate::reprojection::{check_finite, score_pair, Observations};
 use nalgebra::{Vector2, Vector3};
 
 /// Options of [`solve`] and [`solve_normalized`].
@@ -125,7 +125,12 @@ fn finish(
     model: ModelPoints<'_>,
     obs: Observations<'_>,
 ) -> Result<Solution> {
-    let mut c = poses.map(|p| score(&frame.pose_to_user(&p), model, obs));
+    rank(poses.map(|p| frame.pose_to_user(&p)), model, obs)
+}
+
+/// Scores poses of the user's points and sorts them, best first.
+fn rank(poses: [Pose; 2], model: ModelPoints<'_>, obs: Observations<'_>) -> Result<Solution> {
+    let mut c = score_pair(&poses, model, obs);
     for cand in &c {
         check_finite(cand)?;
     }
@@ -193,14 +198,11 @@ fn solve_square_points(
     let h = square::homography(q, side)?;
     let u = square::square_corners(side);
     let poses = ippe::solve_canonical(&u, q, &h, &Vector2::zeros())?;
-    let object = square_object_points(side);
-    // The square's canonical frame is its own frame: no transform back.
-    let frame = CanonicalFrame {
-        origin: Vector3::zeros(),
-        rotation: nalgebra::Matrix3::identity(),
-        spread: side,
-    };
-    finish(&frame, poses, ModelPoints::Spatial(&object), obs)
+    // The square's canonical frame is its own frame: no transform back; its corners are scored
+    // as z = 0 points.
+    let h = 0.5 * side;
+    let object = [[-h, h], [h, h], [h, -h], [-h, -h]];
+    rank(poses, ModelPoints::Planar(&object), obs)
 }
 
 /// [`solve_square`], then both candidates refined on the pixel reprojection error

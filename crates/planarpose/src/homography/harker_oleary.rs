@@ -18,6 +18,10 @@ use super::{check_inputs, finish, four_point_shortcut, refine_null_vector3};
 use crate::error::{Error, Result};
 use nalgebra::{Matrix2, Matrix2x3, Matrix3, SymmetricEigen, Vector2, Vector3};
 
+/// Relative residual `‖D·h‖² / trace(DᵀD)` below which the data count as noise-free (rounding
+/// only, ~1e-30 in practice; pixel noise of 1e-4 px already gives ~1e-12).
+const NOISE_FREE_RESIDUAL: f64 = 1e-20;
+
 /// The Harker–O'Leary homography from `u` to `q` (`H[2,2] = 1`).
 pub fn homography(u: &[Vector2<f64>], q: &[Vector2<f64>]) -> Result<Matrix3<f64>> {
     check_inputs(u, q)?;
@@ -73,6 +77,22 @@ pub fn homography(u: &[Vector2<f64>], q: &[Vector2<f64>]) -> Result<Matrix3<f64>
         dtd += dx * dx.transpose() + dy * dy.transpose();
     }
     let h789 = smallest_eigenvector(&dtd);
+    let abar = sa / n;
+    let assemble = |h789: &Vector3<f64>, cx: Vector2<f64>, cy: Vector2<f64>, rx: f64, ry: f64| {
+        let h12 = -(bx * h789) - cx;
+        let h45 = -(by * h789) - cy;
+        let h3 = -mcx.dot(h789) - (rx - abar.dot(&cx));
+        let h6 = -mcy.dot(h789) - (ry - abar.dot(&cy));
+        let hn = Matrix3::new(h12.x, h12.y, h3, h45.x, h45.y, h6, h789.x, h789.y, h789.z);
+        finish(nb.inverse_matrix() * hn * na.matrix())
+    };
+    // Pass 3 only sharpens the estimate from ε·κ(D)² to ε·κ(D): it matters when the data fit a
+    // homography to rounding. With any noise in the data the residual ‖D·h789‖² is orders of
+    // magnitude above that correction, which is then statistically void: skip the pass.
+    let residual = (dtd * h789).dot(&h789);
+    if residual > NOISE_FREE_RESIDUAL * dtd.trace() {
+        return assemble(&h789, Vector2::zeros(), Vector2::zeros(), 0.0, 0.0);
+    }
 
     // Pass 3: the residual of the rows, for one Newton step at ε·κ(D) instead of ε·κ(D)². The
     // same pass collects Σaᵢdᵢᵀ and Σdᵢ, which vanish in exact arithmetic: they correct the
@@ -92,16 +112,10 @@ pub fn homography(u: &[Vector2<f64>], q: &[Vector2<f64>]) -> Result<Matrix3<f64>
     let h789 = refine_null_vector3(&dtd, &h789, &grad);
 
     // Affine part by least squares given h789, corrected by the residuals r = d·h789.
-    let abar = sa / n;
     let (rx, ry) = (sdx.dot(&h789) / n, sdy.dot(&h789) / n);
     let cx = aat_inv * (ex * h789 - sa * rx);
     let cy = aat_inv * (ey * h789 - sa * ry);
-    let h12 = -(bx * h789) - cx;
-    let h45 = -(by * h789) - cy;
-    let h3 = -mcx.dot(&h789) - (rx - abar.dot(&cx));
-    let h6 = -mcy.dot(&h789) - (ry - abar.dot(&cy));
-    let hn = Matrix3::new(h12.x, h12.y, h3, h45.x, h45.y, h6, h789.x, h789.y, h789.z);
-    finish(nb.inverse_matrix() * hn * na.matrix())
+    assemble(&h789, cx, cy, rx, ry)
 }
 
 /// Unit eigenvector of the smallest eigenvalue of a symmetric 3×3 matrix, polished by one step

@@ -136,10 +136,13 @@ pub(crate) fn finish(mut h: Matrix3<f64>) -> Result<Matrix3<f64>> {
     // columns scale with 1/(model unit) and would make the test depend on the unit.
     let scale = h[(0, 2)].abs().max(h[(1, 2)].abs()).max(h[(2, 2)].abs());
     let h22 = h[(2, 2)];
-    if !(h22.abs() > 1e-14 * scale) || !h.iter().all(|x| x.is_finite()) {
+    if !(h22.abs() > 1e-14 * scale) {
         return Err(Error::DegenerateHomography);
     }
-    h /= h22;
+    h *= 1.0 / h22;
+    // x·(1/x) can miss 1 by an ulp: the contract is H[2,2] = 1 exactly.
+    h[(2, 2)] = 1.0;
+    // One finiteness check after scaling catches non-finite input and overflow alike.
     if h.iter().all(|x| x.is_finite()) {
         Ok(h)
     } else {

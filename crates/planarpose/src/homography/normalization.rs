@@ -14,16 +14,8 @@ impl Normalization {
     /// Two passes (centroid, then centred spread) so that a far-off, tightly clustered set keeps
     /// its digits. Fails when every point coincides (relative to the centroid's magnitude).
     pub fn of(p: &[Vector2<f64>]) -> Result<Self> {
+        let (c, ss) = centred_moments(p);
         let n = p.len() as f64;
-        let mut c = Vector2::zeros();
-        for x in p {
-            c += x;
-        }
-        c /= n;
-        let mut ss = 0.0;
-        for x in p {
-            ss += (x - c).norm_squared();
-        }
         let rms = (ss / n).sqrt();
         // Relative to the centroid only: model points in any unit (a 1e-20 wide target is fine).
         if !(rms > 1e-14 * c.norm()) || !(rms > 0.0) || !rms.is_finite() {
@@ -71,4 +63,21 @@ impl Normalization {
             1.0,
         )
     }
+}
+
+/// Mean and centred sum of squares `Σ‖pᵢ − p̄‖²` in one pass, accumulated about the first point:
+/// with the shift inside the set the subtraction `Σ‖pᵢ − p₀‖² − ‖Σ(pᵢ − p₀)‖²/n` loses at most
+/// a factor n of precision, however far the set lies from the origin.
+pub fn centred_moments(p: &[Vector2<f64>]) -> (Vector2<f64>, f64) {
+    let n = p.len() as f64;
+    let p0 = p.first().copied().unwrap_or_else(Vector2::zeros);
+    let (mut sx, mut sy, mut ss) = (0.0, 0.0, 0.0);
+    for x in p {
+        let (dx, dy) = (x.x - p0.x, x.y - p0.y);
+        sx += dx;
+        sy += dy;
+        ss += dx * dx + dy * dy;
+    }
+    let centred = (ss - (sx * sx + sy * sy) / n).max(0.0);
+    (Vector2::new(p0.x + sx / n, p0.y + sy / n), centred)
 }
