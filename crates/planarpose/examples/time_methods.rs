@@ -46,7 +46,8 @@ fn main() {
     let quick = std::env::args().any(|a| a == "--quick");
     let configs = if quick { 5 } else { 21 };
     let min_seconds = if quick { 2e-3 } else { 1e-2 };
-    let grid = [4usize, 6, 10, 60, 160, 340, 500, 700];
+    // The paper's Table 12 grid, plus n = 100 for the README's solver table.
+    let grid = [4usize, 6, 10, 60, 100, 160, 340, 500, 700];
     for &method in Method::ALL {
         let info = method.info();
         for &n in &grid {
