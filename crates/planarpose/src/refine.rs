@@ -331,16 +331,8 @@ pub fn refine_pose(
             }
             Some((camera, points))
         }
-        Observations::Normalized(points) => {
-            for (i, p) in points.iter().enumerate() {
-                if !(p[0].is_finite() && p[1].is_finite()) {
-                    return Err(Error::NonFinite {
-                        what: "image_points",
-                        index: i,
-                    });
-                }
-                q.push(Vector2::new(p[0], p[1]));
-            }
+        Observations::Normalized(_) => {
+            obs.normalized_points(&mut q)?;
             None
         }
     };

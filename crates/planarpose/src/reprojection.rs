@@ -31,6 +31,28 @@ impl Observations<'_> {
         self.len() == 0
     }
 
+    /// The undistorted normalised image points, written into `out` (cleared first): pixels go
+    /// through the camera, normalised points are checked to be finite.
+    pub fn normalized_points(&self, out: &mut Vec<Vector2<f64>>) -> Result<()> {
+        match self {
+            Observations::Pixels { camera, points } => camera.normalize_all(points, out),
+            Observations::Normalized(points) => {
+                out.clear();
+                out.reserve(points.len());
+                for (i, p) in points.iter().enumerate() {
+                    if !(p[0].is_finite() && p[1].is_finite()) {
+                        return Err(Error::NonFinite {
+                            what: "image_points",
+                            index: i,
+                        });
+                    }
+                    out.push(Vector2::new(p[0], p[1]));
+                }
+                Ok(())
+            }
+        }
+    }
+
     /// Squared distance between observation `i` and the projection of camera-frame point `x`.
     #[inline]
     pub fn squared_error(&self, i: usize, x: &Vector3<f64>) -> f64 {

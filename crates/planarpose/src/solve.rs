@@ -82,16 +82,8 @@ pub fn solve_normalized(
     opts: &SolveOptions,
 ) -> Result<Solution> {
     check_counts(model.len(), image.len(), 4)?;
-    let mut q = Vec::with_capacity(image.len());
-    for (i, p) in image.iter().enumerate() {
-        if !(p[0].is_finite() && p[1].is_finite()) {
-            return Err(Error::NonFinite {
-                what: "image_points",
-                index: i,
-            });
-        }
-        q.push(Vector2::new(p[0], p[1]));
-    }
+    let mut q = Vec::new();
+    Observations::Normalized(image).normalized_points(&mut q)?;
     solve_points(model, &q, Observations::Normalized(image), opts)
 }
 

@@ -197,21 +197,8 @@ pub fn estimate(
 ) -> Result<Vec<Candidate>> {
     let info = method.info();
     crate::solve::check_counts(model.len(), obs.len(), info.min_points)?;
-    let mut q = Vec::with_capacity(obs.len());
-    match obs {
-        Observations::Pixels { camera, points } => camera.normalize_all(points, &mut q)?,
-        Observations::Normalized(points) => {
-            for (i, p) in points.iter().enumerate() {
-                if !(p[0].is_finite() && p[1].is_finite()) {
-                    return Err(Error::NonFinite {
-                        what: "image_points",
-                        index: i,
-                    });
-                }
-                q.push(Vector2::new(p[0], p[1]));
-            }
-        }
-    }
+    let mut q = Vec::new();
+    obs.normalized_points(&mut q)?;
     let mut u = Vec::new();
     let frame = canonicalize(model, opts.planarity_tolerance, &mut u)?;
     let mut canonical_opts = *opts;
