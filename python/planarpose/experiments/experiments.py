@@ -57,10 +57,15 @@ RPP_SP = _spec("RPP-SP", "rpp_sp")
 EPNP = _spec("EPnP", "epnp")
 RPNP = _spec("RPnP", "rpnp")
 HDZH_DLT = _spec("HDZh+DLT", "hd_zhang", homography="dlt")
-GEOMREF = _spec("GEOMREF", "geomref")
+#: The paper's GEOMREF, computed in the harness (refine.py): the lowest-cost candidate of the
+#: compared non-iterative methods, refined on the ML cost (sigma_M = 0) or the symmetric transfer
+#: error (sigma_M > 0). Method names starting with "harness:" are not planarpose methods.
+GEOMREF = _spec("GEOMREF", "harness:geomref")
+#: planarpose's own geomref (pools IPPE, HDZh, HDSt only; always the reprojection error).
+GEOMREF_LIB = _spec("GEOMREF (planarpose)", "geomref")
 #: Non-iterative methods of section 4.5 (GEOMREF is the iterative gold standard).
 PNP_NONITER = (IPPE_HO, RPP_SP, EPNP, RPNP, HDZH_DLT)
-PNP_METHODS = PNP_NONITER + (GEOMREF,)
+PNP_METHODS = PNP_NONITER + (GEOMREF, GEOMREF_LIB)
 
 #: Section 4.6: P3P on virtual correspondences predicted by the HO homography.
 P3P_METHODS = (

@@ -56,6 +56,9 @@ def probe(specs) -> dict:
     for spec in specs:
         if spec.label in out:
             continue
+        if spec.method.startswith("harness:"):
+            out[spec.label] = None
+            continue
         if spec.method not in avail:
             out[spec.label] = f"method {spec.method} not available in this build"
             continue
@@ -97,9 +100,12 @@ def score(candidates, r_true, t_true, mode: int):
     return min(errs, key=lambda e: (e[0], e[1]))
 
 
-def evaluate_samples(specs, samples, f, mode, seeds):
+def evaluate_samples(specs, samples, f, mode, seeds, sigma_m=0.0):
     """Error arrays (len(specs), count) of rotation and translation, NaN where a method failed,
-    and per-method failure messages (first few)."""
+    and per-method failure messages (first few). The harness GEOMREF (refine.py) starts from the
+    candidates of the planarpose methods among PNP_NONITER in `specs`."""
+    from .experiments import PNP_NONITER
+    from .refine import geomref
     from .simulation import camera_matrix
 
     k = camera_matrix(f)
@@ -107,15 +113,28 @@ def evaluate_samples(specs, samples, f, mode, seeds):
     rot = np.full((len(specs), count), np.nan)
     tra = np.full((len(specs), count), np.nan)
     msgs = [[] for _ in specs]
+    pool_labels = {s.label for s in PNP_NONITER}
     for j in range(count):
         model = np.ascontiguousarray(samples.model[j])
         image = np.ascontiguousarray(samples.image[j])
+        got = {}
         for i, spec in enumerate(specs):
+            if spec.method.startswith("harness:"):
+                continue
             try:
                 cands = run_one(spec, model, image, k, seeds[j])
             except MethodFailed as e:
                 if len(msgs[i]) < 3:
                     msgs[i].append(str(e)[:200])
                 continue
+            got[spec.label] = cands
             rot[i, j], tra[i, j] = score(cands, samples.r[j], samples.t[j], mode)
+        for i, spec in enumerate(specs):
+            if spec.method == "harness:geomref":
+                pool = [c for lab, cs in got.items() if lab in pool_labels for c in cs]
+                cands = geomref(pool, got.get("IPPE+HO", []), model, image, k, sigma_m, mode)
+                if cands:
+                    rot[i, j], tra[i, j] = score(cands, samples.r[j], samples.t[j], mode)
+                elif len(msgs[i]) < 3:
+                    msgs[i].append("no compared method returned a candidate")
     return rot, tra, msgs

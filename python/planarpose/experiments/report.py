@@ -22,7 +22,7 @@ P3P_LABELS = ("P3P-Random", "P3P-Regular", "RPnP-Virtual")
 COLORS = {
     "IPPE+HO": "#d62728", "IPPE+DLT": "#ff7f0e", "IPPE+TAUB": "#bcbd22", "IPPE+MLGN": "#e377c2",
     "IPPE+STGN": "#8c564b", "HDZh+DLT": "#1f77b4", "HDSt+DLT": "#17becf", "RPP-SP": "#2ca02c",
-    "EPnP": "#9467bd", "RPnP": "#7f7f7f", "GEOMREF": "#000000", "P3P-Random": "#1f77b4",
+    "EPnP": "#9467bd", "RPnP": "#7f7f7f", "GEOMREF": "#000000", "GEOMREF (planarpose)": "#8c564b", "P3P-Random": "#1f77b4",
     "P3P-Regular": "#2ca02c", "RPnP-Virtual": "#9467bd",
 }
 
@@ -152,7 +152,7 @@ def plot_rows(rows, path, title):
                 ys = [pv["stats"][lab][metric][stat] for pv in res["per_value"]]
                 ys = [y if y is not None and math.isfinite(y) else float("nan") for y in ys]
                 ax.plot(xs, ys, marker="o", ms=3.5, lw=2.2 if lab == ref else 1.3, label=lab,
-                        color=COLORS.get(lab), ls="--" if lab == "GEOMREF" else "-")
+                        color=COLORS.get(lab), ls="--" if lab.startswith("GEOMREF") else "-")
                 finite = [y for y in ys if math.isfinite(y)]
                 if finite:
                     top = max(top, max(finite))
@@ -346,13 +346,16 @@ NOTES = [
     "As in the paper, P3P-Random's statistics use only the trials where it returned a solution.",
     "**E1-E5** run both MLGN and STGN for every value (the paper uses STGN in place of MLGN when σ_M > 0); Tables 3-7 "
     "below pool each method's errors over all values of the swept variable.",
-    "**GEOMREF** is planarpose's `geomref` method with its defaults. Per its documentation it pools the candidates of "
-    "IPPE (HO homography), HDZh and HDSt (DLT), refines the lowest-residual one by Levenberg-Marquardt on the "
-    "reprojection error (the ML cost for image noise), also refines the other IPPE branch and returns both (Mode 2 "
-    "takes the closer). Two differences from the paper's GEOMREF: the paper initialises from the lowest-residual "
-    "solution of *all* compared methods (also RPP-SP, EPnP, RPnP), and uses the symmetric transfer error instead of "
-    "the ML cost when σ_M > 0 (E9-E11, E15-E17, E21-E23, E27-E29). So GEOMREF here is the ML refinement, not a "
-    "symmetric-transfer refinement, in the model-noise experiments.",
+    "**GEOMREF** (the gold standard) is computed as section 4.5 defines it, in the harness (refine.py): of every "
+    "candidate returned by the compared non-iterative methods of the trial (IPPE+HO, RPP-SP, EPnP, RPnP, HDZh+DLT) "
+    "the one with the lowest cost starts a Levenberg-Marquardt refinement of that cost: the ML reprojection error "
+    "when σ_M = 0, the symmetric transfer error (reprojection error plus the error of the image points "
+    "back-projected onto the model plane) when σ_M > 0. In Mode 2 the other IPPE+HO branch is refined too and the "
+    "closer of the two is scored. planarpose's own `geomref` is shown beside it as **GEOMREF (planarpose)**: it "
+    "pools only IPPE (HO), HDZh and HDSt (DLT) candidates and always refines the reprojection error, so it can start "
+    "in a worse basin than the paper's GEOMREF (notably at n = 4 with random points, where RPnP and RPP-SP are far "
+    "better starts than IPPE). The claims use GEOMREF; on σ_M = 0 data the two agree wherever they start from the "
+    "same candidate.",
     "**Statistics**: mean, median and sample standard deviation (ddof = 1) of the rotation error (degrees, angle of "
     "R̂ᵀR) and of the relative translation error (%, 100 |t̂ - t| / |t|), per method and swept value.",
     "**Seeding**: every chunk of at most 250 trials draws its samples from SeedSequence([seed, experiment number, "
@@ -392,7 +395,7 @@ def _table_pooled_phd(doc, res):
 def _table_per_value(doc, res, metric, labels):
     header = [res["sweep"]] + labels
     rows = []
-    nonit = [m for m in labels if m != "GEOMREF"]
+    nonit = [m for m in labels if not m.startswith("GEOMREF")]
     for pv in res["per_value"]:
         means = {m: pv["stats"][m][metric]["mean"] for m in nonit}
         fin = {m: v for m, v in means.items() if v is not None and math.isfinite(v)}

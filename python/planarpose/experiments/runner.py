@@ -30,7 +30,7 @@ from .simulation import generate
 CHUNK = 250
 _HERE = Path(__file__).resolve().parent
 #: Modules whose source decides the numbers (report/plot code does not invalidate the cache).
-_NUMERIC_MODULES = ("experiments.py", "simulation.py", "metrics.py", "methods.py", "runner.py")
+_NUMERIC_MODULES = ("experiments.py", "simulation.py", "metrics.py", "methods.py", "runner.py", "refine.py")
 
 
 def _hash(obj) -> str:
@@ -85,7 +85,7 @@ def run_chunk(task):
     samples = generate(rng, count, f=p["f"], w=p["w"], n=p["n"], sigma_i=p["sigma_i"],
                        sigma_m=p["sigma_m"], corners=exp.corners, mode=exp.mode)
     seeds = np.random.default_rng(method_ss).integers(0, 2**63 - 1, size=count)
-    rot, tra, msgs = mth.evaluate_samples(specs, samples, p["f"], exp.mode, seeds)
+    rot, tra, msgs = mth.evaluate_samples(specs, samples, p["f"], exp.mode, seeds, p["sigma_m"])
     sampling = np.array([samples.drawn, samples.rejected_geometry, samples.rejected_ambiguous, samples.accepted])
     return name, vi, ci, rot, tra, sampling, msgs
 

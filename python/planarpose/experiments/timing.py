@@ -16,7 +16,7 @@ import time
 
 import numpy as np
 
-from .experiments import IPPE_HO, EPNP, GEOMREF, HDZH_DLT, RPNP, RPP_SP, P3P_METHODS, _spec
+from .experiments import IPPE_HO, EPNP, GEOMREF_LIB, HDZH_DLT, RPNP, RPP_SP, P3P_METHODS, _spec
 from .simulation import camera_matrix, generate
 
 GRID = (4, 6, 10, 60, 160, 340, 500, 700)
@@ -25,7 +25,7 @@ TABLE12 = ("IPPE+HO", "HDZh+DLT", "RPP-SP", "EPnP", "RPnP")
 PLANARPOSE_SPECS = (IPPE_HO, HDZH_DLT, RPP_SP, EPNP, RPNP,
                     _spec("HDSt+DLT", "hd_sturm", homography="dlt"),
                     _spec("IPPE+DLT", "ippe", homography="dlt"),
-                    GEOMREF) + P3P_METHODS + (
+                    GEOMREF_LIB) + P3P_METHODS + (
                     _spec("IPPE-paraperspective", "ippe_paraperspective"),
                     _spec("IPPE-weak-perspective", "ippe_weak_perspective"),
                     _spec("IPPE-optimal-u0", "ippe_optimal_u0"))
