@@ -98,6 +98,17 @@ fn bench_ippe_vj(c: &mut Criterion) {
 }
 
 fn scenes(name: &str, n: usize, cam: &Camera) -> Vec<(Vec<[f64; 2]>, Vec<[f64; 2]>)> {
+    scenes_with_noise(name, n, cam, 0.0)
+}
+
+/// Scenes with Gaussian pixel noise of `sigma` px (0: exact projections, which make HO run its
+/// noise-free polishing pass — its worst case).
+fn scenes_with_noise(
+    name: &str,
+    n: usize,
+    cam: &Camera,
+    sigma: f64,
+) -> Vec<(Vec<[f64; 2]>, Vec<[f64; 2]>)> {
     let mut rng = SplitMix64::from_name(name);
     (0..SCENES.min(16))
         .map(|_| {
@@ -107,7 +118,10 @@ fn scenes(name: &str, n: usize, cam: &Camera) -> Vec<(Vec<[f64; 2]>, Vec<[f64; 2
                 .collect();
             let px = m
                 .iter()
-                .map(|q| project(&p, cam, &[q[0], q[1], 0.0]))
+                .map(|q| {
+                    let x = project(&p, cam, &[q[0], q[1], 0.0]);
+                    [x[0] + sigma * rng.normal(), x[1] + sigma * rng.normal()]
+                })
                 .collect();
             (m, px)
         })
@@ -115,16 +129,25 @@ fn scenes(name: &str, n: usize, cam: &Camera) -> Vec<(Vec<[f64; 2]>, Vec<[f64; 2
 }
 
 fn bench_points(c: &mut Criterion) {
-    for (distorted, sizes) in [(false, &[4usize, 10, 50, 500, 1000][..]), (true, &[10][..])] {
+    for (distorted, sigma, sizes) in [
+        (false, 0.0, &[4usize, 10, 50, 500, 1000][..]),
+        (false, 0.5, &[10, 500][..]),
+        (true, 0.0, &[10][..]),
+    ] {
         let cam = camera(distorted);
-        let group_name = if distorted {
-            "points_distorted"
-        } else {
-            "points"
+        let group_name = match (distorted, sigma > 0.0) {
+            (true, _) => "points_distorted",
+            (false, true) => "points_noisy_0.5px",
+            (false, false) => "points",
         };
         let mut g = c.benchmark_group(group_name);
         for &n in sizes {
-            let data = scenes(&format!("bench_points_{n}_{distorted}"), n, &cam);
+            let data = scenes_with_noise(
+                &format!("bench_points_{n}_{distorted}_{sigma}"),
+                n,
+                &cam,
+                sigma,
+            );
             for (h, tag) in [
                 (HomographyMethod::HarkerOLeary, "ho"),
                 (HomographyMethod::Dlt, "dlt"),
