@@ -171,3 +171,44 @@ def test_ippe_ho_beats_hdzh_dlt_on_e1_at_sigma_3():
     se = np.std(diff, ddof=1) / math.sqrt(len(diff))
     assert rot[0].mean() < rot[1].mean()
     assert diff.mean() > 3 * se
+
+
+def test_harness_geomref_reaches_planarpose_geomref_minimum():
+    """The paper's GEOMREF (refine.py) given planarpose geomref's own pool (IPPE+HO, HDZh+DLT,
+    HDSt+DLT) and the ML cost must land on the same minimum as planarpose's refinement."""
+    import planarpose
+    from planarpose.experiments.metrics import rotation_error_deg
+    from planarpose.experiments.refine import geomref
+    from planarpose.experiments.simulation import camera_matrix
+
+    probed = mth.probe([IPPE_HO, HDZH_DLT])
+    if any(probed.values()) or "geomref" not in mth.available_methods():
+        pytest.skip("ippe / hd_zhang / geomref not available in this build")
+    k = camera_matrix(800.0)
+    s = generate(np.random.default_rng(31), 60, f=800.0, w=300.0, n=12, sigma_i=2.0, sigma_m=0.0, corners=False, mode=1)
+    gaps = []
+    for j in range(len(s)):
+        m, x = s.model[j], s.image[j]
+        ippe = planarpose.estimate("ippe", m, x, camera_matrix=k, homography="ho")
+        pool = ippe + planarpose.estimate("hd_zhang", m, x, camera_matrix=k, homography="dlt") \
+            + planarpose.estimate("hd_sturm", m, x, camera_matrix=k, homography="dlt")
+        ours = geomref(pool, ippe, m, x, k, 0.0, 1)[0]
+        lib = planarpose.estimate("geomref", m, x, camera_matrix=k, homography="ho")[0]
+        gaps.append(rotation_error_deg(ours.R, lib.R))
+        assert ours.rms <= lib.rms * (1 + 1e-6) + 1e-9
+    assert max(gaps) < 1e-4
+
+
+def test_harness_geomref_is_exact_and_symmetric_cost_vanishes_on_clean_data():
+    from planarpose.experiments.refine import cost, refine
+    from planarpose.experiments.simulation import camera_matrix, rodrigues
+
+    k = camera_matrix(800.0)
+    s = generate(np.random.default_rng(32), 20, f=800.0, w=100.0, n=6, sigma_i=0.0, sigma_m=0.0, corners=True, mode=2)
+    kick = rodrigues(np.tile([0.0, 0.6, 0.8], (20, 1)), np.full(20, np.radians(3.0)))
+    for j in range(len(s)):
+        for sym in (False, True):
+            assert cost(s.r[j][None], s.t[j][None], s.model[j], s.image[j], k, sym)[0] < 1e-16
+            r, t, c = refine(kick[j] @ s.r[j], s.t[j] * 1.02, s.model[j], s.image[j], k, sym)
+            assert np.degrees(np.arccos(np.clip((np.trace(r.T @ s.r[j]) - 1) / 2, -1, 1))) < 1e-5
+            assert np.linalg.norm(t - s.t[j]) < 1e-6 * np.linalg.norm(s.t[j])

@@ -122,6 +122,7 @@ def run(args) -> int:
             computed += 1
     timing_seconds = time.perf_counter() - t1
     claims = claims_mod.evaluate(results, timing)
+    cross = cross_check_opencv(args.seed)
     trials_text = f"{trials} trials per swept value" + ("" if trials == DEFAULT_TRIALS else f" (the paper uses {DEFAULT_TRIALS})")
     note = args.note or ""
     if trials < DEFAULT_TRIALS and not args.note:
@@ -138,6 +139,7 @@ def run(args) -> int:
         "simulation_seconds": sim_seconds, "timing_seconds": timing_seconds, "computed_chunks": computed,
         "unavailable": unavailable,
         "from_cache": {n: bool(r.get("from_cache")) for n, r in results.items()},
+        "cross_checks": cross,
     }
     write_all(out, run_info, results, timing, claims)
     counts = {}
@@ -146,6 +148,42 @@ def run(args) -> int:
     print(f"wrote {out / 'report.md'} ({sim_seconds:.0f} s simulation, {timing_seconds:.0f} s timing); claims: "
           + ", ".join(f"{v} {k}" for k, v in counts.items()), file=sys.stderr)
     return 0
+
+
+def cross_check_opencv(seed: int, trials: int = 200) -> dict:
+    """planarpose's IPPE+HO against OpenCV's SOLVEPNP_IPPE on the same E7-like samples (n = 20,
+    w = 300, sigma_I = 3, Mode 1): the largest angle between their best rotations, and both mean
+    rotation errors. A check that the IPPE being compared is the published algorithm."""
+    try:
+        import cv2
+        import numpy as np
+
+        from .methods import MethodFailed, run_one
+        from .experiments import IPPE_HO
+        from .metrics import rotation_error_deg
+        from .simulation import camera_matrix, generate
+    except ImportError as e:
+        return {"skipped": str(e)}
+    k = camera_matrix(800.0)
+    s = generate(np.random.default_rng(np.random.SeedSequence([seed, 99])), trials, f=800.0, w=300.0, n=20,
+                 sigma_i=3.0, sigma_m=0.0, corners=False, mode=1)
+    diffs, e_pp, e_cv = [], [], []
+    for j in range(trials):
+        try:
+            c = run_one(IPPE_HO, s.model[j], s.image[j], k, 0)[0]
+        except MethodFailed:
+            continue
+        obj = np.column_stack([s.model[j], np.zeros(20)])
+        _, rv, _, err = cv2.solvePnPGeneric(obj, s.image[j], k, None, flags=cv2.SOLVEPNP_IPPE)
+        r_cv = cv2.Rodrigues(rv[int(np.argmin(np.ravel(err)))])[0]
+        diffs.append(rotation_error_deg(c.R, r_cv))
+        e_pp.append(rotation_error_deg(c.R, s.r[j]))
+        e_cv.append(rotation_error_deg(r_cv, s.r[j]))
+    return {"what": "IPPE+HO vs OpenCV SOLVEPNP_IPPE, n = 20, w = 300, sigma_I = 3, Mode 1", "trials": len(diffs),
+            "max_angle_between_deg": float(max(diffs)) if diffs else None,
+            "median_angle_between_deg": float(np.median(diffs)) if diffs else None,
+            "mean_rot_error_planarpose_deg": float(np.mean(e_pp)) if e_pp else None,
+            "mean_rot_error_opencv_deg": float(np.mean(e_cv)) if e_cv else None}
 
 
 def main(argv=None) -> int:
