@@ -3,8 +3,9 @@
 Thresholds are fixed here, once, before looking at any result, and stated in the report:
 "close to" means within CLOSE (10 %), "as well as or better" means at most AS_GOOD (5 %) worse,
 "significantly worse" means at least SIGNIF times (1.5x) the error, "by far" at least BY_FAR
-times (3x). All comparisons are of point estimates (means or medians over the trials of one
-swept value, or pooled over the sweep where stated); no significance test is applied.
+times (3x). Statuses are decided on point estimates (means or medians over the trials of one swept
+value, or pooled over the sweep where stated); paired z-scores of mean differences are reported
+beside them so that a violation within sampling noise can be told from a real one.
 """
 
 from __future__ import annotations
@@ -122,8 +123,8 @@ def _every_claim(ctx, cid, section, statement, test, exps, a, others, metric="ro
     checked, fails = _compare_every(ctx, exps, a, others, metric, stat, cond, factor)
     ev = f"{checked - len(fails)} of {checked} comparisons hold"
     if stat == "mean":
-        ev += (f" ({ctx.sig_holds} of the holding ones by more than 2 paired standard errors; "
-               f"{ctx.noise_fails} of the {len(fails)} violations within 2 standard errors)")
+        ev += f" ({ctx.sig_holds} of the holding ones by more than 2 paired standard errors"
+        ev += f"; {ctx.noise_fails} of the {len(fails)} violations within 2 standard errors)" if fails else ")"
     return _claim(cid, section, statement, test, _status_all(checked, fails), ev, fails)
 
 
@@ -515,16 +516,20 @@ def timing_claims(timing):
         out.append(_claim("T4", sec, stmt, test, _status_all(len(grid), fails), "; ".join(ev), fails))
     stmt = ("At n = 500 IPPE is only about 1.5x slower than at n = 6, EPnP and RPnP about 4.3x and 9.6x: IPPE's "
             "slope is considerably lower.")
-    test = ("The growth ratio time(n = 500) / time(n = 6) of IPPE+HO is lower than those of EPnP and RPnP "
-            "(the magnitudes are reported beside the paper's).")
+    test = ("Direction: the growth ratio time(n = 500) / time(n = 6) of IPPE+HO is lower than those of EPnP and "
+            "RPnP; magnitude: IPPE+HO's growth is within a factor 2 of the paper's 1.56x. Confirmed if both hold, "
+            "partly if only the direction holds, not confirmed otherwise (as T3).")
     why = need("IPPE+HO", "EPnP", "RPnP")
     if why:
         out.append(_claim("T5", sec, stmt, test, NOT_TESTED, why))
     else:
         g = {m: med[m]["500"] / med[m]["6"] for m in ("IPPE+HO", "EPnP", "RPnP")}
         ok = g["IPPE+HO"] < g["EPnP"] and g["IPPE+HO"] < g["RPnP"]
-        out.append(_claim("T5", sec, stmt, test, CONFIRMED if ok else NOT_CONFIRMED,
+        mag = 0.5 <= g["IPPE+HO"] / 1.56 <= 2.0
+        fails = ([] if ok else ["IPPE+HO's growth is not the lowest"]) + (
+            [] if mag else [f"IPPE+HO's growth {g['IPPE+HO']:.2f}x is not within a factor 2 of 1.56x"])
+        out.append(_claim("T5", sec, stmt, test, CONFIRMED if ok and mag else (PARTLY if ok else NOT_CONFIRMED),
                           f"measured growth: IPPE+HO {g['IPPE+HO']:.2f}x (paper 1.56x), EPnP {g['EPnP']:.2f}x "
-                          f"(paper 4.26x), RPnP {g['RPnP']:.2f}x (paper 9.54x)", [] if ok else ["IPPE+HO not lowest"]))
+                          f"(paper 4.26x), RPnP {g['RPnP']:.2f}x (paper 9.54x)", fails))
     del miss
     return out

@@ -441,8 +441,11 @@ def build_report(run_info, results, timing, claims, figures):
     d.h(2, "Claims", "claims")
     d.p("Each claim of sections 4 and 5.3.1, the test applied to this run's numbers, and its status. Thresholds "
         "(fixed before the run): \"close to\" = within 10 %, \"as well as or better\" = at most 5 % worse, "
-        "\"significantly worse\" = at least 1.5x, \"by far\" = at least 3x. Comparisons are of point estimates "
-        "(no significance test); with few trials (e.g. --quick) the statuses are noisy.")
+        "\"significantly worse\" = at least 1.5x, \"by far\" = at least 3x. **confirmed**: every comparison of the "
+        "test holds; **not confirmed**: none does (or the single test fails); **partly confirmed**: some do. The "
+        "status is decided on point estimates (means or medians); beside mean comparisons the paired z-score "
+        "(mean difference of the two methods on the same trials over its standard error) tells a violation within "
+        "sampling noise (|z| < 2) from a real one. With few trials (e.g. --quick) the statuses are noisy.")
     counts = {}
     for c in claims:
         counts[c["status"]] = counts.get(c["status"], 0) + 1
