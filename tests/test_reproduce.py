@@ -89,6 +89,21 @@ def test_second_run_recomputes_nothing(run_dir):
     assert _stats(doc) == before
 
 
+def test_an_interrupted_experiment_resumes_from_its_chunks(tmp_path):
+    """Without an experiment's final cache entry (as after an interruption) the finished chunks
+    are read back, nothing is recomputed and the statistics are unchanged."""
+    args = ["--out", str(tmp_path), "--jobs", "1", "--only", "E12", "--no-timing", *TINY]
+    assert cli.main(args) == 0
+    first = _load(tmp_path)
+    assert first["run"]["computed_chunks"] == len(EXPERIMENTS["E12"].values)
+    before = _stats(first)["E12"]
+    (tmp_path / "cache" / "E12.json").unlink()
+    assert cli.main(args) == 0
+    doc = _load(tmp_path)
+    assert doc["run"]["computed_chunks"] == 0 and not doc["run"]["from_cache"]["E12"]
+    assert _stats(doc)["E12"] == before
+
+
 def test_same_seed_same_statistics_whatever_the_number_of_workers(run_dir, tmp_path):
     only = ["E1", "E12", "E24"]
     assert cli.main(["--out", str(tmp_path), "--jobs", "1", "--only", *only, "--no-timing", *TINY]) == 0
