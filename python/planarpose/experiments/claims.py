@@ -441,7 +441,8 @@ def timing_ratios(timing):
     for o in ("EPnP", "RPnP", "RPP-SP", "HDZh+DLT"):
         if o in med and "4" in med[o] and "4" in ippe:
             out["speedup_at_4"][o] = med[o]["4"] / ippe["4"]
-    for lab, d in med.items():
+    for lab in timing.get("methods", list(med)):
+        d = med.get(lab, {})
         if "500" in d and "6" in d:
             out["growth_500_over_6"][lab] = d["500"] / d["6"]
     return out
