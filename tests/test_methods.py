@@ -166,3 +166,21 @@ def test_sampling_methods_are_deterministic_from_their_seed(rng):
     a = planarpose.estimate("p3p_random", obj, img, K, seed=7)
     b = planarpose.estimate("p3p_random", obj, img, K, seed=7)
     assert len(a) == len(b) and all(np.array_equal(x.R, y.R) for x, y in zip(a, b))
+
+
+def test_virtual_point_strategies_fail_with_an_honest_reason(rng):
+    """With 4 noisy points the fitted homography's horizon can cross the model's bounding box;
+    the virtual-correspondence strategies then have no valid problem (the paper's §4.6 point),
+    while IPPE, which needs only the centroid, still solves. The error must say so."""
+    failures = 0
+    for _ in range(600):
+        obj, R, t = scene(rng, 4)
+        img = project_px(obj, R, t) + rng.normal(0, 0.5, (4, 2))
+        planarpose.estimate("ippe", obj, img, K)
+        for m in ("p3p_regular", "p3p_random", "rpnp_virtual"):
+            try:
+                planarpose.estimate(m, obj, img, K)
+            except PlanarPoseError as e:
+                failures += 1
+                assert "beyond the horizon" in str(e) or "no real solution" in str(e), str(e)
+    assert failures > 0

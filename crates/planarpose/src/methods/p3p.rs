@@ -255,12 +255,20 @@ pub(crate) fn bounding_box(u: &[Vector2<f64>]) -> (Vector2<f64>, Vector2<f64>) {
     (lo, hi)
 }
 
+/// A virtual point the homography sends beyond its horizon (w ≤ 0) has no image: with few or
+/// noisy points the fitted homography's horizon can cross the model's bounding box, and a
+/// virtual-correspondence strategy then has no valid problem (§4.6's weakness, not bad input).
+pub(crate) const BEYOND_HORIZON: Error = Error::Numerical(
+    "a virtual correspondence lies beyond the horizon of the fitted homography (w <= 0), so this \
+     virtual-point strategy has no valid problem here; IPPE, which needs only the centroid, does",
+);
+
 /// P3P on three virtual correspondences `u'ᵢ ↔ π(H·[u'ᵢ, 1])`: poses of the canonical points.
 pub(crate) fn p3p_virtual(h: &Matrix3<f64>, virt: &[Vector2<f64>; 3]) -> Result<ArrayVec<Pose, 4>> {
     let mut model = [Vector3::zeros(); 3];
     let mut rays = [Vector3::zeros(); 3];
     for i in 0..3 {
-        let q = virtual_image_point(h, &virt[i]).ok_or(Error::DegenerateHomography)?;
+        let q = virtual_image_point(h, &virt[i]).ok_or(BEYOND_HORIZON)?;
         model[i] = Vector3::new(virt[i].x, virt[i].y, 0.0);
         rays[i] = Vector3::new(q.x, q.y, 1.0);
     }

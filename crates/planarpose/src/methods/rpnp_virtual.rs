@@ -5,10 +5,10 @@
 //! Contract: n ≥ 4 canonical points → up to 4 poses; `opts.homography` picks the estimator.
 //! Deterministic. Exact on noise-free data.
 
-use super::p3p::virtual_image_point;
+use super::p3p::{virtual_image_point, BEYOND_HORIZON};
 use super::support::check_problem;
 use super::{rpnp, MethodInfo, MethodOptions, Poses, Problem};
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::homography;
 
 pub const INFO: MethodInfo = MethodInfo {
@@ -24,7 +24,7 @@ pub fn solve(p: &Problem<'_>, opts: &MethodOptions) -> Result<Poses> {
     let h = homography::estimate(opts.homography, p.u, p.q)?;
     let q =
         p.u.iter()
-            .map(|u| virtual_image_point(&h, u).ok_or(Error::DegenerateHomography))
+            .map(|u| virtual_image_point(&h, u).ok_or(BEYOND_HORIZON))
             .collect::<Result<Vec<_>>>()?;
     rpnp::solve(&Problem { u: p.u, q: &q }, opts)
 }
