@@ -443,9 +443,13 @@ where
 {
     let mut data = vec![0.0f64; m * 2 * PACK];
     let mut ok = vec![false; m];
-    let mut errors: Vec<Option<Error>> = Vec::new();
+    // Boxed: a pointer-sized slot per item (None is null) instead of a whole Error.
+    let mut errors: Vec<Option<Box<Error>>> = Vec::new();
     errors.resize_with(m, || None);
-    let one = |(i, ((chunk, ok), e)): (usize, ((&mut [f64], &mut bool), &mut Option<Error>))| {
+    let one = |(i, ((chunk, ok), e)): (
+        usize,
+        ((&mut [f64], &mut bool), &mut Option<Box<Error>>),
+    )| {
         match f(i) {
             Ok(s) => {
                 pack_slice(&mut chunk[..PACK], &s.candidates[0]);
@@ -456,7 +460,7 @@ where
                 chunk.fill(f64::NAN);
                 chunk[PACK - 1] = 0.0;
                 chunk[2 * PACK - 1] = 0.0;
-                *e = Some(x);
+                *e = Some(Box::new(x));
             }
         }
     };
