@@ -49,20 +49,28 @@ pub fn ippe(v: &Vector2<f64>, j: &Matrix2<f64>) -> Result<IppeRotations> {
     }
     // Divisions are ~15 cycles of latency each: one reciprocal per scale, then multiplications.
     let j = &(j * (1.0 / jscale));
-    let inv_s = 1.0 / (1.0 + v.norm_squared()).sqrt();
-    let rv = rotation_z_to(&Vector3::new(v.x * inv_s, v.y * inv_s, inv_s));
-
-    // [B | 0] = [I₂ | −v]·R_v (Alg. 1, line 3).
-    let b = Matrix2::new(
-        rv[(0, 0)] - v.x * rv[(2, 0)],
-        rv[(0, 1)] - v.x * rv[(2, 1)],
-        rv[(1, 0)] - v.y * rv[(2, 0)],
-        rv[(1, 1)] - v.y * rv[(2, 1)],
+    // R_v and B⁻¹ in closed form from s = ‖[v; 1]‖: with n = [v; 1]/s, Eq. 23 is
+    // R_v = I + [e_z × n]ₓ + [e_z × n]ₓ²/(1 + n_z), and [I₂ | −v]·R_v = [B | 0] with
+    // B = I + v·vᵀ/(s + 1), whose inverse (Sherman–Morrison) is B⁻¹ = I − v·vᵀ/(s(s + 1)).
+    // One square root and one division, instead of a determinant and three divisions.
+    // Products are formed as (vᵢ/s)·(vⱼ/(s + 1)), each factor ≤ 1, so no ‖v‖ over- or
+    // underflows them; s itself is scaled when ‖v‖² would overflow.
+    let vmax = v.x.abs().max(v.y.abs());
+    let s = if vmax < 1e150 {
+        (1.0 + v.norm_squared()).sqrt()
+    } else {
+        let (x, y, o) = (v.x / vmax, v.y / vmax, 1.0 / vmax);
+        vmax * (o * o + x * x + y * y).sqrt()
+    };
+    let (inv_s, inv_s1) = (1.0 / s, 1.0 / (s + 1.0));
+    let (ax, ay) = (v.x * inv_s, v.y * inv_s);
+    let (kxx, kxy, kyy) = (
+        ax * (v.x * inv_s1),
+        ax * (v.y * inv_s1),
+        ay * (v.y * inv_s1),
     );
-    let det_b = b[(0, 0)] * b[(1, 1)] - b[(0, 1)] * b[(1, 0)];
-    let b_inv = Matrix2::new(b[(1, 1)], -b[(0, 1)], -b[(1, 0)], b[(0, 0)]) * (1.0 / det_b);
-    // A, too, is rescaled to max|A| = 1 (B⁻¹ shrinks by up to ‖[v; 1]‖ along one direction):
-    // then the squares and products below neither underflow nor overflow.
+    let rv = Matrix3::new(1.0 - kxx, -kxy, ax, -kxy, 1.0 - kyy, ay, -ax, -ay, inv_s);
+    let b_inv = Matrix2::new(1.0 - kxx, -kxy, -kxy, 1.0 - kyy);
     let a = b_inv * j;
     let ascale = a.abs().max();
     if !(ascale > 0.0) || !ascale.is_finite() {
