@@ -7,7 +7,6 @@
 
 use crate::error::{Error, Result};
 use crate::homography::{jacobian, transfer};
-use crate::plane::rotation_z_to;
 use crate::pose::Pose;
 use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
 
@@ -28,8 +27,8 @@ pub struct IppeRotations {
 /// taken; `J`: the 2×2 Jacobian of the model-to-image transform there (normalised units per
 /// model unit). `v = 0` is a normal input (`R_v = I`).
 ///
-/// Numerics. `R_v` is Rodrigues' formula written without dividing by `|v|` (see
-/// [`rotation_z_to`]). γ = σ₁(A) is computed as `(p + q)/2` with `p = |(a+d, b−c)|`,
+/// Numerics. `R_v` (Eq. 23) and `B⁻¹` are written in closed form in `v`, without dividing by
+/// `|v|` (so `v = 0` is exact) and without a determinant. γ = σ₁(A) is computed as `(p + q)/2` with `p = |(a+d, b−c)|`,
 /// `q = |(a−d, b+c)|`, which has no cancellation. The rank-1 completion `b` of Eq. 24 is
 /// `ρ·v₂`, where v₂ is A's right singular vector of σ₂ and `ρ = √(1 − (σ₂/σ₁)²) = 2√(pq)/(p+q)`:
 /// no square root of a rounding-negative number, and the completed columns are orthonormal to

@@ -10,8 +10,8 @@
 //! relative to the data's spread.
 //!
 //! Data flows one way: pixels ([`camera`]) → normalised points → canonical plane frame
-//! ([`plane`]) → homography ([`homography`]) → (v, J) → candidates ([`ippe`]) → the user's
-//! frame, scored and sorted ([`reprojection`], [`solve`]).
+//! ([`plane`]) → homography ([`homography`]) → (v, J) → candidates ([`ippe`](mod@ippe)) → the user's
+//! frame, scored and sorted ([`reprojection`], [`solve`](mod@solve)).
 
 pub mod camera;
 pub mod error;

@@ -197,16 +197,10 @@ pub fn canonicalize(
     if let Some(frame) = canonicalize_level(model, out)? {
         return Ok(frame);
     }
+    // From here on the points are finite (checked by canonicalize_level) and not all at one z.
     let mut sum = Vector3::zeros();
     for i in 0..n {
-        let p = model.point(i);
-        if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
-            return Err(Error::NonFinite {
-                what: "object_points",
-                index: i,
-            });
-        }
-        sum += p;
+        sum += model.point(i);
     }
     let mut origin = sum / n as f64;
     // One correction pass makes the centroid exact to rounding even for large offsets.
@@ -228,11 +222,7 @@ pub fn canonicalize(
         return Err(Error::CoincidentPoints);
     }
 
-    let planar_input = matches!(model, ModelPoints::Planar(_));
-    let all_same_z = planar_input || (0..n).all(|i| model.point(i).z == model.point(0).z);
-    let rotation = if all_same_z {
-        Matrix3::identity()
-    } else {
+    let rotation = {
         // Normal: eigenvector of the smallest eigenvalue of the scatter matrix.
         let c = cov / cov.trace();
         let eig = SymmetricEigen::new(c);
@@ -271,9 +261,7 @@ pub fn canonicalize(
     for i in 0..n {
         let p = model.point(i);
         let u = frame.to_canonical(&p);
-        if !all_same_z {
-            max_off = max_off.max((p - origin).dot(&normal).abs());
-        }
+        max_off = max_off.max((p - origin).dot(&normal).abs());
         cov2 += u * u.transpose();
         out.push(u);
     }

@@ -1,5 +1,5 @@
 //! P3P after Gao, Hou, Tang & Cheng, "Complete Solution Classification for the
-//! Perspective-Three-Point Problem", PAMI 25(8), 2003 — the solver reference [12] of Collins &
+//! Perspective-Three-Point Problem", PAMI 25(8), 2003 — the solver reference \[12\] of Collins &
 //! Bartoli uses for §4.6 — plus the virtual-correspondence helpers of §4.6.
 //!
 //! Contract: `p3p(model, bearings)` → every pose (at most 4) putting three non-collinear model
