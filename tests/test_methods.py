@@ -123,7 +123,6 @@ def test_every_homography_estimator_is_exact_and_usable_by_ippe(rng, method):
 def test_mlgn_lowers_the_image_error_below_ho_on_noisy_data(rng):
     better = 0
     for _ in range(100):
-        u = rng.uniform(-1, 1, (15, 2))
         obj, R, t = scene(rng, 15)
         q = project_px(obj, R, t) + rng.normal(0, 2, (15, 2))
         def err(H):

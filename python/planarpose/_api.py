@@ -7,15 +7,13 @@ C-contiguous float64 arrays with clear errors and wraps the returned arrays.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Iterator, List, Optional
+from typing import List, Optional
 
 import numpy as np
 
 from . import _planarpose as _core
 
 PlanarPoseError = _core.PlanarPoseError
-
-_HOMOGRAPHIES = ("ho", "dlt")
 
 
 def _f64(x, name: str) -> np.ndarray:

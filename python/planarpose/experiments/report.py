@@ -11,7 +11,7 @@ import re
 from pathlib import Path
 
 from .claims import PAPER_TABLE12, timing_ratios
-from .experiments import EXPERIMENTS, HE_LABEL, HE_METHODS, P3P_EXPERIMENTS, SWEEP_LABEL
+from .experiments import HE_LABEL, HE_METHODS, P3P_EXPERIMENTS, SWEEP_LABEL
 
 CSV_COLUMNS = ["experiment", "figure", "table", "mode", "corners", "sweep", "value", "f", "w", "n", "sigma_i",
                "sigma_m", "method", "pose_method", "options", "metric", "mean", "median", "std", "count", "failures"]
