@@ -9,22 +9,17 @@
 //! * `points_distorted/{ho,dlt}/10`: the same with OpenCV 5-coefficient distortion.
 
 use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion};
-use nalgebra::{Matrix2, Matrix3, Rotation3, Unit, Vector2, Vector3};
+
+// The benchmarks time the same cameras the tests check.
+#[path = "../tests/common/mod.rs"]
+mod common;
+use common::camera;
+use nalgebra::{Matrix2, Rotation3, Unit, Vector2, Vector3};
 use planarpose::rng::SplitMix64;
 use planarpose::{
     ippe, solve, solve_square, square_object_points, Camera, HomographyMethod, ModelPoints, Pose,
     SolveOptions,
 };
-
-fn camera(distorted: bool) -> Camera {
-    let k = Matrix3::new(800.0, 0.0, 320.0, 0.0, 780.0, 240.0, 0.0, 0.0, 1.0);
-    let d: &[f64] = if distorted {
-        &[-0.21, 0.05, 8e-4, -6e-4, 0.012]
-    } else {
-        &[]
-    };
-    Camera::new(k, d).unwrap()
-}
 
 /// A plane facing the camera with a random tilt up to 60°, at depth 3–6 target widths.
 fn pose(rng: &mut SplitMix64) -> Pose {
@@ -95,10 +90,6 @@ fn bench_ippe_vj(c: &mut Criterion) {
             ippe(black_box(v), black_box(j)).unwrap()
         })
     });
-}
-
-fn scenes(name: &str, n: usize, cam: &Camera) -> Vec<(Vec<[f64; 2]>, Vec<[f64; 2]>)> {
-    scenes_with_noise(name, n, cam, 0.0)
 }
 
 /// Scenes with Gaussian pixel noise of `sigma` px (0: exact projections, which make HO run its
