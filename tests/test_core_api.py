@@ -176,6 +176,7 @@ def test_batches_match_single_calls_and_isolate_bad_items(rng):
         s = planarpose.solve(objs[i], imgs[i], K)
         assert np.allclose(b.R[i, 0], s.best.R) and np.allclose(b.t[i, 1], s[1].t)
         assert b.solution(i).best.rms == pytest.approx(s.best.rms)
+        assert isinstance(b.solution(i), planarpose.Solution) and b.solution(i).ambiguity == pytest.approx(s.ambiguity)
     with pytest.raises(PlanarPoseError, match="non-finite"):
         b.solution(7)
     shared = planarpose.solve_batch(objs[0], imgs[:3], K)

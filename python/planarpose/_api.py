@@ -91,66 +91,10 @@ class BatchSolution:
         """Item ``i`` as a Solution (raises PlanarPoseError with its reason if it failed)."""
         if not self.ok[i]:
             raise PlanarPoseError(self.reasons[i])
-        p = self._packed[i]
-        return _PackedSolution(p)
+        return _core.solution_from_packed(np.ascontiguousarray(self._packed[i]))
 
     def __repr__(self) -> str:
         return f"BatchSolution(M={len(self)}, failed={int((~self.ok).sum())})"
-
-
-def _candidate(row: np.ndarray) -> "_PackedCandidate":
-    return _PackedCandidate(row[:9].reshape(3, 3), row[9:12], row[12:15], float(row[15]), bool(row[16]))
-
-
-class _PackedCandidate:
-    """A candidate of a batch item (same fields as :class:`Candidate`), viewing the batch arrays."""
-
-    __slots__ = ("R", "t", "rvec", "rms", "in_front")
-
-    def __init__(self, R, t, rvec, rms, in_front):
-        self.R, self.t, self.rvec, self.rms, self.in_front = R, t, rvec, rms, in_front
-
-    @property
-    def T(self) -> np.ndarray:
-        m = np.eye(4)
-        m[:3, :3] = self.R
-        m[:3, 3] = self.t
-        return m
-
-    def to_dict(self) -> dict:
-        return {"R": self.R.tolist(), "t": self.t.tolist(), "rvec": self.rvec.tolist(), "rms": self.rms, "in_front": self.in_front}
-
-    def __repr__(self) -> str:
-        return f"Candidate(rvec={self.rvec.tolist()}, t={self.t.tolist()}, rms={self.rms:.6e}, in_front={self.in_front})"
-
-
-class _PackedSolution(Sequence):
-    """One batch item as a Solution-like sequence of 2 candidates, best first."""
-
-    __slots__ = ("_c",)
-
-    def __init__(self, packed: np.ndarray):
-        self._c = [_candidate(packed[0]), _candidate(packed[1])]
-
-    def __getitem__(self, i):
-        return self._c[i]
-
-    def __len__(self) -> int:
-        return 2
-
-    @property
-    def best(self):
-        return self._c[0]
-
-    @property
-    def ambiguity(self) -> float:
-        a, b = self._c[0].rms, self._c[1].rms
-        if a > 0:
-            return b / a
-        return float("inf") if b > 0 else 1.0
-
-    def to_dict(self) -> dict:
-        return {"candidates": [c.to_dict() for c in self._c], "ambiguity": self.ambiguity}
 
 
 def solve(object_points, image_points, camera_matrix, dist_coeffs=None, *, homography: str = "ho", u0=None, refine: bool = False) -> Solution:

@@ -756,6 +756,32 @@ fn p3p(
         .collect())
 }
 
+/// A Solution from one packed batch row (2, 17), so batch items are the same type as
+/// `solve`'s results.
+#[pyfunction]
+fn solution_from_packed(packed: PyReadonlyArrayDyn<'_, f64>) -> PyResult<PySolution> {
+    if packed.shape() != [2, PACK] {
+        return Err(bad(format!(
+            "packed must have shape (2, {PACK}), got {}",
+            shape_str(packed.shape())
+        )));
+    }
+    let v = contiguous(&packed, "packed")?;
+    let candidate = |row: &[f64]| Candidate {
+        pose: planarpose::Pose::new(
+            Matrix3::from_row_slice(&row[..9]),
+            Vector3::new(row[9], row[10], row[11]),
+        ),
+        rms: row[15],
+        in_front: row[16] != 0.0,
+    };
+    Ok(PySolution {
+        s: planarpose::Solution {
+            candidates: [candidate(&v[..PACK]), candidate(&v[PACK..])],
+        },
+    })
+}
+
 #[pymodule]
 fn _planarpose(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("PlanarPoseError", m.py().get_type::<PlanarPoseError>())?;
@@ -772,5 +798,6 @@ fn _planarpose(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(methods_info, m)?)?;
     m.add_function(wrap_pyfunction!(estimate, m)?)?;
     m.add_function(wrap_pyfunction!(p3p, m)?)?;
+    m.add_function(wrap_pyfunction!(solution_from_packed, m)?)?;
     Ok(())
 }
