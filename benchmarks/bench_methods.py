@@ -95,16 +95,28 @@ def main():
             py[(name, n)] = median_time(lambda o, i, name=name: planarpose.estimate(name, o, i, K), configs[n], min_s)
     peers = {}
     if cv2 is not None:
-        for label, flag in (("OpenCV EPNP", cv2.SOLVEPNP_EPNP), ("OpenCV SQPNP", cv2.SOLVEPNP_SQPNP), ("OpenCV IPPE", cv2.SOLVEPNP_IPPE)):
+        for label, flag in (
+            ("OpenCV EPNP", cv2.SOLVEPNP_EPNP),
+            ("OpenCV SQPNP", cv2.SOLVEPNP_SQPNP),
+            ("OpenCV IPPE", cv2.SOLVEPNP_IPPE),
+        ):
             for n in GRID:
-                peers[(label, n)] = median_time(lambda o, i, f=flag: cv2.solvePnPGeneric(o, i, K, None, flags=f), configs[n], min_s)
+                peers[(label, n)] = median_time(
+                    lambda o, i, f=flag: cv2.solvePnPGeneric(o, i, K, None, flags=f), configs[n], min_s
+                )
 
     lines = []
     header = "| method | " + " | ".join(f"n = {n}" for n in GRID) + " |"
     lines += ["Rust core, time per call (single thread):", "", header, "|" + "---|" * (len(GRID) + 1)]
     for name in names:
-        lines.append(f"| {name} | " + " | ".join(fmt(rust.get((name, n), float('nan'))) for n in GRID) + " |")
-    lines += ["", "From Python (planarpose.estimate, pixels), with the ratio to IPPE+HO from Python:", "", header, "|" + "---|" * (len(GRID) + 1)]
+        lines.append(f"| {name} | " + " | ".join(fmt(rust.get((name, n), float("nan"))) for n in GRID) + " |")
+    lines += [
+        "",
+        "From Python (planarpose.estimate, pixels), with the ratio to IPPE+HO from Python:",
+        "",
+        header,
+        "|" + "---|" * (len(GRID) + 1),
+    ]
     for name in names:
         cells = []
         for n in GRID:
@@ -112,13 +124,27 @@ def main():
             cells.append(f"{fmt(s)} ({s / base:.1f}×)" if np.isfinite(s) else "—")
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     if peers:
-        lines += ["", "OpenCV peers from Python, and their time over planarpose IPPE+HO's (× = how many times slower OpenCV is):", "", header, "|" + "---|" * (len(GRID) + 1)]
+        lines += [
+            "",
+            "OpenCV peers from Python, and their time over planarpose IPPE+HO's (× = how many times slower OpenCV is):",
+            "",
+            header,
+            "|" + "---|" * (len(GRID) + 1),
+        ]
         for label in ("OpenCV EPNP", "OpenCV SQPNP", "OpenCV IPPE"):
             cells = [f"{fmt(peers[(label, n)])} ({peers[(label, n)] / py[('ippe', n)]:.1f}×)" for n in GRID]
             lines.append(f"| {label} | " + " | ".join(cells) + " |")
-        lines += ["", "planarpose methods against OpenCV EPNP (OpenCV EPNP time / method time):", "", header, "|" + "---|" * (len(GRID) + 1)]
+        lines += [
+            "",
+            "planarpose methods against OpenCV EPNP (OpenCV EPNP time / method time):",
+            "",
+            header,
+            "|" + "---|" * (len(GRID) + 1),
+        ]
         for name in names:
-            cells = [f"{peers[('OpenCV EPNP', n)] / py[(name, n)]:.1f}×" if np.isfinite(py[(name, n)]) else "—" for n in GRID]
+            cells = [
+                f"{peers[('OpenCV EPNP', n)] / py[(name, n)]:.1f}×" if np.isfinite(py[(name, n)]) else "—" for n in GRID
+            ]
             lines.append(f"| {name} | " + " | ".join(cells) + " |")
     text = "\n".join(lines)
     print(text)

@@ -25,7 +25,7 @@ import planarpose
 try:
     import cv2
 except ImportError:  # pragma: no cover
-    raise SystemExit("this benchmark compares against OpenCV: pip install opencv-python-headless")
+    raise SystemExit("this benchmark compares against OpenCV: pip install opencv-python-headless") from None
 
 K = np.array([[800.0, 0.0, 320.0], [0.0, 800.0, 240.0], [0.0, 0.0, 1.0]])
 
@@ -74,8 +74,15 @@ def main():
     args = ap.parse_args()
     rng = np.random.default_rng(12)
     repeats = 5 if args.quick else 9
-    results = {"machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores", "opencv": cv2.__version__, "single": [], "batch": []}
-    print(f"planarpose {planarpose.__version__} vs OpenCV {cv2.__version__} on {results['machine']}; medians of {repeats} blocks\n")
+    results = {
+        "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores",
+        "opencv": cv2.__version__,
+        "single": [],
+        "batch": [],
+    }
+    print(
+        f"planarpose {planarpose.__version__} vs OpenCV {cv2.__version__} on {results['machine']}; medians of {repeats} blocks\n"
+    )
 
     print("Single calls (time per pose; ratio = OpenCV / planarpose)")
     print(f"  {'problem':<14}{'planarpose':>13}{'IPPE(_SQUARE)':>15}{'ratio':>8}{'SQPNP':>13}{'ratio':>8}")
@@ -85,14 +92,18 @@ def main():
         number = max(50, int(20000 / max(n, 4))) // (4 if args.quick else 1)
         if n == 0:
             ours = median_time(lambda: planarpose.solve_square(p, 0.1, K), number, repeats)
-            ippe = median_time(lambda: cv2.solvePnPGeneric(o, p, K, None, flags=cv2.SOLVEPNP_IPPE_SQUARE), number, repeats)
+            ippe = median_time(
+                lambda: cv2.solvePnPGeneric(o, p, K, None, flags=cv2.SOLVEPNP_IPPE_SQUARE), number, repeats
+            )
         else:
             ours = median_time(lambda: planarpose.solve(o, p, K), number, repeats)
             ippe = median_time(lambda: cv2.solvePnPGeneric(o, p, K, None, flags=cv2.SOLVEPNP_IPPE), number, repeats)
         sqpnp = median_time(lambda: cv2.solvePnPGeneric(o, p, K, None, flags=cv2.SOLVEPNP_SQPNP), number, repeats)
         name = "square marker" if n == 0 else f"n = {n}"
         print(f"  {name:<14}{fmt(ours):>13}{fmt(ippe):>15}{ippe / ours:>7.1f}x{fmt(sqpnp):>13}{sqpnp / ours:>7.1f}x")
-        results["single"].append({"problem": name, "planarpose_s": ours, "opencv_ippe_s": ippe, "opencv_sqpnp_s": sqpnp})
+        results["single"].append(
+            {"problem": name, "planarpose_s": ours, "opencv_ippe_s": ippe, "opencv_sqpnp_s": sqpnp}
+        )
 
     print("\nBatches (time per pose; planarpose batch call on all cores vs a Python loop of OpenCV calls)")
     print(f"  {'problem':<14}{'M':>8}{'planarpose':>13}{'OpenCV loop':>14}{'ratio':>9}")
@@ -116,8 +127,12 @@ def main():
             theirs = (time.perf_counter() - t0) / sub
         ours /= m
         name = "square marker" if n == 0 else f"n = {n}"
-        print(f"  {name:<14}{m:>8}{fmt(ours):>13}{fmt(theirs):>14}{theirs / ours:>8.1f}x   (OpenCV timed on {sub} items)")
-        results["batch"].append({"problem": name, "m": m, "planarpose_s": ours, "opencv_loop_s": theirs, "opencv_items": sub})
+        print(
+            f"  {name:<14}{m:>8}{fmt(ours):>13}{fmt(theirs):>14}{theirs / ours:>8.1f}x   (OpenCV timed on {sub} items)"
+        )
+        results["batch"].append(
+            {"problem": name, "m": m, "planarpose_s": ours, "opencv_loop_s": theirs, "opencv_items": sub}
+        )
     if args.json:
         with open(args.json, "w") as f:
             json.dump(results, f, indent=2)

@@ -15,7 +15,7 @@ from planarpose.apps.geometry import pose_error, rodrigues
 DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
 OPENCV = DATA / "opencv_samples_chessboard"
 ZHANG = DATA / "zhang_calibration"
-LEFT = ["left%02d.jpg" % i for i in (1, 2, 3, 4, 5, 6, 7, 8, 9, 11, 12, 13, 14)]
+LEFT = [f"left{i:02d}.jpg" for i in (1, 2, 3, 4, 5, 6, 7, 8, 9, 11, 12, 13, 14)]
 
 
 def need(folder: Path) -> None:
@@ -52,22 +52,27 @@ def test_opencv_left_views_agree_with_published_extrinsics():
         if rec.refined is not None:
             ref = pose_error(rec.refined.R, rec.refined.tvec, rodrigues(e[:3]), e[3:])
             assert ref["rotation_deg"] < 0.75 and ref["translation_pct"] < 0.5, name
-    print(f"\nOpenCV left views: rotation max {max(rot):.3f} deg, median {np.median(rot):.3f} deg; "
-          f"translation max {max(tr):.3f} %, median {np.median(tr):.3f} %")
+    print(
+        f"\nOpenCV left views: rotation max {max(rot):.3f} deg, median {np.median(rot):.3f} deg; "
+        f"translation max {max(tr):.3f} %, median {np.median(tr):.3f} %"
+    )
     assert len(rot) == 13
     assert max(rot) < 0.75
     assert max(tr) < 0.5
 
 
 def zhang_published():
-    lines = [ln.split() for ln in (ZHANG / "calibration-result-zhang-withdistortion.txt").read_text().splitlines()
-             if ln.strip()]
+    lines = [
+        ln.split()
+        for ln in (ZHANG / "calibration-result-zhang-withdistortion.txt").read_text().splitlines()
+        if ln.strip()
+    ]
     a, c, b, u0, v0 = map(float, lines[0])
     k1, k2 = map(float, lines[1])
     K = np.array([[a, c, u0], [0, b, v0], [0, 0, 1.0]])
     views = []
     for i in range(5):
-        R = np.array(lines[2 + 4 * i:5 + 4 * i], float)  # row-major (SOURCE.md)
+        R = np.array(lines[2 + 4 * i : 5 + 4 * i], float)  # row-major (SOURCE.md)
         t = np.array(lines[5 + 4 * i], float)
         views.append((R, t))
     return K, np.array([k1, k2, 0.0, 0.0]), views

@@ -52,9 +52,23 @@ def scene_files(tmp_path):
 def test_bad_inputs_are_reported_and_the_run_goes_on(scene_files, capsys):
     f = scene_files
     out = f["dir"] / "out"
-    rc = run(["markers", str(f["good"]), str(f["empty"]), str(f["garbage"]), str(f["blank"]),
-              str(f["dir"] / "missing.png"), "--camera", str(f["cam"]), "--marker-length", "0.05",
-              "--out", str(out), "--no-progress"])
+    rc = run(
+        [
+            "markers",
+            str(f["good"]),
+            str(f["empty"]),
+            str(f["garbage"]),
+            str(f["blank"]),
+            str(f["dir"] / "missing.png"),
+            "--camera",
+            str(f["cam"]),
+            "--marker-length",
+            "0.05",
+            "--out",
+            str(out),
+            "--no-progress",
+        ]
+    )
     err = capsys.readouterr().err
     assert rc == 1
     assert "b_empty.png: empty file" in err
@@ -72,8 +86,9 @@ def test_bad_inputs_are_reported_and_the_run_goes_on(scene_files, capsys):
 
 def test_all_good_exits_zero_and_json_goes_to_stdout(scene_files, capsys):
     f = scene_files
-    rc = run(["markers", str(f["good"]), "--camera", str(f["cam"]), "--marker-length", "0.05", "--json",
-              "--no-progress"])
+    rc = run(
+        ["markers", str(f["good"]), "--camera", str(f["cam"]), "--marker-length", "0.05", "--json", "--no-progress"]
+    )
     captured = capsys.readouterr()
     assert rc == 0
     doc = json.loads(captured.out)
@@ -88,8 +103,10 @@ def test_usage_errors_exit_two(scene_files, capsys):
     f = scene_files
     assert run(["markers", str(f["good"]), "--camera", str(f["dir"] / "nope.yml"), "--marker-length", "1"]) == 2
     assert run(["markers", str(f["good"]), "--camera", str(f["cam"])]) == 2  # no marker length
-    assert run(["markers", str(f["good"]), "--camera", str(f["cam"]), "--marker-length", "1",
-                "--dictionary", "DICT_NOPE"]) == 2
+    assert (
+        run(["markers", str(f["good"]), "--camera", str(f["cam"]), "--marker-length", "1", "--dictionary", "DICT_NOPE"])
+        == 2
+    )
     err = capsys.readouterr().err
     assert "unknown dictionary" in err and "nope.yml" in err
 
@@ -124,8 +141,20 @@ def test_track_command_streams_json_lines(scene_files, capsys):
         writer.write(cv2.cvtColor(render(scene, K, R, t, (640, 480), rng=rng), cv2.COLOR_GRAY2BGR))
     writer.release()
     out = f["dir"] / "track"
-    rc = run(["track", str(video), "--camera", str(f["cam"]), "--marker-length", "0.05", "--json",
-              "--out", str(out), "--no-progress"])
+    rc = run(
+        [
+            "track",
+            str(video),
+            "--camera",
+            str(f["cam"]),
+            "--marker-length",
+            "0.05",
+            "--json",
+            "--out",
+            str(out),
+            "--no-progress",
+        ]
+    )
     lines = capsys.readouterr().out.splitlines()
     assert rc == 0
     recs = [json.loads(s) for s in lines]
@@ -135,8 +164,12 @@ def test_track_command_streams_json_lines(scene_files, capsys):
     assert {"chosen", "ambiguous", "pose", "candidates"} <= set(m)
     assert (out / "track.csv").is_file() and (out / "clip_tracked.avi").is_file()
     # An image given to track is an error for that input only.
-    assert run(["track", str(f["good"]), str(video), "--camera", str(f["cam"]), "--marker-length", "0.05",
-                "--no-progress"]) == 1
+    assert (
+        run(
+            ["track", str(f["good"]), str(video), "--camera", str(f["cam"]), "--marker-length", "0.05", "--no-progress"]
+        )
+        == 1
+    )
 
 
 def test_demo_pipeline_matches_ground_truth(tmp_path):
@@ -182,7 +215,8 @@ def test_template_pose_agrees_with_the_markers_printed_on_it():
         worst_r, worst_t = max(worst_r, e["rotation_deg"]), max(worst_t, e["translation_pct"])
     print(f"\ntemplate vs markers: rotation max {worst_r:.2f} deg, translation max {worst_t:.2f} %")
     assert worst_r < 4.0 and worst_t < 4.0
-    rows = window_errors(rec.object_points, rec.image_points, cam, [1.0, 3.0], methods=["ippe"],
-                         gold=rec.pose, max_centres=30)
+    rows = window_errors(
+        rec.object_points, rec.image_points, cam, [1.0, 3.0], methods=["ippe"], gold=rec.pose, max_centres=30
+    )
     big = [r["rotation_deg"] for r in rows if r["r"] == 3.0]
     assert rows and np.median(big) < 5.0

@@ -60,9 +60,11 @@ def test_charuco_markers_agree_with_board_pose():
             n += 1
             assert m.in_board and len(m.candidates) == 2
             assert m.candidates[0].rms <= m.candidates[1].rms
-    print(f"\nChArUco: {n} markers; nearest candidate max {max(nearest):.2f} deg, median "
-          f"{np.median(nearest):.2f} deg; translation max {max(trans):.2f} %; best-RMS right branch "
-          f"{right}/{n}")
+    print(
+        f"\nChArUco: {n} markers; nearest candidate max {max(nearest):.2f} deg, median "
+        f"{np.median(nearest):.2f} deg; translation max {max(trans):.2f} %; best-RMS right branch "
+        f"{right}/{n}"
+    )
     assert n == 81
     assert max(nearest) < 12.0
     assert max(trans) < 10.0
@@ -139,8 +141,9 @@ def test_board_descriptions_and_dictionaries(tmp_path):
     (tmp_path / "b.yaml").write_text("type: charuco\nsize: [5, 7]\nsquare_length: 0.04\nmarker_length: 0.02\n")
     c = parse_board(str(tmp_path / "b.yaml"))
     assert c.kind == "charuco" and c.square_length == 0.04 and len(c.marker_corners()) == 17
-    (tmp_path / "g.json").write_text(json.dumps({"type": "grid", "size": [2, 2], "marker_length": 1.0,
-                                                 "separation": 0.5}))
+    (tmp_path / "g.json").write_text(
+        json.dumps({"type": "grid", "size": [2, 2], "marker_length": 1.0, "separation": 0.5})
+    )
     assert parse_board(str(tmp_path / "g.json")).extent() == (2.5, 2.5)
     # The marker frame sits in the board frame as x → x, y → −y, z → −z at the marker centre.
     Rbm, tbm = parse_board(str(tmp_path / "g.json")).marker_in_board(0)
@@ -165,8 +168,7 @@ def test_custom_dictionary_gridboard_photo():
     need(ARUCO)
     K = np.array([[628.158, 0, 324.099], [0, 628.156, 260.908], [0, 0, 1]])
     D = np.array([0.0995485, -0.206384, 0.00754589, 0.00336531, 0])
-    board = BoardSpec("grid", (5, 7), marker_length=0.04, separation=0.01,
-                      dictionary=str(ARUCO / "tutorial_dict.yml"))
+    board = BoardSpec("grid", (5, 7), marker_length=0.04, separation=0.01, dictionary=str(ARUCO / "tutorial_dict.yml"))
     rec = MarkerDetector((K, D), board=board).analyse(cv2.imread(str(ARUCO / "gboriginal.png")))
     assert sorted(m.id for m in rec.markers) == list(range(35))
     print(f"\ngboriginal board rms {rec.board.pose.rms:.2f} px")

@@ -34,7 +34,7 @@ def test_tracker_never_flips_where_best_rms_does():
     det = MarkerDetector((K, None), "DICT_6X6_250", L)
     tracker = Tracker()
     naive_wrong = tracker_wrong = ambiguous = frames = 0
-    for f, tilt, img, R_true in turning_marker_video():
+    for f, _tilt, img, R_true in turning_marker_video():
         markers = det.poses(*det.detect(img))
         assert len(markers) == 1 and markers[0].id == 0, f"frame {f}"
         m = markers[0]
@@ -44,8 +44,10 @@ def test_tracker_never_flips_where_best_rms_does():
         tracker_wrong += err[tp.choice] > err[1 - tp.choice] + 5.0
         ambiguous += tp.ambiguous
         frames += 1
-    print(f"\n{frames} frames: best-RMS wrong branch in {naive_wrong}, tracker in {tracker_wrong}, "
-          f"{ambiguous} flagged ambiguous")
+    print(
+        f"\n{frames} frames: best-RMS wrong branch in {naive_wrong}, tracker in {tracker_wrong}, "
+        f"{ambiguous} flagged ambiguous"
+    )
     assert frames == 120
     assert naive_wrong >= 1  # the test can fail: the naive choice does flip in this video
     assert tracker_wrong == 0

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import subprocess
 import sys
@@ -10,11 +11,10 @@ import numpy as np
 import pytest
 
 import planarpose
+from conftest import DATA, K, facing_pose, project_px
 from planarpose import PlanarPoseError
 from planarpose.camera_io import load_camera, parse_camera
 from planarpose.cli import main
-
-from conftest import DATA, K, facing_pose, project_px
 
 YAML = """%YAML:1.0
 ---
@@ -57,9 +57,20 @@ def scene(tmp_path, rng):
 
 @pytest.mark.parametrize("name, text", [("cam.yml", YAML), ("cam.xml", XML), ("cam.json", JSON)])
 def test_solve_reads_every_camera_format_and_prints_json(scene, capsys, name, text):
-    tmp, obj, img, R, t = scene
+    tmp, _obj, _img, R, t = scene
     (tmp / name).write_text(text)
-    rc = main(["solve", "--camera", str(tmp / name), "--object", str(tmp / "obj.csv"), "--image", str(tmp / "img.csv"), "--json"])
+    rc = main(
+        [
+            "solve",
+            "--camera",
+            str(tmp / name),
+            "--object",
+            str(tmp / "obj.csv"),
+            "--image",
+            str(tmp / "img.csv"),
+            "--json",
+        ]
+    )
     assert rc == 0
     doc = json.loads(capsys.readouterr().out)
     best = doc["candidates"][0]
@@ -68,19 +79,30 @@ def test_solve_reads_every_camera_format_and_prints_json(scene, capsys, name, te
 
 
 def test_solve_text_output_and_square(scene, capsys, rng):
-    tmp, obj, img, R, t = scene
+    tmp, _obj, _img, R, t = scene
     (tmp / "cam.yml").write_text(YAML)
     s = 0.1
-    corners = project_px(np.array([[-s / 2, s / 2, 0], [s / 2, s / 2, 0], [s / 2, -s / 2, 0], [-s / 2, -s / 2, 0]]), R, t)
+    corners = project_px(
+        np.array([[-s / 2, s / 2, 0], [s / 2, s / 2, 0], [s / 2, -s / 2, 0], [-s / 2, -s / 2, 0]]), R, t
+    )
     np.savetxt(tmp / "corners.csv", corners, delimiter=",")
-    assert main(["solve", "--camera", str(tmp / "cam.yml"), "--image", str(tmp / "corners.csv"), "--square", str(s)]) == 0
+    assert (
+        main(["solve", "--camera", str(tmp / "cam.yml"), "--image", str(tmp / "corners.csv"), "--square", str(s)]) == 0
+    )
     out = capsys.readouterr().out
-    assert "candidate 1 (best)" in out and "RMS" in out and "px" in out and "ambiguity" in out and "in front True" in out
+    assert (
+        "candidate 1 (best)" in out and "RMS" in out and "px" in out and "ambiguity" in out and "in front True" in out
+    )
 
 
 def test_inline_camera(scene, capsys):
     tmp, *_ = scene
-    assert main(["solve", "--camera", "800,800,320,240", "--object", str(tmp / "obj.csv"), "--image", str(tmp / "img.csv")]) == 0
+    assert (
+        main(
+            ["solve", "--camera", "800,800,320,240", "--object", str(tmp / "obj.csv"), "--image", str(tmp / "img.csv")]
+        )
+        == 0
+    )
 
 
 @pytest.mark.parametrize(
@@ -126,12 +148,7 @@ def test_demo_runs_and_reports_accuracy_and_timing(capsys, tmp_path):
 
 
 def _has_cv2() -> bool:
-    try:
-        import cv2  # noqa: F401
-
-        return True
-    except ImportError:
-        return False
+    return importlib.util.find_spec("cv2") is not None
 
 
 def test_camera_files_of_the_shared_data_parse():

@@ -8,11 +8,12 @@ import numpy as np
 import pytest
 
 import planarpose
+from conftest import K, facing_pose, project_px, rodrigues, rot_err
 from planarpose import PlanarPoseError
 
-from conftest import K, facing_pose, project_px, rodrigues, rot_err
 
-SQUARE = lambda s: np.array([[-s / 2, s / 2, 0], [s / 2, s / 2, 0], [s / 2, -s / 2, 0], [-s / 2, -s / 2, 0]])
+def SQUARE(s):
+    return np.array([[-s / 2, s / 2, 0], [s / 2, s / 2, 0], [s / 2, -s / 2, 0], [-s / 2, -s / 2, 0]])
 
 
 def true_among(sol, R, t, tol):
@@ -203,7 +204,9 @@ def test_solve_pnp_generic_is_shaped_like_opencv(rng):
     n, rvecs, tvecs, errs = planarpose.solve_pnp_generic(obj.reshape(-1, 1, 3), px.reshape(-1, 1, 2), K, None)
     assert n == 2 and len(rvecs) == 2 and rvecs[0].shape == (3, 1) and tvecs[1].shape == (3, 1)
     assert errs.shape == (2, 1) and errs[0, 0] <= errs[1, 0]
-    n, rvecs, tvecs, errs = planarpose.solve_pnp_generic(SQUARE(0.3), project_px(SQUARE(0.3), R, t), K, np.zeros(5), square=True)
+    n, rvecs, tvecs, errs = planarpose.solve_pnp_generic(
+        SQUARE(0.3), project_px(SQUARE(0.3), R, t), K, np.zeros(5), square=True
+    )
     assert np.allclose(rodrigues(rvecs[0].ravel()), R, atol=1e-9)
     with pytest.raises(PlanarPoseError, match="square=True"):
         planarpose.solve_pnp_generic(SQUARE(0.3)[[1, 0, 2, 3]], project_px(SQUARE(0.3), R, t), K, None, square=True)
@@ -252,14 +255,26 @@ def _good_img():
     [
         (GOOD_OBJ[:3], _good_img()[:3], K, None, "at least 4"),
         (GOOD_OBJ, _good_img()[:4], K, None, "has 5 points but image_points has 4"),
-        (np.where(np.eye(5, 3, dtype=bool), np.nan, GOOD_OBJ), _good_img(), K, None, "object_points contains a non-finite"),
+        (
+            np.where(np.eye(5, 3, dtype=bool), np.nan, GOOD_OBJ),
+            _good_img(),
+            K,
+            None,
+            "object_points contains a non-finite",
+        ),
         (GOOD_OBJ, np.vstack([_good_img()[:4], [np.inf, 0]]), K, None, "image_points contains a non-finite"),
         (np.c_[np.arange(5.0), np.arange(5.0), np.zeros(5)], _good_img(), K, None, "collinear"),
         (np.zeros((5, 3)), _good_img(), K, None, "coincident"),
         (np.c_[GOOD_OBJ[:, :2], [0, 0, 0, 0, 0.2]], _good_img(), K, None, "not coplanar"),
         (GOOD_OBJ, np.tile([[100.0, 100.0]], (5, 1)), K, None, "degenerate homography"),
         (GOOD_OBJ, _good_img(), np.diag([800.0, 0.0, 1.0]), None, "camera_matrix is invalid"),
-        (GOOD_OBJ, _good_img(), np.array([[800, 0, 320], [0, 800, 240], [0, 0, np.nan]]), None, "camera_matrix contains a non-finite"),
+        (
+            GOOD_OBJ,
+            _good_img(),
+            np.array([[800, 0, 320], [0, 800, 240], [0, 0, np.nan]]),
+            None,
+            "camera_matrix contains a non-finite",
+        ),
         (GOOD_OBJ, _good_img(), K, np.zeros(3), "4, 5, 8, 12 or 14"),
         (GOOD_OBJ, _good_img(), K, np.array([0.1, np.nan, 0, 0]), "dist_coeffs contains a non-finite"),
         (GOOD_OBJ[:, :1], _good_img(), K, None, r"shape \(N, 3\) or \(N, 2\)"),

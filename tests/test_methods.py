@@ -7,20 +7,30 @@ import numpy as np
 import pytest
 
 import planarpose
-from planarpose import PlanarPoseError
-
 from conftest import K, facing_pose, project_px, rodrigues, rot_err
+from planarpose import PlanarPoseError
 
 METHODS = {m["name"]: m for m in planarpose.methods()}
 EXACT = [name for name, m in METHODS.items() if m["exact"]]
 EXPECTED = {
-    "ippe", "hd_zhang", "hd_sturm", "ippe_paraperspective", "ippe_weak_perspective", "ippe_optimal_u0",
-    "epnp", "rpnp", "rpp_sp", "p3p_random", "p3p_regular", "rpnp_virtual", "geomref",
+    "ippe",
+    "hd_zhang",
+    "hd_sturm",
+    "ippe_paraperspective",
+    "ippe_weak_perspective",
+    "ippe_optimal_u0",
+    "epnp",
+    "rpnp",
+    "rpp_sp",
+    "p3p_random",
+    "p3p_regular",
+    "rpnp_virtual",
+    "geomref",
 }
 
 
 def test_every_method_of_the_paper_is_listed_with_its_facts():
-    assert EXPECTED <= set(METHODS)
+    assert set(METHODS) >= EXPECTED
     for m in METHODS.values():
         assert m["min_points"] >= 3 and m["max_solutions"] >= 1 and m["citation"]
     assert not METHODS["ippe_paraperspective"]["exact"] and not METHODS["ippe_weak_perspective"]["exact"]
@@ -70,7 +80,7 @@ def test_epnp_matches_opencv_epnp_where_well_conditioned(rng):
     for _ in range(300):
         obj, R, t = scene(rng, int(rng.integers(6, 30)))
         img = project_px(obj, R, t) + rng.normal(0, 0.5, (len(obj), 2))
-        ok, rv, tv = cv2.solvePnP(obj, img, K, None, flags=cv2.SOLVEPNP_EPNP)
+        ok, rv, _tv = cv2.solvePnP(obj, img, K, None, flags=cv2.SOLVEPNP_EPNP)
         if not ok:
             continue
         Rc = cv2.Rodrigues(rv)[0]
@@ -79,7 +89,9 @@ def test_epnp_matches_opencv_epnp_where_well_conditioned(rng):
         theirs.append(rot_err(Rc, R))
         diff.append(rot_err(c.R, Rc))
     ours, theirs, diff = map(np.array, (ours, theirs, diff))
-    print(f"EPnP rotation error, median deg: planarpose {np.degrees(np.median(ours)):.3f}, OpenCV {np.degrees(np.median(theirs)):.3f}")
+    print(
+        f"EPnP rotation error, median deg: planarpose {np.degrees(np.median(ours)):.3f}, OpenCV {np.degrees(np.median(theirs)):.3f}"
+    )
     # The two implementations place planar control points differently, so they agree to the
     # noise level, and planarpose's is no less accurate.
     assert np.median(diff) < 2 * np.median(theirs)
@@ -96,7 +108,7 @@ def test_p3p_candidate_sets_match_opencv(rng):
         if (x[:, 2] <= 0.5).any():
             continue
         q = x[:, :2] / x[:, 2:]
-        n, rvecs, tvecs = cv2.solveP3P(obj, q @ K[:2, :2].T + K[:2, 2], K, None, flags=cv2.SOLVEPNP_P3P)
+        _n, rvecs, tvecs = cv2.solveP3P(obj, q @ K[:2, :2].T + K[:2, 2], K, None, flags=cv2.SOLVEPNP_P3P)
         ours = planarpose._planarpose.p3p(np.ascontiguousarray(obj), np.ascontiguousarray(q))
         assert any(rot_err(c.R, R) < 1e-8 for c in ours), "the true pose is a P3P solution"
         for rv, tv in zip(rvecs, tvecs):
@@ -125,9 +137,11 @@ def test_mlgn_lowers_the_image_error_below_ho_on_noisy_data(rng):
     for _ in range(100):
         obj, R, t = scene(rng, 15)
         q = project_px(obj, R, t) + rng.normal(0, 2, (15, 2))
+
         def err(H):
             p = np.c_[obj[:, :2], np.ones(15)] @ H.T
             return np.sum((p[:, :2] / p[:, 2:] - q) ** 2)
+
         e_ho, e_ml = err(planarpose.homography(obj[:, :2], q, "ho")), err(planarpose.homography(obj[:, :2], q, "mlgn"))
         assert e_ml <= e_ho * (1 + 1e-12)
         better += e_ml < e_ho

@@ -11,11 +11,11 @@ import math
 import numpy as np
 import pytest
 
-from planarpose.experiments import cli, methods as mth
+from planarpose.experiments import cli
+from planarpose.experiments import methods as mth
 from planarpose.experiments.experiments import EXPERIMENTS, HDZH_DLT, IPPE_HO
 from planarpose.experiments.report import CSV_COLUMNS
-from planarpose.experiments.simulation import (
-    COS_MAX_TILT, ambiguity_d, generate, psi_max, rodrigues, sample_poses)
+from planarpose.experiments.simulation import COS_MAX_TILT, ambiguity_d, generate, psi_max, rodrigues, sample_poses
 
 TINY = ["--trials", "3", "--seed", "11", "--timing-configs", "2", "--no-progress"]
 STATUSES = {"confirmed", "partly confirmed", "not confirmed", "not tested"}
@@ -112,8 +112,25 @@ def test_same_seed_same_statistics_whatever_the_number_of_workers(run_dir, tmp_p
     for name in only:
         assert again[name] == first[name]
     other = tmp_path / "other_seed"
-    assert cli.main(["--out", str(other), "--jobs", "1", "--only", "E12", "--no-timing",
-                     "--trials", "3", "--seed", "12", "--no-progress"]) == 0
+    assert (
+        cli.main(
+            [
+                "--out",
+                str(other),
+                "--jobs",
+                "1",
+                "--only",
+                "E12",
+                "--no-timing",
+                "--trials",
+                "3",
+                "--seed",
+                "12",
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     assert _stats(_load(other))["E12"] != first["E12"]
 
 
@@ -158,7 +175,9 @@ def test_register_adds_the_reproduce_subcommand():
     parser = argparse.ArgumentParser(prog="planarpose")
     sub = parser.add_subparsers(dest="command")
     cli.register(sub)
-    args = parser.parse_args(["reproduce", "--quick", "--only", "E6", "E7", "--seed", "3", "--jobs", "2", "--no-timing"])
+    args = parser.parse_args(
+        ["reproduce", "--quick", "--only", "E6", "E7", "--seed", "3", "--jobs", "2", "--no-timing"]
+    )
     assert args.func is cli.run and args.quick and args.only == ["E6", "E7"] and args.seed == 3
     assert args.out == "reproduction_out" and args.no_timing and args.trials is None
     assert "reproduce" in sub.choices and "IJCV 2014" in sub.choices["reproduce"].description
@@ -178,8 +197,17 @@ def test_ippe_ho_beats_hdzh_dlt_on_e1_at_sigma_3():
         pytest.skip(f"not available in this build: {[probed[k] for k in missing]}")
     e1 = EXPERIMENTS["E1"]
     p = e1.params_at(3)
-    s = generate(np.random.default_rng(2014), 400, f=p["f"], w=p["w"], n=p["n"], sigma_i=p["sigma_i"],
-                 sigma_m=p["sigma_m"], corners=False, mode=1)
+    s = generate(
+        np.random.default_rng(2014),
+        400,
+        f=p["f"],
+        w=p["w"],
+        n=p["n"],
+        sigma_i=p["sigma_i"],
+        sigma_m=p["sigma_m"],
+        corners=False,
+        mode=1,
+    )
     rot, _, _ = mth.evaluate_samples([IPPE_HO, HDZH_DLT], s, p["f"], 1, np.arange(400))
     assert np.all(np.isfinite(rot))
     diff = rot[1] - rot[0]
@@ -205,8 +233,11 @@ def test_harness_geomref_reaches_planarpose_geomref_minimum():
     for j in range(len(s)):
         m, x = s.model[j], s.image[j]
         ippe = planarpose.estimate("ippe", m, x, camera_matrix=k, homography="ho")
-        pool = ippe + planarpose.estimate("hd_zhang", m, x, camera_matrix=k, homography="dlt") \
+        pool = (
+            ippe
+            + planarpose.estimate("hd_zhang", m, x, camera_matrix=k, homography="dlt")
             + planarpose.estimate("hd_sturm", m, x, camera_matrix=k, homography="dlt")
+        )
         ours = geomref(pool, ippe, m, x, k, 0.0, 1)[0]
         lib = planarpose.estimate("geomref", m, x, camera_matrix=k, homography="ho")[0]
         gaps.append(rotation_error_deg(ours.R, lib.R))
@@ -224,6 +255,6 @@ def test_harness_geomref_is_exact_and_symmetric_cost_vanishes_on_clean_data():
     for j in range(len(s)):
         for sym in (False, True):
             assert cost(s.r[j][None], s.t[j][None], s.model[j], s.image[j], k, sym)[0] < 1e-16
-            r, t, c = refine(kick[j] @ s.r[j], s.t[j] * 1.02, s.model[j], s.image[j], k, sym)
+            r, t, _c = refine(kick[j] @ s.r[j], s.t[j] * 1.02, s.model[j], s.image[j], k, sym)
             assert np.degrees(np.arccos(np.clip((np.trace(r.T @ s.r[j]) - 1) / 2, -1, 1))) < 1e-5
             assert np.linalg.norm(t - s.t[j]) < 1e-6 * np.linalg.norm(s.t[j])

@@ -7,13 +7,14 @@ import numpy as np
 import pytest
 
 import planarpose
-from planarpose import PlanarPoseError
-
 from conftest import K, facing_pose, project_px, rodrigues, rot_err
+from planarpose import PlanarPoseError
 
 cv2 = pytest.importorskip("cv2", reason="OpenCV (opencv-python-headless) is not installed")
 
-SQUARE = lambda s: np.array([[-s / 2, s / 2, 0], [s / 2, s / 2, 0], [s / 2, -s / 2, 0], [-s / 2, -s / 2, 0]])
+
+def SQUARE(s):
+    return np.array([[-s / 2, s / 2, 0], [s / 2, s / 2, 0], [s / 2, -s / 2, 0], [-s / 2, -s / 2, 0]])
 
 
 def opencv_poses(obj, img, flags):
@@ -90,8 +91,16 @@ def test_planes_at_z_equal_c_give_the_true_pose_where_opencv_does_not():
 @pytest.mark.parametrize(
     "obj, img, match",
     [
-        (np.c_[np.arange(5.0), np.arange(5.0), np.zeros(5)], np.random.default_rng(0).uniform(0, 100, (5, 2)), "collinear"),
-        (np.c_[np.random.default_rng(1).uniform(0, 1, (5, 2)), np.zeros(5)], np.tile([[100.0, 100.0]], (5, 1)), "degenerate"),
+        (
+            np.c_[np.arange(5.0), np.arange(5.0), np.zeros(5)],
+            np.random.default_rng(0).uniform(0, 100, (5, 2)),
+            "collinear",
+        ),
+        (
+            np.c_[np.random.default_rng(1).uniform(0, 1, (5, 2)), np.zeros(5)],
+            np.tile([[100.0, 100.0]], (5, 1)),
+            "degenerate",
+        ),
     ],
 )
 def test_garbage_that_opencv_reports_as_success_is_an_error(obj, img, match):

@@ -60,7 +60,7 @@ class BatchSolution:
         reasons: list of M entries, None for solved items, the error message otherwise.
     """
 
-    __slots__ = ("_packed", "R", "t", "rvec", "rms", "in_front", "ok", "reasons")
+    __slots__ = ("R", "_packed", "in_front", "ok", "reasons", "rms", "rvec", "t")
 
     def __init__(self, raw):
         packed, self.ok, failed, messages = raw
@@ -97,7 +97,16 @@ class BatchSolution:
         return f"BatchSolution(M={len(self)}, failed={int((~self.ok).sum())})"
 
 
-def solve(object_points, image_points, camera_matrix, dist_coeffs=None, *, homography: str = "ho", u0=None, refine: bool = False) -> Solution:
+def solve(
+    object_points,
+    image_points,
+    camera_matrix,
+    dist_coeffs=None,
+    *,
+    homography: str = "ho",
+    u0=None,
+    refine: bool = False,
+) -> Solution:
     """IPPE pose of a planar target from n >= 4 correspondences in pixels.
 
     Args:
@@ -114,32 +123,30 @@ def solve(object_points, image_points, camera_matrix, dist_coeffs=None, *, homog
     Returns:
         Solution: both candidates best first, RMS in pixels.
     """
-    return (
-        _core.solve(
-            _f64(object_points, "object_points"),
-            _f64(image_points, "image_points"),
-            _f64(camera_matrix, "camera_matrix"),
-            _dist(dist_coeffs),
-            homography,
-            None if u0 is None else _f64(u0, "u0").ravel(),
-            refine,
-        )
+    return _core.solve(
+        _f64(object_points, "object_points"),
+        _f64(image_points, "image_points"),
+        _f64(camera_matrix, "camera_matrix"),
+        _dist(dist_coeffs),
+        homography,
+        None if u0 is None else _f64(u0, "u0").ravel(),
+        refine,
     )
 
 
-def solve_normalized(object_points, normalized_points, *, homography: str = "ho", u0=None, refine: bool = False) -> Solution:
+def solve_normalized(
+    object_points, normalized_points, *, homography: str = "ho", u0=None, refine: bool = False
+) -> Solution:
     """IPPE from (N, 2) undistorted normalised image coordinates (``K^-1 [x, y, 1]``).
 
     Same as :func:`solve`, with RMS in normalised image units.
     """
-    return (
-        _core.solve_normalized(
-            _f64(object_points, "object_points"),
-            _f64(normalized_points, "normalized_points"),
-            homography,
-            None if u0 is None else _f64(u0, "u0").ravel(),
-            refine,
-        )
+    return _core.solve_normalized(
+        _f64(object_points, "object_points"),
+        _f64(normalized_points, "normalized_points"),
+        homography,
+        None if u0 is None else _f64(u0, "u0").ravel(),
+        refine,
     )
 
 
@@ -157,10 +164,8 @@ def solve_square(corners, side_length, camera_matrix, dist_coeffs=None, *, refin
         s = float(side_length)
     except (TypeError, ValueError):
         raise PlanarPoseError(f"side_length must be a number, got {side_length!r}") from None
-    return (
-        _core.solve_square(
-            _f64(corners, "corners"), s, _f64(camera_matrix, "camera_matrix"), _dist(dist_coeffs), refine
-        )
+    return _core.solve_square(
+        _f64(corners, "corners"), s, _f64(camera_matrix, "camera_matrix"), _dist(dist_coeffs), refine
     )
 
 
@@ -173,7 +178,9 @@ def solve_square_normalized(corners, side_length) -> Solution:
     return _core.solve_square_normalized(_f64(corners, "corners"), s)
 
 
-def solve_batch(object_points, image_points, camera_matrix, dist_coeffs=None, *, homography: str = "ho") -> BatchSolution:
+def solve_batch(
+    object_points, image_points, camera_matrix, dist_coeffs=None, *, homography: str = "ho"
+) -> BatchSolution:
     """IPPE over M problems at once, in parallel over cores for large M.
 
     Args:
@@ -234,7 +241,9 @@ def methods() -> list:
 _ESTIMATE_OPTIONS = {"homography", "seed", "max_iterations", "u0"}
 
 
-def estimate(method: str, object_points, image_points, camera_matrix=None, dist_coeffs=None, **options) -> List[Candidate]:
+def estimate(
+    method: str, object_points, image_points, camera_matrix=None, dist_coeffs=None, **options
+) -> List[Candidate]:
     """Runs any pose method of the family (see :func:`methods`); candidates best first.
 
     Args:

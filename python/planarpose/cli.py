@@ -123,10 +123,17 @@ def build_parser() -> argparse.ArgumentParser:
         help="pose of a planar target from point correspondences",
         description="Prints both IPPE candidates (rvec, tvec, RMS in pixels, in front) and the ambiguity.",
     )
-    p.add_argument("--camera", required=True, help="OpenCV calibration file (YAML/XML), JSON, or inline fx,fy,cx,cy[,dist...]")
+    p.add_argument(
+        "--camera", required=True, help="OpenCV calibration file (YAML/XML), JSON, or inline fx,fy,cx,cy[,dist...]"
+    )
     p.add_argument("--object", help="CSV of object points, one 'x,y[,z]' per row (coplanar, any units)")
     p.add_argument("--image", required=True, help="CSV of image points in pixels, one 'u,v' per row")
-    p.add_argument("--square", type=float, metavar="SIDE", help="square marker of this side: IMG holds its 4 corners in OpenCV's order")
+    p.add_argument(
+        "--square",
+        type=float,
+        metavar="SIDE",
+        help="square marker of this side: IMG holds its 4 corners in OpenCV's order",
+    )
     p.add_argument("--homography", default="ho", help="homography estimator: ho (default) or dlt")
     p.add_argument("--json", action="store_true", help="print one JSON document instead of text")
     p.set_defaults(func=cmd_solve)
@@ -139,7 +146,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--trials", type=int, default=500, help="scenes per configuration (default 500)")
     p.add_argument("--seed", type=int, default=2014, help="random seed (default 2014)")
-    p.add_argument("--out", default="planarpose_demo", help="folder for the annotated pipeline image (default planarpose_demo)")
+    p.add_argument(
+        "--out", default="planarpose_demo", help="folder for the annotated pipeline image (default planarpose_demo)"
+    )
     p.add_argument("--no-timing", action="store_true", help="skip the timing against OpenCV")
     p.set_defaults(func=cmd_demo)
 

@@ -48,7 +48,9 @@ def project(points: np.ndarray, R: np.ndarray, t: np.ndarray, dist: Optional[np.
     return xn @ K[:2, :2].T + K[:2, 2]
 
 
-def random_pose(rng: np.random.Generator, depth: Tuple[float, float], max_tilt_deg: float) -> Tuple[np.ndarray, np.ndarray]:
+def random_pose(
+    rng: np.random.Generator, depth: Tuple[float, float], max_tilt_deg: float
+) -> Tuple[np.ndarray, np.ndarray]:
     """A target facing the camera: centre on a ray through a random pixel of the central 60 %
     of the image, tilted up to ``max_tilt_deg`` about a random in-plane axis, spun in-plane."""
     px = rng.uniform([0.2 * WIDTH, 0.2 * HEIGHT], [0.8 * WIDTH, 0.8 * HEIGHT])
@@ -174,13 +176,23 @@ def time_against_opencv(seed: int, stream) -> None:
         print(f"  {f'n = {n} points (IPPE)':<28}{tp * 1e6:>10.2f}us{tc * 1e6:>10.2f}us{tc / tp:>7.1f}x", file=stream)
 
 
-def run(trials: int = 500, seed: int = 2014, out: Optional[str] = "planarpose_demo", timing: bool = True, stream=None) -> int:
+def run(
+    trials: int = 500, seed: int = 2014, out: Optional[str] = "planarpose_demo", timing: bool = True, stream=None
+) -> int:
     stream = stream or sys.stdout
     if trials < 1:
         raise PlanarPoseError(f"--trials must be >= 1, got {trials}")
-    print(f"planarpose demo: {trials} seeded scenes per configuration (seed {seed}), K f = 1000 px, {WIDTH}x{HEIGHT}", file=stream)
-    print("Errors against ground truth: rotation in degrees, translation in % of the distance. 'right branch':", file=stream)
-    print("how often the best candidate is the one nearer the truth; 'ambiguity': median rms2/rms1 (near 1:", file=stream)
+    print(
+        f"planarpose demo: {trials} seeded scenes per configuration (seed {seed}), K f = 1000 px, {WIDTH}x{HEIGHT}",
+        file=stream,
+    )
+    print(
+        "Errors against ground truth: rotation in degrees, translation in % of the distance. 'right branch':",
+        file=stream,
+    )
+    print(
+        "how often the best candidate is the one nearer the truth; 'ambiguity': median rms2/rms1 (near 1:", file=stream
+    )
     print("the image cannot tell the two poses apart, and planarpose says so instead of guessing).", file=stream)
     header = (
         f"  {'solver':<26}{'rot mean':>10}{'rot median':>12}{'t mean %':>10}{'t median %':>12}"
@@ -209,6 +221,8 @@ def run(trials: int = 500, seed: int = 2014, out: Optional[str] = "planarpose_de
     except ImportError as e:
         print(f"\nImage pipeline skipped ({e}); install planarpose[cv] for it.", file=stream)
         return 0
-    print("\nMarker-board image pipeline (rendered in memory, detected with OpenCV, posed with planarpose):", file=stream)
+    print(
+        "\nMarker-board image pipeline (rendered in memory, detected with OpenCV, posed with planarpose):", file=stream
+    )
     demo_pipeline.run(Path(out) if out else None, stream)
     return 0

@@ -58,9 +58,8 @@ def solve_pnp_generic(objectPoints, imagePoints, cameraMatrix, distCoeffs=None, 
         h = side / 2
         expected = np.array([[-h, h], [h, h], [h, -h], [-h, -h]])
         o2 = obj[:, :2]
-        if obj.shape[1] == 3:
-            if np.abs(obj[:, 2]).max() > 1e-9 * max(side, 1e-300):
-                raise PlanarPoseError("square=True needs object points on z = 0")
+        if obj.shape[1] == 3 and np.abs(obj[:, 2]).max() > 1e-9 * max(side, 1e-300):
+            raise PlanarPoseError("square=True needs object points on z = 0")
         if not np.allclose(o2, expected, rtol=0, atol=1e-9 * max(side, 1e-300)):
             raise PlanarPoseError(
                 "square=True needs objectPoints (-s/2, s/2, 0), (s/2, s/2, 0), (s/2, -s/2, 0), (-s/2, -s/2, 0)"

@@ -153,7 +153,7 @@ struct PyCandidate {
 }
 
 fn mat3<'py>(py: Python<'py>, m: &Matrix3<f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    Ok(PyArray1::from_vec(py, (0..9).map(|k| m[(k / 3, k % 3)]).collect()).reshape([3, 3])?)
+    PyArray1::from_vec(py, (0..9).map(|k| m[(k / 3, k % 3)]).collect()).reshape([3, 3])
 }
 
 #[pymethods]
@@ -200,10 +200,12 @@ impl PyCandidate {
             v[4 * i + 3] = t[i];
         }
         v[15] = 1.0;
-        Ok(PyArray1::from_vec(py, v).reshape([4, 4])?)
+        PyArray1::from_vec(py, v).reshape([4, 4])
     }
 
     /// A JSON-serialisable dict: R, t, rvec (lists), rms, in_front.
+    // Python's spelling (`to_dict`), called on a borrowed pyclass.
+    #[allow(clippy::wrong_self_convention)]
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
         let r = &self.c.pose.r;
@@ -273,6 +275,8 @@ impl PySolution {
     }
 
     /// A JSON-serialisable dict: candidates (best first) and ambiguity.
+    // Python's spelling (`to_dict`), called on a borrowed pyclass.
+    #[allow(clippy::wrong_self_convention)]
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
         let list = PyList::empty(py);
@@ -435,6 +439,12 @@ fn pack_slice(out: &mut [f64], c: &Candidate) {
     out[16] = if c.in_front { 1.0 } else { 0.0 };
 }
 
+/// One item's output slots: index, packed candidates, ok flag, error.
+type BatchSlot<'a> = (
+    usize,
+    ((&'a mut [f64], &'a mut bool), &'a mut Option<Box<Error>>),
+);
+
 /// Runs `f(i)` for each item (in parallel for large batches); returns the packed (M, 2, 17)
 /// candidates (NaN for failed items), `ok` (M,), and the failures as (indices, messages).
 fn run_batch<'py, F>(py: Python<'py>, m: usize, f: F) -> PyResult<Bound<'py, PyTuple>>
@@ -446,22 +456,17 @@ where
     // Boxed: a pointer-sized slot per item (None is null) instead of a whole Error.
     let mut errors: Vec<Option<Box<Error>>> = Vec::new();
     errors.resize_with(m, || None);
-    let one = |(i, ((chunk, ok), e)): (
-        usize,
-        ((&mut [f64], &mut bool), &mut Option<Box<Error>>),
-    )| {
-        match f(i) {
-            Ok(s) => {
-                pack_slice(&mut chunk[..PACK], &s.candidates[0]);
-                pack_slice(&mut chunk[PACK..], &s.candidates[1]);
-                *ok = true;
-            }
-            Err(x) => {
-                chunk.fill(f64::NAN);
-                chunk[PACK - 1] = 0.0;
-                chunk[2 * PACK - 1] = 0.0;
-                *e = Some(Box::new(x));
-            }
+    let one = |(i, ((chunk, ok), e)): BatchSlot<'_>| match f(i) {
+        Ok(s) => {
+            pack_slice(&mut chunk[..PACK], &s.candidates[0]);
+            pack_slice(&mut chunk[PACK..], &s.candidates[1]);
+            *ok = true;
+        }
+        Err(x) => {
+            chunk.fill(f64::NAN);
+            chunk[PACK - 1] = 0.0;
+            chunk[2 * PACK - 1] = 0.0;
+            *e = Some(Box::new(x));
         }
     };
     py.detach(|| {
@@ -471,7 +476,7 @@ where
                 .zip(errors.par_iter_mut())
                 .enumerate()
                 .with_min_len(256)
-                .for_each(&one);
+                .for_each(one);
         } else {
             data.chunks_mut(2 * PACK)
                 .zip(ok.iter_mut())
@@ -603,7 +608,7 @@ fn ippe<'py>(
     )
     .map_err(err)?;
     let mat = |m: &Matrix3<f64>| -> PyResult<Bound<'py, PyArray2<f64>>> {
-        Ok(PyArray1::from_vec(py, (0..9).map(|k| m[(k / 3, k % 3)]).collect()).reshape([3, 3])?)
+        PyArray1::from_vec(py, (0..9).map(|k| m[(k / 3, k % 3)]).collect()).reshape([3, 3])
     };
     PyTuple::new(
         py,
@@ -650,7 +655,7 @@ fn homography<'py>(
         }
     }
     let h = planarpose::homography::estimate(homography_method(method)?, &u, &q).map_err(err)?;
-    Ok(PyArray1::from_vec(py, (0..9).map(|k| h[(k / 3, k % 3)]).collect()).reshape([3, 3])?)
+    PyArray1::from_vec(py, (0..9).map(|k| h[(k / 3, k % 3)]).collect()).reshape([3, 3])
 }
 
 /// Every registered pose method as a list of dicts.

@@ -25,12 +25,13 @@ use planarpose::{
 fn pose(rng: &mut SplitMix64) -> Pose {
     let ray = Vector3::new(rng.range(-0.3, 0.3), rng.range(-0.3, 0.3), 1.0);
     let align = Rotation3::rotation_between(&Vector3::z(), &ray.normalize()).unwrap();
-    let a = rng.range(0.0, 6.283);
+    let a = rng.range(0.0, std::f64::consts::TAU);
     let tilt = Rotation3::from_axis_angle(
         &Unit::new_normalize(Vector3::new(a.cos(), a.sin(), 0.0)),
         rng.range(0.0, 60f64.to_radians()),
     );
-    let spin = Rotation3::from_axis_angle(&Vector3::z_axis(), rng.range(0.0, 6.283));
+    let spin =
+        Rotation3::from_axis_angle(&Vector3::z_axis(), rng.range(0.0, std::f64::consts::TAU));
     Pose::new(
         align.matrix() * tilt.matrix() * spin.matrix(),
         ray * rng.range(3.0, 6.0),
@@ -92,14 +93,12 @@ fn bench_ippe_vj(c: &mut Criterion) {
     });
 }
 
+/// Model points on z = 0 and their image points.
+type PlanarCorrespondences = (Vec<[f64; 2]>, Vec<[f64; 2]>);
+
 /// Scenes with Gaussian pixel noise of `sigma` px (0: exact projections, which make HO run its
 /// noise-free polishing pass — its worst case).
-fn scenes_with_noise(
-    name: &str,
-    n: usize,
-    cam: &Camera,
-    sigma: f64,
-) -> Vec<(Vec<[f64; 2]>, Vec<[f64; 2]>)> {
+fn scenes_with_noise(name: &str, n: usize, cam: &Camera, sigma: f64) -> Vec<PlanarCorrespondences> {
     let mut rng = SplitMix64::from_name(name);
     (0..SCENES.min(16))
         .map(|_| {

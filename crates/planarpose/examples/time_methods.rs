@@ -19,7 +19,7 @@ fn scene(rng: &mut SplitMix64, n: usize) -> (Vec<[f64; 2]>, Vec<[f64; 2]>) {
         let (ax, ay) = (rng.range(-0.4, 0.4), rng.range(-0.3, 0.3));
         let depth = rng.range(f / 2.0, 2.0 * f);
         let tilt = rng.range(0.0, 1.0);
-        let spin = rng.range(0.0, 6.283);
+        let spin = rng.range(0.0, std::f64::consts::TAU);
         let (st, ct) = tilt.sin_cos();
         let (ss, cs) = spin.sin_cos();
         let model: Vec<[f64; 2]> = (0..n)

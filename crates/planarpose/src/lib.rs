@@ -13,6 +13,10 @@
 //! ([`plane`]) → homography ([`homography`]) → (v, J) → candidates ([`ippe`](mod@ippe)) → the user's
 //! frame, scored and sorted ([`reprojection`], [`solve`](mod@solve)).
 
+// `!(x > tol)` is deliberate throughout: unlike `x <= tol` it is also true for NaN, so a NaN
+// measure of conditioning is rejected rather than accepted.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod camera;
 pub mod error;
 pub mod homography;

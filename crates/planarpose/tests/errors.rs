@@ -20,8 +20,11 @@ fn opts(h: HomographyMethod) -> SolveOptions {
     }
 }
 
+/// Model points, normalised image points, pixel image points, and the camera.
+type Scene = (Vec<[f64; 2]>, Vec<[f64; 2]>, Vec<[f64; 2]>, Camera);
+
 /// A valid scene: 8 points on z = 0 seen at a generic pose, normalised and in pixels.
-fn scene(name: &str) -> (Vec<[f64; 2]>, Vec<[f64; 2]>, Vec<[f64; 2]>, Camera) {
+fn scene(name: &str) -> Scene {
     let mut rng = rng(name);
     let s = random_scene(&mut rng, &SceneSpec::new(8));
     let m: Vec<[f64; 2]> = s.object.iter().map(|p| [p[0], p[1]]).collect();
@@ -467,14 +470,15 @@ fn collinear_image_points_never_give_nan() {
         .map(|p| [320.0 + 800.0 * p[0], 240.0 + 780.0 * p[1]])
         .collect();
     for h in METHODS {
-        for r in [
+        for sol in [
             solve_normalized(ModelPoints::Planar(&m), &q, &opts(h)),
             solve(ModelPoints::Planar(&m), &px, &cam, &opts(h)),
-        ] {
-            if let Ok(sol) = r {
-                for c in &sol.candidates {
-                    assert_candidate_sane(c, "collinear image");
-                }
+        ]
+        .into_iter()
+        .flatten()
+        {
+            for c in &sol.candidates {
+                assert_candidate_sane(c, "collinear image");
             }
         }
     }

@@ -531,7 +531,7 @@ fn rotations_at_and_near_180_degrees() {
                 // Axis near z (plane normal away from the camera) or in the plane (toward it).
                 let a = random_unit(&mut rng);
                 let az2 = a.z * a.z;
-                if !(az2 < 0.25 || az2 > 0.75) {
+                if (0.25..=0.75).contains(&az2) {
                     continue;
                 }
                 let angle = if near { PI - rng.range(0.0, 1e-9) } else { PI };

@@ -65,7 +65,8 @@ def get_dictionary(dictionary: Any) -> cv2.aruco.Dictionary:
         if key not in names:
             raise planarpose.PlanarPoseError(
                 f"unknown dictionary {dictionary!r}; choose one of: {', '.join(dictionary_names())}"
-                " or give a dictionary file")
+                " or give a dictionary file"
+            )
         return cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, names[key]))
     raise planarpose.PlanarPoseError(f"cannot make a dictionary from {dictionary!r}")
 
@@ -100,8 +101,12 @@ class BoardSpec:
             raise planarpose.PlanarPoseError("grid boards need a separation > 0 (OpenCV's rule)")
 
     def to_dict(self) -> dict:
-        d = {"type": self.kind, "size": list(self.size), "marker_length": self.marker_length,
-             "dictionary": self.dictionary}
+        d = {
+            "type": self.kind,
+            "size": list(self.size),
+            "marker_length": self.marker_length,
+            "dictionary": self.dictionary,
+        }
         if self.kind == "charuco":
             d.update(square_length=self.square_length, legacy=self.legacy)
         else:
@@ -113,15 +118,13 @@ class BoardSpec:
         if self._cv is None:
             d = get_dictionary(dictionary if dictionary is not None else self.dictionary)
             if self.kind == "charuco":
-                b = cv2.aruco.CharucoBoard(self.size, float(self.square_length),
-                                           float(self.marker_length), d)
+                b = cv2.aruco.CharucoBoard(self.size, float(self.square_length), float(self.marker_length), d)
                 if self.legacy:
                     b.setLegacyPattern(True)
             else:
                 n = self.size[0] * self.size[1]
                 ids = np.arange(self.first_id, self.first_id + n, dtype=np.int32)
-                b = cv2.aruco.GridBoard(self.size, float(self.marker_length),
-                                        float(self.separation), d, ids)
+                b = cv2.aruco.GridBoard(self.size, float(self.marker_length), float(self.separation), d, ids)
             self._cv = b
         return self._cv
 
@@ -147,8 +150,10 @@ class BoardSpec:
         if self.kind == "charuco":
             return self.size[0] * self.square_length, self.size[1] * self.square_length
         nx, ny = self.size
-        return (nx * self.marker_length + (nx - 1) * self.separation,
-                ny * self.marker_length + (ny - 1) * self.separation)
+        return (
+            nx * self.marker_length + (nx - 1) * self.separation,
+            ny * self.marker_length + (ny - 1) * self.separation,
+        )
 
 
 def parse_board(spec: Any, dictionary: str | None = None) -> BoardSpec:
@@ -181,14 +186,22 @@ def parse_board(spec: Any, dictionary: str | None = None) -> BoardSpec:
     except (IndexError, ValueError):
         raise planarpose.PlanarPoseError(
             f"cannot parse board {s!r}: give a JSON/YAML file, 'grid:5x7:0.04:0.01[:first_id]' or "
-            "'charuco:5x7:0.04:0.02[:legacy]'") from None
+            "'charuco:5x7:0.04:0.02[:legacy]'"
+        ) from None
     dict_name = dictionary or "DICT_6X6_250"
     if kind == "grid":
-        return BoardSpec("grid", (nx, ny), marker_length=a, separation=b, dictionary=dict_name,
-                         first_id=int(extra) if extra else 0)
+        return BoardSpec(
+            "grid", (nx, ny), marker_length=a, separation=b, dictionary=dict_name, first_id=int(extra) if extra else 0
+        )
     if kind == "charuco":
-        return BoardSpec("charuco", (nx, ny), marker_length=b, square_length=a,
-                         dictionary=dict_name, legacy=bool(extra and extra.lower() in ("legacy", "1", "true")))
+        return BoardSpec(
+            "charuco",
+            (nx, ny),
+            marker_length=b,
+            square_length=a,
+            dictionary=dict_name,
+            legacy=bool(extra and extra.lower() in ("legacy", "1", "true")),
+        )
     raise planarpose.PlanarPoseError(f"board type must be grid or charuco, not {kind!r}")
 
 
@@ -206,13 +219,23 @@ def _board_from_dict(d: dict, dictionary: str | None) -> BoardSpec:
     dict_name = str(d.get("dictionary") or dictionary or "DICT_6X6_250")
     try:
         if kind == "charuco":
-            return BoardSpec("charuco", size, marker_length=float(d["marker_length"]),
-                             square_length=float(d["square_length"]), dictionary=dict_name,
-                             legacy=bool(d.get("legacy", False)))
+            return BoardSpec(
+                "charuco",
+                size,
+                marker_length=float(d["marker_length"]),
+                square_length=float(d["square_length"]),
+                dictionary=dict_name,
+                legacy=bool(d.get("legacy", False)),
+            )
         if kind == "grid":
-            return BoardSpec("grid", size, marker_length=float(d["marker_length"]),
-                             separation=float(d.get("separation", d.get("marker_separation"))),
-                             dictionary=dict_name, first_id=int(d.get("first_id", 0)))
+            return BoardSpec(
+                "grid",
+                size,
+                marker_length=float(d["marker_length"]),
+                separation=float(d.get("separation", d.get("marker_separation"))),
+                dictionary=dict_name,
+                first_id=int(d.get("first_id", 0)),
+            )
     except KeyError as e:
         raise planarpose.PlanarPoseError(f"board description is missing {e.args[0]!r}") from None
     except TypeError:

@@ -83,18 +83,28 @@ class ChessboardRecord:
 
     def csv_rows(self) -> list[dict]:
         p = self.pose
-        return [{"source": self.source, "frame": self.frame, "n": len(self.corners),
-                 "rvec": p.rvec, "tvec": p.tvec, "rms": p.rms, "ippe_rvec": self.candidates[0].rvec,
-                 "ippe_tvec": self.candidates[0].tvec, "ippe_rms": self.candidates[0].rms,
-                 "ambiguity": self.ambiguity}]
+        return [
+            {
+                "source": self.source,
+                "frame": self.frame,
+                "n": len(self.corners),
+                "rvec": p.rvec,
+                "tvec": p.tvec,
+                "rms": p.rms,
+                "ippe_rvec": self.candidates[0].rvec,
+                "ippe_tvec": self.candidates[0].tvec,
+                "ippe_rms": self.candidates[0].rms,
+                "ambiguity": self.ambiguity,
+            }
+        ]
 
 
-CSV_FIELDS = ["source", "frame", "n", "rvec", "tvec", "rms", "ippe_rvec", "ippe_tvec", "ippe_rms",
-              "ambiguity"]
+CSV_FIELDS = ["source", "frame", "n", "rvec", "tvec", "rms", "ippe_rvec", "ippe_tvec", "ippe_rms", "ambiguity"]
 
 
-def pose_from_corners(corners: np.ndarray, obj: np.ndarray, camera: Any, *, refine: bool = True,
-                      homography: str = "ho") -> tuple[list[CandidateRecord], CandidateRecord | None]:
+def pose_from_corners(
+    corners: np.ndarray, obj: np.ndarray, camera: Any, *, refine: bool = True, homography: str = "ho"
+) -> tuple[list[CandidateRecord], CandidateRecord | None]:
     """(IPPE candidates best first, refined best pose or None) from given correspondences."""
     cam = as_camera(camera)
     sol = planarpose.solve(obj, corners, cam.K, cam.dist, homography=homography)
@@ -105,9 +115,17 @@ def pose_from_corners(corners: np.ndarray, obj: np.ndarray, camera: Any, *, refi
     return candidates_of(sol), refined
 
 
-def chessboard_pose(image: np.ndarray, camera: Any, pattern="9x6", square: float = 25.0, *,
-                    refine: bool = True, source: str = "<image>", frame: int | None = None,
-                    corners: np.ndarray | None = None) -> ChessboardRecord:
+def chessboard_pose(
+    image: np.ndarray,
+    camera: Any,
+    pattern="9x6",
+    square: float = 25.0,
+    *,
+    refine: bool = True,
+    source: str = "<image>",
+    frame: int | None = None,
+    corners: np.ndarray | None = None,
+) -> ChessboardRecord:
     """Detects the pattern (unless ``corners`` are given) and returns its pose.
 
     Raises :class:`InputError` when the pattern is not found.
@@ -116,17 +134,27 @@ def chessboard_pose(image: np.ndarray, camera: Any, pattern="9x6", square: float
     if corners is None:
         corners = find_corners(image, pat)
         if corners is None:
-            raise InputError(f"{source}{'' if frame is None else f' frame {frame}'}: no "
-                             f"{pat[0]}x{pat[1]} chessboard found")
+            raise InputError(
+                f"{source}{'' if frame is None else f' frame {frame}'}: no {pat[0]}x{pat[1]} chessboard found"
+            )
     obj = object_points(pat, square)
     cands, refined = pose_from_corners(corners, obj, camera, refine=refine)
-    return ChessboardRecord(source, frame, pat, float(square), np.asarray(corners, float), cands,
-                            ambiguity_of(cands), refined)
+    return ChessboardRecord(
+        source, frame, pat, float(square), np.asarray(corners, float), cands, ambiguity_of(cands), refined
+    )
 
 
-def subpattern_errors(corners: np.ndarray, pattern, square: float, camera: Any, *,
-                      methods: Sequence[str] = PAPER_METHODS, sizes: Sequence[int] | None = None,
-                      gold: CandidateRecord | None = None, source: str = "") -> list[dict]:
+def subpattern_errors(
+    corners: np.ndarray,
+    pattern,
+    square: float,
+    camera: Any,
+    *,
+    methods: Sequence[str] = PAPER_METHODS,
+    sizes: Sequence[int] | None = None,
+    gold: CandidateRecord | None = None,
+    source: str = "",
+) -> list[dict]:
     """§5.2: every m×m sub-grid of corners, each method's error against the gold standard.
 
     ``gold`` defaults to the refined pose from all corners. Returns one row per (sub-pattern,
@@ -148,11 +176,19 @@ def subpattern_errors(corners: np.ndarray, pattern, square: float, camera: Any, 
             continue
         for i0 in range(rows - m + 1):
             for j0 in range(cols - m + 1):
-                idx = grid[i0:i0 + m, j0:j0 + m].ravel()
+                idx = grid[i0 : i0 + m, j0 : j0 + m].ravel()
                 res = score_methods(methods, obj[idx], corners[idx], cam.K, cam.dist, gold)
                 for meth, e in res.items():
-                    out.append({"source": source, "m": m, "i0": i0, "j0": j0, "n": len(idx),
-                                "method": meth,
-                                "rotation_deg": None if e is None else e["rotation_deg"],
-                                "translation_pct": None if e is None else e["translation_pct"]})
+                    out.append(
+                        {
+                            "source": source,
+                            "m": m,
+                            "i0": i0,
+                            "j0": j0,
+                            "n": len(idx),
+                            "method": meth,
+                            "rotation_deg": None if e is None else e["rotation_deg"],
+                            "translation_pct": None if e is None else e["translation_pct"],
+                        }
+                    )
     return out

@@ -34,8 +34,9 @@ def scene():
     board = BoardSpec("grid", (4, 3), marker_length=0.04, separation=0.01, dictionary="DICT_6X6_250")
     K = np.array([[800.0, 0.0, 399.5], [0.0, 800.0, 299.5], [0.0, 0.0, 1.0]])
     w, h = board.extent()
-    R, t = look_at_pose(0.55, tilt_deg=35.0, tilt_axis_deg=25.0, roll_deg=12.0,
-                        centre=(w / 2, h / 2, 0.0), offset=(0.02, -0.01))
+    R, t = look_at_pose(
+        0.55, tilt_deg=35.0, tilt_axis_deg=25.0, roll_deg=12.0, centre=(w / 2, h / 2, 0.0), offset=(0.02, -0.01)
+    )
     return board, Camera(K, np.zeros(0)), R, t
 
 
@@ -43,8 +44,9 @@ def run(out_dir: Path | None = None, stream: TextIO | None = None) -> dict:
     """Renders, detects, estimates and checks; returns the summary dict (also written as JSON)."""
     stream = stream if stream is not None else sys.stdout
     board, cam, R, t = scene()
-    img = render(board_scene(board), cam.K, R, t, IMAGE_SIZE, blur_sigma=0.7, noise_sigma=2.0,
-                 rng=np.random.default_rng(SEED))
+    img = render(
+        board_scene(board), cam.K, R, t, IMAGE_SIZE, blur_sigma=0.7, noise_sigma=2.0, rng=np.random.default_rng(SEED)
+    )
     det = MarkerDetector(cam, board=board, refine=True)
     rec = det.analyse(img, "demo (synthetic)")
     truth = marker_truth(board, R, t)
@@ -54,9 +56,15 @@ def run(out_dir: Path | None = None, stream: TextIO | None = None) -> dict:
         Rg, tg = truth[m.id]
         ippe = pose_error(m.candidates[0].R, m.candidates[0].tvec, Rg, tg)
         alt = rotation_angle_deg(m.candidates[1].R, Rg)
-        row = {"id": m.id, "ambiguity": m.ambiguity, "rms_px": m.candidates[0].rms,
-               "ippe_rot_deg": ippe["rotation_deg"], "ippe_trans_pct": ippe["translation_pct"],
-               "other_rot_deg": alt, "right_branch": ippe["rotation_deg"] <= alt}
+        row = {
+            "id": m.id,
+            "ambiguity": m.ambiguity,
+            "rms_px": m.candidates[0].rms,
+            "ippe_rot_deg": ippe["rotation_deg"],
+            "ippe_trans_pct": ippe["translation_pct"],
+            "other_rot_deg": alt,
+            "right_branch": ippe["rotation_deg"] <= alt,
+        }
         if m.refined is not None:
             ref = pose_error(m.refined.R, m.refined.tvec, Rg, tg)
             row.update(refined_rot_deg=ref["rotation_deg"], refined_trans_pct=ref["translation_pct"])
@@ -64,9 +72,13 @@ def run(out_dir: Path | None = None, stream: TextIO | None = None) -> dict:
     board_err = pose_error(rec.board.pose.R, rec.board.pose.tvec, R, t) if rec.board else None
     board_ippe = pose_error(rec.board.initial[0].R, rec.board.initial[0].tvec, R, t) if rec.board else None
 
-    p = lambda s="": print(s, file=stream)  # noqa: E731
-    p("planarpose demo: synthetic 4x3 ArUco GridBoard (DICT_6X6_250, 40 mm markers), "
-      f"{IMAGE_SIZE[0]}x{IMAGE_SIZE[1]}, f = 800 px, seed {SEED}")
+    def p(s=""):
+        print(s, file=stream)
+
+    p(
+        "planarpose demo: synthetic 4x3 ArUco GridBoard (DICT_6X6_250, 40 mm markers), "
+        f"{IMAGE_SIZE[0]}x{IMAGE_SIZE[1]}, f = 800 px, seed {SEED}"
+    )
     p(f"detected {len(rec.markers)} of {len(board.marker_corners())} markers")
     p()
     has_ref = any("refined_rot_deg" in r for r in rows)
@@ -75,18 +87,24 @@ def run(out_dir: Path | None = None, stream: TextIO | None = None) -> dict:
         head += f" {'refined rot°':>12} {'refined t%':>10}"
     p(head)
     for r in rows:
-        line = (f"{r['id']:>3} {r['rms_px']:>7.3f} {r['ambiguity']:>7.1f} {r['ippe_rot_deg']:>10.2f} "
-                f"{r['ippe_trans_pct']:>8.2f} {r['other_rot_deg']:>10.2f}")
+        line = (
+            f"{r['id']:>3} {r['rms_px']:>7.3f} {r['ambiguity']:>7.1f} {r['ippe_rot_deg']:>10.2f} "
+            f"{r['ippe_trans_pct']:>8.2f} {r['other_rot_deg']:>10.2f}"
+        )
         if has_ref:
-            line += f" {r.get('refined_rot_deg', float('nan')):>12.2f} {r.get('refined_trans_pct', float('nan')):>10.2f}"
+            line += (
+                f" {r.get('refined_rot_deg', float('nan')):>12.2f} {r.get('refined_trans_pct', float('nan')):>10.2f}"
+            )
         p(line + ("" if r["right_branch"] else "   <- best RMS is the wrong branch"))
     p()
     if board_err:
-        p(f"board pose from {rec.board.n_points} corners of {len(rec.board.marker_ids)} markers: "
-          f"IPPE {board_ippe['rotation_deg']:.3f}°, {board_ippe['translation_pct']:.3f}%; "
-          f"final ({'refined' if rec.board.refined else 'IPPE, no refinement in this build'}) "
-          f"{board_err['rotation_deg']:.3f}°, {board_err['translation_pct']:.3f}%, "
-          f"rms {rec.board.pose.rms:.3f} px")
+        p(
+            f"board pose from {rec.board.n_points} corners of {len(rec.board.marker_ids)} markers: "
+            f"IPPE {board_ippe['rotation_deg']:.3f}°, {board_ippe['translation_pct']:.3f}%; "
+            f"final ({'refined' if rec.board.refined else 'IPPE, no refinement in this build'}) "
+            f"{board_err['rotation_deg']:.3f}°, {board_err['translation_pct']:.3f}%, "
+            f"rms {rec.board.pose.rms:.3f} px"
+        )
     summary = {
         "markers_detected": len(rec.markers),
         "markers_total": len(board.marker_corners()),

@@ -19,13 +19,13 @@ BLACK = (0, 0, 0)
 
 
 def _pt(p) -> tuple[int, int]:
-    return int(round(float(p[0]))), int(round(float(p[1])))
+    return round(float(p[0])), round(float(p[1]))
 
 
 def text(img: np.ndarray, s: str, org, color=WHITE, scale: float | None = None) -> None:
     """Text with a dark outline, readable on any background."""
     scale = scale or max(0.5, img.shape[1] / 1400.0)
-    th = max(1, int(round(scale * 2)))
+    th = max(1, round(scale * 2))
     # Hershey glyph advances grow with the stroke thickness, so the outline is drawn as offset
     # copies at the same thickness rather than one thicker pass (which would drift sideways).
     x, y = _pt(org)
@@ -34,8 +34,7 @@ def text(img: np.ndarray, s: str, org, color=WHITE, scale: float | None = None) 
     cv2.putText(img, s, (x, y), cv2.FONT_HERSHEY_SIMPLEX, scale, color, th, cv2.LINE_AA)
 
 
-def axes(img: np.ndarray, camera: Camera, R, t, length: float, thickness: int = 2,
-         origin=(0.0, 0.0, 0.0)) -> None:
+def axes(img: np.ndarray, camera: Camera, R, t, length: float, thickness: int = 2, origin=(0.0, 0.0, 0.0)) -> None:
     """x red, y green, z blue, from ``origin`` (object frame) — only if in front of the camera."""
     o = np.asarray(origin, float)
     pts3 = np.array([o, o + [length, 0, 0], o + [0, length, 0], o + [0, 0, length]])
@@ -54,8 +53,7 @@ def polygon(img: np.ndarray, pts: np.ndarray, color=GREEN, thickness: int = 2, c
     cv2.polylines(img, [p], closed, color, thickness, cv2.LINE_AA)
 
 
-def draw_marker_record(image: np.ndarray, rec: Any, camera: Camera, *,
-                       ambiguous_below: float = 1.5) -> np.ndarray:
+def draw_marker_record(image: np.ndarray, rec: Any, camera: Camera, *, ambiguous_below: float = 1.5) -> np.ndarray:
     """Markers: outline, id, axes of the best candidate (the alternative too, thin, when the
     ambiguity rms2/rms1 is below ``ambiguous_below``); the board axes when there is a board."""
     out = to_bgr(image)
@@ -74,8 +72,12 @@ def draw_marker_record(image: np.ndarray, rec: Any, camera: Camera, *,
     if rec.board is not None:
         b = rec.board.pose
         axes(out, camera, b.R, b.tvec, 3 * L, 3)
-        text(out, f"board: {len(rec.board.marker_ids)} markers, {rec.board.n_points} pts, "
-                  f"rms {b.rms:.2f}px", (10, 22), CYAN)
+        text(
+            out,
+            f"board: {len(rec.board.marker_ids)} markers, {rec.board.n_points} pts, rms {b.rms:.2f}px",
+            (10, 22),
+            CYAN,
+        )
     return out
 
 
@@ -85,9 +87,18 @@ def draw_points(img: np.ndarray, pts: np.ndarray, color=GREEN, r: int = 2) -> No
             cv2.circle(img, _pt(p), r, color, -1, cv2.LINE_AA)
 
 
-def draw_reprojection(image: np.ndarray, camera: Camera, object_points: np.ndarray,
-                      image_points: np.ndarray, R, t, *, axis_length: float,
-                      outline: Sequence | None = None, lines: Sequence[str] = ()) -> np.ndarray:
+def draw_reprojection(
+    image: np.ndarray,
+    camera: Camera,
+    object_points: np.ndarray,
+    image_points: np.ndarray,
+    R,
+    t,
+    *,
+    axis_length: float,
+    outline: Sequence | None = None,
+    lines: Sequence[str] = (),
+) -> np.ndarray:
     """Detected points (green), reprojected points (red), axes, an outline and text lines."""
     out = to_bgr(image)
     draw_points(out, image_points, GREEN, 3)

@@ -27,16 +27,25 @@ class CandidateRecord:
     in_front: bool
 
     @classmethod
-    def from_candidate(cls, c: Any) -> "CandidateRecord":
+    def from_candidate(cls, c: Any) -> CandidateRecord:
         R = np.asarray(c.R, dtype=float).reshape(3, 3)
-        return cls(rvec=np.asarray(c.rvec, dtype=float).reshape(3),
-                   tvec=np.asarray(c.t, dtype=float).reshape(3), R=R, rms=float(c.rms),
-                   in_front=bool(c.in_front))
+        return cls(
+            rvec=np.asarray(c.rvec, dtype=float).reshape(3),
+            tvec=np.asarray(c.t, dtype=float).reshape(3),
+            R=R,
+            rms=float(c.rms),
+            in_front=bool(c.in_front),
+        )
 
     @classmethod
-    def from_arrays(cls, R, t, rvec, rms, in_front) -> "CandidateRecord":
-        return cls(rvec=np.asarray(rvec, float).reshape(3), tvec=np.asarray(t, float).reshape(3),
-                   R=np.asarray(R, float).reshape(3, 3), rms=float(rms), in_front=bool(in_front))
+    def from_arrays(cls, R, t, rvec, rms, in_front) -> CandidateRecord:
+        return cls(
+            rvec=np.asarray(rvec, float).reshape(3),
+            tvec=np.asarray(t, float).reshape(3),
+            R=np.asarray(R, float).reshape(3, 3),
+            rms=float(rms),
+            in_front=bool(in_front),
+        )
 
     @property
     def t(self) -> np.ndarray:
@@ -128,15 +137,20 @@ def square_object_points(side: float) -> np.ndarray:
     return np.array([[-s, s, 0.0], [s, s, 0.0], [s, -s, 0.0], [-s, -s, 0.0]])
 
 
-def project(points: np.ndarray, R: np.ndarray, t: np.ndarray, K: np.ndarray,
-            dist: np.ndarray | None = None) -> np.ndarray:
+def project(
+    points: np.ndarray, R: np.ndarray, t: np.ndarray, K: np.ndarray, dist: np.ndarray | None = None
+) -> np.ndarray:
     """Pixels of object points under a pose (OpenCV's projection model; used for drawing)."""
     import cv2
 
     rvec = rotation_log(R)
-    pts, _ = cv2.projectPoints(np.asarray(points, float).reshape(-1, 1, 3), rvec,
-                               np.asarray(t, float).reshape(3), np.asarray(K, float),
-                               None if dist is None else np.asarray(dist, float).ravel())
+    pts, _ = cv2.projectPoints(
+        np.asarray(points, float).reshape(-1, 1, 3),
+        rvec,
+        np.asarray(t, float).reshape(3),
+        np.asarray(K, float),
+        None if dist is None else np.asarray(dist, float).ravel(),
+    )
     return pts.reshape(-1, 2)
 
 
@@ -165,13 +179,13 @@ def as_camera(camera: Any) -> Camera:
         return Camera(np.asarray(K, float).reshape(3, 3), np.asarray(dist, float).ravel())
     if isinstance(camera, (tuple, list)) and len(camera) == 2:
         K, dist = camera
-        return Camera(np.asarray(K, float).reshape(3, 3),
-                      np.zeros(0) if dist is None else np.asarray(dist, float).ravel())
+        return Camera(
+            np.asarray(K, float).reshape(3, 3), np.zeros(0) if dist is None else np.asarray(dist, float).ravel()
+        )
     K = np.asarray(camera, float)
     if K.shape == (3, 3):
         return Camera(K, np.zeros(0))
-    raise planarpose.PlanarPoseError(
-        "camera must be a Camera, (K, dist), a 3x3 matrix or a calibration file path")
+    raise planarpose.PlanarPoseError("camera must be a Camera, (K, dist), a 3x3 matrix or a calibration file path")
 
 
 _REFINE_AVAILABLE: bool | None = None

@@ -30,9 +30,7 @@ import numpy as np
 T = TypeVar("T")
 R = TypeVar("R")
 
-IMAGE_SUFFIXES = frozenset(
-    {".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp", ".pgm", ".ppm", ".pbm", ".gif"}
-)
+IMAGE_SUFFIXES = frozenset({".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp", ".pgm", ".ppm", ".pbm", ".gif"})
 VIDEO_SUFFIXES = frozenset({".mp4", ".avi", ".mov", ".mkv", ".m4v", ".webm", ".mpg", ".mpeg", ".wmv"})
 
 
@@ -136,8 +134,9 @@ def expand_inputs(inputs: Sequence[str | os.PathLike]) -> tuple[list[Path], list
     return images, videos, problems
 
 
-def iter_video(path: str | os.PathLike, *, step: int = 1, start: int = 0,
-               max_frames: int | None = None) -> Iterator[tuple[int, np.ndarray]]:
+def iter_video(
+    path: str | os.PathLike, *, step: int = 1, start: int = 0, max_frames: int | None = None
+) -> Iterator[tuple[int, np.ndarray]]:
     """Yields (frame_index, image) from a video file; raises :class:`InputError` if unreadable."""
     p = Path(path)
     if not p.is_file():
@@ -260,17 +259,21 @@ def progress(total: int | None, desc: str, enabled: bool | None = None):
     from tqdm import tqdm
 
     disable = None if enabled is None else (not enabled)
-    return tqdm(total=total, desc=desc, file=sys.stderr, disable=disable, unit="item",
-                dynamic_ncols=True, leave=False)
+    return tqdm(total=total, desc=desc, file=sys.stderr, disable=disable, unit="item", dynamic_ncols=True, leave=False)
 
 
 def default_workers() -> int:
     return max(1, min(32, os.cpu_count() or 1))
 
 
-def run_parallel(func: Callable[[T], R], items: Sequence[T], *, workers: int | None = None,
-                 desc: str = "", show_progress: bool | None = None
-                 ) -> Iterator[tuple[T, R | None, BaseException | None]]:
+def run_parallel(
+    func: Callable[[T], R],
+    items: Sequence[T],
+    *,
+    workers: int | None = None,
+    desc: str = "",
+    show_progress: bool | None = None,
+) -> Iterator[tuple[T, R | None, BaseException | None]]:
     """Runs ``func`` over ``items`` on a thread pool; yields (item, result, error) as each finishes.
 
     Errors are returned, not raised, so one bad item never stops the run.
@@ -281,7 +284,7 @@ def run_parallel(func: Callable[[T], R], items: Sequence[T], *, workers: int | N
             for it in items:
                 try:
                     res, err = func(it), None
-                except Exception as e:  # noqa: BLE001 - reported per item
+                except Exception as e:
                     res, err = None, e
                 bar.update(1)
                 yield it, res, err
@@ -298,9 +301,16 @@ def run_parallel(func: Callable[[T], R], items: Sequence[T], *, workers: int | N
                     fut.cancel()
 
 
-def ordered_parallel(func: Callable[[T], R], items: Iterable[T], *, workers: int | None = None,
-                     total: int | None = None, desc: str = "", show_progress: bool | None = None,
-                     window: int | None = None) -> Iterator[tuple[T, R | None, BaseException | None]]:
+def ordered_parallel(
+    func: Callable[[T], R],
+    items: Iterable[T],
+    *,
+    workers: int | None = None,
+    total: int | None = None,
+    desc: str = "",
+    show_progress: bool | None = None,
+    window: int | None = None,
+) -> Iterator[tuple[T, R | None, BaseException | None]]:
     """Like :func:`run_parallel` but over a stream, yielding results in input order.
 
     At most ``window`` items are in flight (default 2 × workers), so a long video is never held
@@ -313,7 +323,7 @@ def ordered_parallel(func: Callable[[T], R], items: Iterable[T], *, workers: int
             for it in items:
                 try:
                     res, err = func(it), None
-                except Exception as e:  # noqa: BLE001
+                except Exception as e:
                     res, err = None, e
                 bar.update(1)
                 yield it, res, err
@@ -359,9 +369,17 @@ class OutputSink:
     flushed.
     """
 
-    def __init__(self, out_dir: str | os.PathLike | None = None, *, json_stream: TextIO | None = None,
-                 lines: bool = False, single: bool = False, csv_name: str = "poses.csv",
-                 csv_fields: Sequence[str] | None = None, per_item_json: bool = True):
+    def __init__(
+        self,
+        out_dir: str | os.PathLike | None = None,
+        *,
+        json_stream: TextIO | None = None,
+        lines: bool = False,
+        single: bool = False,
+        csv_name: str = "poses.csv",
+        csv_fields: Sequence[str] | None = None,
+        per_item_json: bool = True,
+    ):
         self.out_dir = Path(out_dir) if out_dir is not None else None
         self.json_stream = json_stream
         self.lines = lines
@@ -374,22 +392,22 @@ class OutputSink:
         self._csv_fields = list(csv_fields) if csv_fields else None
         if self.out_dir is not None:
             self.out_dir.mkdir(parents=True, exist_ok=True)
-            self._jsonl = open(self.out_dir / "records.jsonl", "w", encoding="utf-8")
+            # The sink writes each record as it arrives and is closed by close(): a long-lived handle.
+            self._jsonl = open(self.out_dir / "records.jsonl", "w", encoding="utf-8")  # noqa: SIM115
             if self._csv_fields:
-                self._csv_file = open(self.out_dir / csv_name, "w", newline="", encoding="utf-8")
-                self._csv = csv.DictWriter(self._csv_file, fieldnames=self._csv_fields,
-                                           extrasaction="ignore")
+                self._csv_file = open(self.out_dir / csv_name, "w", newline="", encoding="utf-8")  # noqa: SIM115
+                self._csv = csv.DictWriter(self._csv_file, fieldnames=self._csv_fields, extrasaction="ignore")
                 self._csv.writeheader()
                 self._csv_file.flush()
 
-    def write(self, record: Any, *, stem: str | None = None, rows: Iterable[dict] = (),
-              image: np.ndarray | None = None) -> None:
+    def write(
+        self, record: Any, *, stem: str | None = None, rows: Iterable[dict] = (), image: np.ndarray | None = None
+    ) -> None:
         data = to_jsonable(record)
         text = json.dumps(data, allow_nan=False)
         if self.out_dir is not None:
             if stem is not None and self.per_item_json:
-                (self.out_dir / f"{stem}.json").write_text(json.dumps(data, indent=2) + "\n",
-                                                         encoding="utf-8")
+                (self.out_dir / f"{stem}.json").write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
             if image is not None and stem is not None:
                 cv2.imwrite(str(self.out_dir / f"{stem}.png"), image)
             self._jsonl.write(text + "\n")

@@ -24,8 +24,17 @@ import numpy as np
 import planarpose
 
 from .boards import BoardSpec, get_dictionary, parse_board
-from .geometry import (Camera, CandidateRecord, ambiguity_of, as_camera, candidates_of, pose_error,
-                       project, solve_refined, solve_square_refined)
+from .geometry import (
+    Camera,
+    CandidateRecord,
+    ambiguity_of,
+    as_camera,
+    candidates_of,
+    pose_error,
+    project,
+    solve_refined,
+    solve_square_refined,
+)
 from .io import InputError, check_image, to_gray
 
 REFINE_METHODS = {
@@ -90,20 +99,38 @@ class MarkerImageRecord:
         for m in self.markers:
             row = {"source": self.source, "frame": self.frame, "id": m.id, "ambiguity": m.ambiguity}
             for k, c in enumerate(m.candidates[:2]):
-                row.update({f"rvec{k}": c.rvec, f"tvec{k}": c.tvec, f"rms{k}": c.rms,
-                            f"in_front{k}": c.in_front})
+                row.update({f"rvec{k}": c.rvec, f"tvec{k}": c.tvec, f"rms{k}": c.rms, f"in_front{k}": c.in_front})
             if m.board_error:
-                row.update({"board_rot_deg": m.board_error["rotation_deg"],
-                            "board_trans_pct": m.board_error["translation_pct"],
-                            "board_depth_err": m.board_error["depth_error"],
-                            "branch_correct": m.board_error["branch_correct"]})
+                row.update(
+                    {
+                        "board_rot_deg": m.board_error["rotation_deg"],
+                        "board_trans_pct": m.board_error["translation_pct"],
+                        "board_depth_err": m.board_error["depth_error"],
+                        "branch_correct": m.board_error["branch_correct"],
+                    }
+                )
             rows.append(row)
         return rows
 
 
-CSV_FIELDS = ["source", "frame", "id", "ambiguity", "rvec0", "tvec0", "rms0", "in_front0", "rvec1",
-              "tvec1", "rms1", "in_front1", "board_rot_deg", "board_trans_pct", "board_depth_err",
-              "branch_correct"]
+CSV_FIELDS = [
+    "source",
+    "frame",
+    "id",
+    "ambiguity",
+    "rvec0",
+    "tvec0",
+    "rms0",
+    "in_front0",
+    "rvec1",
+    "tvec1",
+    "rms1",
+    "in_front1",
+    "board_rot_deg",
+    "board_trans_pct",
+    "board_depth_err",
+    "branch_correct",
+]
 
 
 class MarkerDetector:
@@ -115,10 +142,18 @@ class MarkerDetector:
     of each marker. ``corner_refinement``: subpix (default), contour, apriltag or none.
     """
 
-    def __init__(self, camera: Any, dictionary: Any = "DICT_6X6_250", marker_length: float | None = None,
-                 board: Any = None, *, refine: bool = False, corner_refinement: str = "subpix",
-                 detector_params: cv2.aruco.DetectorParameters | None = None,
-                 reject_px: float = 3.0):
+    def __init__(
+        self,
+        camera: Any,
+        dictionary: Any = "DICT_6X6_250",
+        marker_length: float | None = None,
+        board: Any = None,
+        *,
+        refine: bool = False,
+        corner_refinement: str = "subpix",
+        detector_params: cv2.aruco.DetectorParameters | None = None,
+        reject_px: float = 3.0,
+    ):
         self.camera: Camera = as_camera(camera)
         self.board: BoardSpec | None = None
         if board is not None:
@@ -135,8 +170,7 @@ class MarkerDetector:
         self.refine = refine
         self.reject_px = reject_px
         if corner_refinement not in REFINE_METHODS:
-            raise planarpose.PlanarPoseError(
-                f"corner refinement must be one of {', '.join(REFINE_METHODS)}")
+            raise planarpose.PlanarPoseError(f"corner refinement must be one of {', '.join(REFINE_METHODS)}")
         if detector_params is None:
             detector_params = cv2.aruco.DetectorParameters()
             detector_params.cornerRefinementMethod = REFINE_METHODS[corner_refinement]
@@ -178,11 +212,16 @@ class MarkerDetector:
         records = []
         for m in range(len(ids)):
             if not bool(batch.ok[m]):
-                records.append(MarkerRecord(int(ids[m]), corners[m], [], float("nan"),
-                                            error="pose failed (degenerate corners)"))
+                records.append(
+                    MarkerRecord(int(ids[m]), corners[m], [], float("nan"), error="pose failed (degenerate corners)")
+                )
                 continue
-            cands = [CandidateRecord.from_arrays(batch.R[m, k], batch.t[m, k], batch.rvec[m, k],
-                                                 batch.rms[m, k], batch.in_front[m, k]) for k in range(2)]
+            cands = [
+                CandidateRecord.from_arrays(
+                    batch.R[m, k], batch.t[m, k], batch.rvec[m, k], batch.rms[m, k], batch.in_front[m, k]
+                )
+                for k in range(2)
+            ]
             cands.sort(key=lambda c: c.rms)
             rec = MarkerRecord(int(ids[m]), corners[m], cands, ambiguity_of(cands))
             if self.refine:
@@ -213,8 +252,7 @@ class MarkerDetector:
         if self.board.kind == "charuco" and image is not None:
             mc = [m.corners.reshape(1, 4, 2).astype(np.float32) for m in used]
             mi = np.array([[m.id] for m in used], dtype=np.int32)
-            ch_corners, ch_ids, _, _ = self._charuco().detectBoard(
-                to_gray(image), markerCorners=mc, markerIds=mi)
+            ch_corners, ch_ids, _, _ = self._charuco().detectBoard(to_gray(image), markerCorners=mc, markerIds=mi)
             if ch_ids is not None and len(ch_ids) >= 4:
                 allc = self.board.chessboard_corners()
                 extra_obj = allc[np.asarray(ch_ids).ravel()]
@@ -248,8 +286,17 @@ class MarkerDetector:
         for m in markers:
             if m.in_board and m.candidates:
                 m.board_error = self.marker_error(m, pose)
-        return BoardRecord(self.board.kind, [m.id for m in used], rejected, n_points, n_charuco,
-                           init, pose, ambiguity_of(init), refined is not initial)
+        return BoardRecord(
+            self.board.kind,
+            [m.id for m in used],
+            rejected,
+            n_points,
+            n_charuco,
+            init,
+            pose,
+            ambiguity_of(init),
+            refined is not initial,
+        )
 
     def marker_error(self, marker: MarkerRecord, board_pose: CandidateRecord) -> dict:
         """Errors of a single-marker pose against the pose implied by the board (§5.3)."""
@@ -275,19 +322,20 @@ class MarkerDetector:
         err["reference_t"] = t_ref
         return err
 
-    def analyse(self, image: np.ndarray, source: str = "<image>", frame: int | None = None
-                ) -> MarkerImageRecord:
+    def analyse(self, image: np.ndarray, source: str = "<image>", frame: int | None = None) -> MarkerImageRecord:
         """Detection, per-marker poses and (with a board) the board pose of one image.
 
         Raises :class:`InputError` for an empty image and when no marker is found.
         """
         image = check_image(image, source)
         corners, ids = self.detect(image)
-        rec = MarkerImageRecord(source, frame, (int(image.shape[1]), int(image.shape[0])),
-                                self.dictionary_name, self.marker_length)
+        rec = MarkerImageRecord(
+            source, frame, (int(image.shape[1]), int(image.shape[0])), self.dictionary_name, self.marker_length
+        )
         if len(ids) == 0:
-            raise InputError(f"{source}{'' if frame is None else f' frame {frame}'}: no markers "
-                             f"of {self.dictionary_name} found")
+            raise InputError(
+                f"{source}{'' if frame is None else f' frame {frame}'}: no markers of {self.dictionary_name} found"
+            )
         rec.markers = self.poses(corners, ids)
         if self.board is not None:
             rec.board = self.board_pose(image, rec.markers)
@@ -296,14 +344,20 @@ class MarkerDetector:
         return rec
 
 
-def detect_markers(image: np.ndarray, camera: Any, dictionary: Any = "DICT_6X6_250",
-                   marker_length: float | None = None, board: Any = None, *, refine: bool = False,
-                   corner_refinement: str = "subpix") -> list[MarkerRecord]:
+def detect_markers(
+    image: np.ndarray,
+    camera: Any,
+    dictionary: Any = "DICT_6X6_250",
+    marker_length: float | None = None,
+    board: Any = None,
+    *,
+    refine: bool = False,
+    corner_refinement: str = "subpix",
+) -> list[MarkerRecord]:
     """Markers in one image with both IPPE candidates each; with ``board`` every record also
     carries its error against the board pose (use :func:`analyse_markers` to get that pose).
     Returns an empty list when no marker is found."""
-    det = MarkerDetector(camera, dictionary, marker_length, board, refine=refine,
-                         corner_refinement=corner_refinement)
+    det = MarkerDetector(camera, dictionary, marker_length, board, refine=refine, corner_refinement=corner_refinement)
     image = check_image(image)
     markers = det.poses(*det.detect(image))
     if det.board is not None:
@@ -311,9 +365,16 @@ def detect_markers(image: np.ndarray, camera: Any, dictionary: Any = "DICT_6X6_2
     return markers
 
 
-def analyse_markers(image: np.ndarray, camera: Any, dictionary: Any = "DICT_6X6_250",
-                    marker_length: float | None = None, board: Any = None, *, refine: bool = False,
-                    source: str = "<image>", frame: int | None = None) -> MarkerImageRecord:
+def analyse_markers(
+    image: np.ndarray,
+    camera: Any,
+    dictionary: Any = "DICT_6X6_250",
+    marker_length: float | None = None,
+    board: Any = None,
+    *,
+    refine: bool = False,
+    source: str = "<image>",
+    frame: int | None = None,
+) -> MarkerImageRecord:
     """:meth:`MarkerDetector.analyse` in one call (markers, board pose, per-marker errors)."""
-    return MarkerDetector(camera, dictionary, marker_length, board, refine=refine).analyse(
-        image, source, frame)
+    return MarkerDetector(camera, dictionary, marker_length, board, refine=refine).analyse(image, source, frame)

@@ -16,8 +16,14 @@ from .geometry import CandidateRecord, pose_error
 
 #: The paper's compared methods, in planarpose's names (IPPE is IPPE+HO).
 PAPER_METHODS = ("ippe", "hd_zhang", "epnp", "rpnp", "rpp_sp", "geomref")
-METHOD_LABELS = {"ippe": "IPPE+HO", "hd_zhang": "HDZh", "epnp": "EPnP", "rpnp": "RPnP",
-                 "rpp_sp": "RPP-SP", "geomref": "GEOMREF"}
+METHOD_LABELS = {
+    "ippe": "IPPE+HO",
+    "hd_zhang": "HDZh",
+    "epnp": "EPnP",
+    "rpnp": "RPnP",
+    "rpp_sp": "RPP-SP",
+    "geomref": "GEOMREF",
+}
 
 _available: dict[str, bool] = {}
 _lock = threading.Lock()
@@ -35,7 +41,7 @@ def method_available(method: str) -> bool:
             try:
                 names = {m["name"] if isinstance(m, dict) else getattr(m, "name", str(m)) for m in listing()}
                 ok = method in names
-            except Exception:  # noqa: BLE001 - fall back to a trial
+            except Exception:
                 listing = None
         if not callable(listing):
             obj = np.array([[0, 0], [1, 0], [1, 1], [0, 1], [0.3, 0.6], [0.7, 0.2]], float)
@@ -43,7 +49,7 @@ def method_available(method: str) -> bool:
             img = X[:, :2] / X[:, 2:]
             try:
                 ok = len(planarpose.estimate(method, obj, img)) > 0
-            except Exception:  # noqa: BLE001
+            except Exception:
                 ok = False
         _available[method] = ok
         return ok
@@ -77,9 +83,16 @@ def score_methods(methods: Sequence[str], obj, img, K, dist, gold: CandidateReco
     return out
 
 
-def cumulative_plots(rows: Sequence[dict], group_key: str, path: str | Path, *,
-                     group_label: str, title: str, max_rot: float = 10.0,
-                     max_trans: float = 10.0) -> Path | None:
+def cumulative_plots(
+    rows: Sequence[dict],
+    group_key: str,
+    path: str | Path,
+    *,
+    group_label: str,
+    title: str,
+    max_rot: float = 10.0,
+    max_trans: float = 10.0,
+) -> Path | None:
     """Cumulative error distributions per method: one column per group (sub-pattern size m or
     window radius r), rotation (deg) on the top row, translation (%) on the bottom row.
 
@@ -101,15 +114,15 @@ def cumulative_plots(rows: Sequence[dict], group_key: str, path: str | Path, *,
     for j, g in enumerate(groups):
         sel = [r for r in rows if r[group_key] == g]
         n_bar = np.mean([r.get("n", np.nan) for r in sel]) if sel and "n" in sel[0] else np.nan
-        for i, (key, lim, unit) in enumerate((("rotation_deg", max_rot, "deg"),
-                                              ("translation_pct", max_trans, "%"))):
+        for i, (key, lim, unit) in enumerate((("rotation_deg", max_rot, "deg"), ("translation_pct", max_trans, "%"))):
             ax = axs[i, j]
             for m in methods:
                 v = np.sort([r[key] for r in sel if r["method"] == m])
                 if len(v) == 0:
                     continue
-                ax.plot(np.r_[0.0, v], np.r_[0.0, np.arange(1, len(v) + 1) / len(v)],
-                        label=METHOD_LABELS.get(m, m), lw=1.3)
+                ax.plot(
+                    np.r_[0.0, v], np.r_[0.0, np.arange(1, len(v) + 1) / len(v)], label=METHOD_LABELS.get(m, m), lw=1.3
+                )
             ax.set_xlim(0, lim)
             ax.set_ylim(0, 1.01)
             ax.grid(alpha=0.3)
@@ -133,13 +146,23 @@ def cumulative_plots(rows: Sequence[dict], group_key: str, path: str | Path, *,
 def summarise(rows: Sequence[dict], group_key: str) -> list[dict]:
     """Mean and median errors per (group, method)."""
     out = []
-    keys = sorted({(r[group_key], r["method"]) for r in rows if r.get("rotation_deg") is not None},
-                  key=lambda k: (k[0], PAPER_METHODS.index(k[1]) if k[1] in PAPER_METHODS else 99))
+    keys = sorted(
+        {(r[group_key], r["method"]) for r in rows if r.get("rotation_deg") is not None},
+        key=lambda k: (k[0], PAPER_METHODS.index(k[1]) if k[1] in PAPER_METHODS else 99),
+    )
     for g, m in keys:
         sel = [r for r in rows if r[group_key] == g and r["method"] == m and r.get("rotation_deg") is not None]
         rot = np.array([r["rotation_deg"] for r in sel])
         tr = np.array([r["translation_pct"] for r in sel])
-        out.append({group_key: g, "method": m, "samples": len(sel),
-                    "rotation_mean_deg": float(rot.mean()), "rotation_median_deg": float(np.median(rot)),
-                    "translation_mean_pct": float(tr.mean()), "translation_median_pct": float(np.median(tr))})
+        out.append(
+            {
+                group_key: g,
+                "method": m,
+                "samples": len(sel),
+                "rotation_mean_deg": float(rot.mean()),
+                "rotation_median_deg": float(np.median(rot)),
+                "translation_mean_pct": float(tr.mean()),
+                "translation_median_pct": float(np.median(tr)),
+            }
+        )
     return out

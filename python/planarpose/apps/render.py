@@ -38,9 +38,14 @@ class PlanarScene:
         return np.array([[s, 0, ox + 0.5 * s], [0, s, oy + 0.5 * s], [0, 0, 1.0]])
 
 
-def markers_scene(dictionary, placements: Sequence[tuple[int, float, float, float]], *,
-                  units_per_px: float, margin: float, extent: tuple[float, float] | None = None
-                  ) -> PlanarScene:
+def markers_scene(
+    dictionary,
+    placements: Sequence[tuple[int, float, float, float]],
+    *,
+    units_per_px: float,
+    margin: float,
+    extent: tuple[float, float] | None = None,
+) -> PlanarScene:
     """White sheet with markers: ``placements`` = (id, x, y, side) — top-left corner (x, y) and
     side of each marker's black square, in plane units. ``margin``: white border around the
     markers' bounding box (plane units). Positions must fall on texture pixels."""
@@ -51,16 +56,16 @@ def markers_scene(dictionary, placements: Sequence[tuple[int, float, float, floa
     x1, y1 = max(xs) + margin, max(ys) + margin
     if extent is not None:
         x1, y1 = max(x1, x0 + extent[0]), max(y1, y0 + extent[1])
-    w = int(round((x1 - x0) / units_per_px))
-    h = int(round((y1 - y0) / units_per_px))
+    w = round((x1 - x0) / units_per_px)
+    h = round((y1 - y0) / units_per_px)
     tex = np.full((h, w), 255, np.uint8)
     for mid, x, y, side in placements:
         n = side / units_per_px
         px, py = (x - x0) / units_per_px, (y - y0) / units_per_px
         if max(abs(n - round(n)), abs(px - round(px)), abs(py - round(py))) > 1e-3:
             raise ValueError("marker positions and sides must be whole texture pixels")
-        n, px, py = int(round(n)), int(round(px)), int(round(py))
-        tex[py:py + n, px:px + n] = cv2.aruco.generateImageMarker(d, int(mid), n, borderBits=1)
+        n, px, py = round(n), round(px), round(py)
+        tex[py : py + n, px : px + n] = cv2.aruco.generateImageMarker(d, int(mid), n, borderBits=1)
     return PlanarScene(tex, units_per_px, (x0, y0))
 
 
@@ -76,9 +81,19 @@ def board_scene(board: BoardSpec, *, px_per_marker: int = 120, margin_markers: f
     return markers_scene(board.dictionary, places, units_per_px=s, margin=margin)
 
 
-def render(scene: PlanarScene, K: np.ndarray, R: np.ndarray, t: np.ndarray, size: tuple[int, int], *,
-           supersample: int = 4, blur_sigma: float = 0.6, noise_sigma: float = 2.0,
-           background: int = 90, rng: np.random.Generator | None = None) -> np.ndarray:
+def render(
+    scene: PlanarScene,
+    K: np.ndarray,
+    R: np.ndarray,
+    t: np.ndarray,
+    size: tuple[int, int],
+    *,
+    supersample: int = 4,
+    blur_sigma: float = 0.6,
+    noise_sigma: float = 2.0,
+    background: int = 90,
+    rng: np.random.Generator | None = None,
+) -> np.ndarray:
     """Gray uint8 image (h, w) = ``size`` (w, h) of the scene under pose (R, t) and intrinsics K
     (no lens distortion)."""
     w, h = int(size[0]), int(size[1])
@@ -87,8 +102,14 @@ def render(scene: PlanarScene, K: np.ndarray, R: np.ndarray, t: np.ndarray, size
     S = np.array([[ss, 0, (ss - 1) / 2.0], [0, ss, (ss - 1) / 2.0], [0, 0, 1.0]])
     P = np.asarray(K, float) @ np.c_[np.asarray(R, float)[:, :2], np.asarray(t, float).reshape(3)]
     Hm = S @ P @ scene.texture_to_plane()
-    hi = cv2.warpPerspective(scene.texture, Hm, (w * ss, h * ss), flags=cv2.INTER_LINEAR,
-                             borderMode=cv2.BORDER_CONSTANT, borderValue=int(background))
+    hi = cv2.warpPerspective(
+        scene.texture,
+        Hm,
+        (w * ss, h * ss),
+        flags=cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_CONSTANT,
+        borderValue=int(background),
+    )
     img = cv2.resize(hi, (w, h), interpolation=cv2.INTER_AREA).astype(np.float64)
     if blur_sigma > 0:
         img = cv2.GaussianBlur(img, (0, 0), blur_sigma)
@@ -98,9 +119,14 @@ def render(scene: PlanarScene, K: np.ndarray, R: np.ndarray, t: np.ndarray, size
     return np.clip(np.round(img), 0, 255).astype(np.uint8)
 
 
-def look_at_pose(distance: float, tilt_deg: float, tilt_axis_deg: float = 0.0, roll_deg: float = 0.0,
-                 centre: Sequence[float] = (0.0, 0.0, 0.0), offset: Sequence[float] = (0.0, 0.0)
-                 ) -> tuple[np.ndarray, np.ndarray]:
+def look_at_pose(
+    distance: float,
+    tilt_deg: float,
+    tilt_axis_deg: float = 0.0,
+    roll_deg: float = 0.0,
+    centre: Sequence[float] = (0.0, 0.0, 0.0),
+    offset: Sequence[float] = (0.0, 0.0),
+) -> tuple[np.ndarray, np.ndarray]:
     """Pose (R, t) of a plane whose point ``centre`` sits ``distance`` in front of the camera
     (shifted by ``offset`` in x, y), turned by ``roll_deg`` in its plane and tilted by
     ``tilt_deg`` about an in-image axis at ``tilt_axis_deg`` from the x axis (0° tilt =

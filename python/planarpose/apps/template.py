@@ -58,14 +58,36 @@ class TemplateRecord:
 
     def csv_rows(self) -> list[dict]:
         p = self.pose
-        return [{"source": self.source, "frame": self.frame, "matches": self.n_matches,
-                 "inliers": self.n_inliers, "rvec": p.rvec, "tvec": p.tvec, "rms": p.rms,
-                 "ippe_rvec": self.candidates[0].rvec, "ippe_tvec": self.candidates[0].tvec,
-                 "ippe_rms": self.candidates[0].rms, "ambiguity": self.ambiguity}]
+        return [
+            {
+                "source": self.source,
+                "frame": self.frame,
+                "matches": self.n_matches,
+                "inliers": self.n_inliers,
+                "rvec": p.rvec,
+                "tvec": p.tvec,
+                "rms": p.rms,
+                "ippe_rvec": self.candidates[0].rvec,
+                "ippe_tvec": self.candidates[0].tvec,
+                "ippe_rms": self.candidates[0].rms,
+                "ambiguity": self.ambiguity,
+            }
+        ]
 
 
-CSV_FIELDS = ["source", "frame", "matches", "inliers", "rvec", "tvec", "rms", "ippe_rvec",
-              "ippe_tvec", "ippe_rms", "ambiguity"]
+CSV_FIELDS = [
+    "source",
+    "frame",
+    "matches",
+    "inliers",
+    "rvec",
+    "tvec",
+    "rms",
+    "ippe_rvec",
+    "ippe_tvec",
+    "ippe_rms",
+    "ambiguity",
+]
 
 
 class TemplateMatcher:
@@ -76,9 +98,19 @@ class TemplateMatcher:
     ``max_features``: cap on SIFT keypoints per image (0 = no cap).
     """
 
-    def __init__(self, template: np.ndarray, template_size: Sequence[float], camera: Any, *,
-                 ratio: float = 0.75, ransac_threshold: float = 5.0, min_inliers: int = 12,
-                 refine: bool = True, max_features: int = 0, seed: int = 0):
+    def __init__(
+        self,
+        template: np.ndarray,
+        template_size: Sequence[float],
+        camera: Any,
+        *,
+        ratio: float = 0.75,
+        ransac_threshold: float = 5.0,
+        min_inliers: int = 12,
+        refine: bool = True,
+        max_features: int = 0,
+        seed: int = 0,
+    ):
         template = check_image(template, "template")
         self.camera: Camera = as_camera(camera)
         W, H = (float(v) for v in template_size)
@@ -133,14 +165,14 @@ class TemplateMatcher:
         src = self.t_pts[[m.queryIdx for m in good]]
         dst = np.array([kps[m.trainIdx].pt for m in good], dtype=float)
         cv2.setRNGSeed(self.seed)
-        H, mask = cv2.findHomography(src, dst, cv2.RANSAC, self.ransac_threshold, maxIters=5000,
-                                     confidence=0.999)
+        H, mask = cv2.findHomography(src, dst, cv2.RANSAC, self.ransac_threshold, maxIters=5000, confidence=0.999)
         if H is None or mask is None:
             raise InputError(f"{source}: RANSAC found no homography; template not found")
         inl = mask.ravel().astype(bool)
         if inl.sum() < self.min_inliers:
-            raise InputError(f"{source}: only {int(inl.sum())} RANSAC inliers (< {self.min_inliers}); "
-                             "template not found")
+            raise InputError(
+                f"{source}: only {int(inl.sum())} RANSAC inliers (< {self.min_inliers}); template not found"
+            )
         # One image point per template keypoint and vice versa (duplicates bias the pose).
         src, dst = src[inl], dst[inl]
         _, keep = np.unique(np.round(dst, 3), axis=0, return_index=True)
@@ -157,27 +189,61 @@ class TemplateMatcher:
             r = solve_refined(obj, img_px, K, dist)
             refined = None if r is None else CandidateRecord.from_candidate(r.best)
         cands = candidates_of(sol)
-        return TemplateRecord(source, frame, self.template_size, n_kp, n_good, len(obj), H, cands,
-                              ambiguity_of(cands), refined, obj, img_px)
+        return TemplateRecord(
+            source,
+            frame,
+            self.template_size,
+            n_kp,
+            n_good,
+            len(obj),
+            H,
+            cands,
+            ambiguity_of(cands),
+            refined,
+            obj,
+            img_px,
+        )
 
 
-def template_pose(template: np.ndarray, image: np.ndarray, camera: Any, template_size: Sequence[float],
-                  *, ratio: float = 0.75, ransac_threshold: float = 5.0, refine: bool = True,
-                  min_inliers: int = 12) -> TemplateRecord:
+def template_pose(
+    template: np.ndarray,
+    image: np.ndarray,
+    camera: Any,
+    template_size: Sequence[float],
+    *,
+    ratio: float = 0.75,
+    ransac_threshold: float = 5.0,
+    refine: bool = True,
+    min_inliers: int = 12,
+) -> TemplateRecord:
     """Pose of ``template`` (printed ``template_size`` = (W, H)) in ``image``; see TemplateMatcher."""
-    return TemplateMatcher(template, template_size, camera, ratio=ratio,
-                           ransac_threshold=ransac_threshold, refine=refine,
-                           min_inliers=min_inliers).pose(image)
+    return TemplateMatcher(
+        template,
+        template_size,
+        camera,
+        ratio=ratio,
+        ransac_threshold=ransac_threshold,
+        refine=refine,
+        min_inliers=min_inliers,
+    ).pose(image)
 
 
 def default_radii(template_size: Sequence[float]) -> list[float]:
     return [float(template_size[0]) * f for f in DEFAULT_RADIUS_FRACTIONS]
 
 
-def window_errors(object_points: np.ndarray, image_points: np.ndarray, camera: Any,
-                  radii: Sequence[float], *, methods: Sequence[str] = PAPER_METHODS,
-                  gold: CandidateRecord | None = None, max_centres: int | None = 200,
-                  seed: int = 0, source: str = "") -> list[dict]:
+def window_errors(
+    object_points: np.ndarray,
+    image_points: np.ndarray,
+    camera: Any,
+    radii: Sequence[float],
+    *,
+    methods: Sequence[str] = PAPER_METHODS,
+    gold: CandidateRecord | None = None,
+    max_centres: int | None = 200,
+    seed: int = 0,
+    source: str = "",
+) -> list[dict]:
     """§5.1: circular sub-windows of the template. One row per (centre, radius, method):
     source, r, centre, n, method, rotation_deg, translation_pct (None when the method fails).
 
@@ -201,8 +267,15 @@ def window_errors(object_points: np.ndarray, image_points: np.ndarray, camera: A
                 continue
             res = score_methods(methods, obj[idx], img[idx], cam.K, cam.dist, gold)
             for meth, e in res.items():
-                out.append({"source": source, "r": float(r), "centre": int(c), "n": len(idx),
-                            "method": meth,
-                            "rotation_deg": None if e is None else e["rotation_deg"],
-                            "translation_pct": None if e is None else e["translation_pct"]})
+                out.append(
+                    {
+                        "source": source,
+                        "r": float(r),
+                        "centre": int(c),
+                        "n": len(idx),
+                        "method": meth,
+                        "rotation_deg": None if e is None else e["rotation_deg"],
+                        "translation_pct": None if e is None else e["translation_pct"],
+                    }
+                )
     return out

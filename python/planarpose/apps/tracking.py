@@ -134,8 +134,9 @@ class Tracker:
             out.append(self.update_candidates(m.id, frame, m.candidates, n_points=n))
         return out
 
-    def update_candidates(self, marker_id: int, frame: int, candidates: Sequence[CandidateRecord],
-                          n_points: int = 4) -> TrackedPose:
+    def update_candidates(
+        self, marker_id: int, frame: int, candidates: Sequence[CandidateRecord], n_points: int = 4
+    ) -> TrackedPose:
         cfg = self.config
         mid = int(marker_id)
         cands = list(candidates)[:2]
@@ -151,11 +152,11 @@ class Tracker:
         if len(cands) < 2:
             choice, ambiguous, log_odds, sep, held = 0, False, float("nan"), 0.0, False
         else:
-            rms_ll = [-n_points * c.rms ** 2 / (2.0 * cfg.sigma_px ** 2) for c in cands]
+            rms_ll = [-n_points * c.rms**2 / (2.0 * cfg.sigma_px**2) for c in cands]
             scores = list(rms_ll)
             if R_pred is not None:
                 dists = [rotation_angle_deg(R_pred, c.R) for c in cands]
-                scores = [s - d ** 2 / (2.0 * cfg.sigma_deg ** 2 * gap) for s, d in zip(scores, dists)]
+                scores = [s - d**2 / (2.0 * cfg.sigma_deg**2 * gap) for s, d in zip(scores, dists)]
             sep = rotation_angle_deg(cands[0].R, cands[1].R)
             top = int(np.argmax(scores))
             held = False
@@ -171,7 +172,7 @@ class Tracker:
                 else:
                     choice = top
             if tr is not None and sep >= cfg.coast_below_deg:
-                tr.against = (cfg.forgetting ** gap) * tr.against + (rms_ll[1 - choice] - rms_ll[choice])
+                tr.against = (cfg.forgetting**gap) * tr.against + (rms_ll[1 - choice] - rms_ll[choice])
                 if tr.against > cfg.switch_margin:
                     choice, switched, ambiguous, held = 1 - choice, True, False, False
             log_odds = scores[choice] - scores[1 - choice]
@@ -188,8 +189,19 @@ class Tracker:
             if cfg.velocity and not ambiguous and w > 0.0:
                 tr.updates += 1
                 tr.omega = tr.omega + max(cfg.beta, 1.0 / tr.updates) * w * r / gap
-        return TrackedPose(mid, int(frame), choice, chosen, ambiguous, float(log_odds),
-                           R_pred is not None, dists, float(sep), held, switched)
+        return TrackedPose(
+            mid,
+            int(frame),
+            choice,
+            chosen,
+            ambiguous,
+            float(log_odds),
+            R_pred is not None,
+            dists,
+            float(sep),
+            held,
+            switched,
+        )
 
 
 def naive_choice(candidates: Sequence[CandidateRecord]) -> int:
@@ -202,4 +214,4 @@ def count_flips(rotations: Sequence[np.ndarray], threshold_deg: float) -> int:
     return sum(1 for a, b in zip(rotations, rotations[1:]) if rotation_angle_deg(a, b) > threshold_deg)
 
 
-__all__ = ["Tracker", "TrackerConfig", "TrackedPose", "naive_choice", "count_flips"]
+__all__ = ["TrackedPose", "Tracker", "TrackerConfig", "count_flips", "naive_choice"]

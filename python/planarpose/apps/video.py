@@ -40,28 +40,61 @@ class FrameRecord:
     status: str = "ok"
 
     def csv_rows(self) -> list[dict]:
-        return [{"source": self.source, "frame": self.frame, "id": m.id, "chosen": m.chosen,
-                 "ambiguous": m.ambiguous, "held": m.held, "switched": m.switched,
-                 "rvec": m.pose.rvec, "tvec": m.pose.tvec, "rms": m.pose.rms,
-                 "ambiguity": m.ambiguity, "log_odds": m.log_odds} for m in self.markers]
+        return [
+            {
+                "source": self.source,
+                "frame": self.frame,
+                "id": m.id,
+                "chosen": m.chosen,
+                "ambiguous": m.ambiguous,
+                "held": m.held,
+                "switched": m.switched,
+                "rvec": m.pose.rvec,
+                "tvec": m.pose.tvec,
+                "rms": m.pose.rms,
+                "ambiguity": m.ambiguity,
+                "log_odds": m.log_odds,
+            }
+            for m in self.markers
+        ]
 
 
-CSV_FIELDS = ["source", "frame", "id", "chosen", "ambiguous", "held", "switched", "rvec", "tvec",
-              "rms", "ambiguity", "log_odds"]
+CSV_FIELDS = [
+    "source",
+    "frame",
+    "id",
+    "chosen",
+    "ambiguous",
+    "held",
+    "switched",
+    "rvec",
+    "tvec",
+    "rms",
+    "ambiguity",
+    "log_odds",
+]
 
 
-def track_frames(frames: Iterable[tuple[int, np.ndarray]], detector: MarkerDetector, tracker: Tracker,
-                 *, source: str = "<video>", workers: int | None = None, total: int | None = None,
-                 show_progress: bool | None = None) -> Iterator[tuple[FrameRecord, np.ndarray]]:
+def track_frames(
+    frames: Iterable[tuple[int, np.ndarray]],
+    detector: MarkerDetector,
+    tracker: Tracker,
+    *,
+    source: str = "<video>",
+    workers: int | None = None,
+    total: int | None = None,
+    show_progress: bool | None = None,
+) -> Iterator[tuple[FrameRecord, np.ndarray]]:
     """Yields (FrameRecord, image) per frame, in order. Detection and IPPE run in parallel over
     a bounded window of frames; the tracker runs in order."""
 
     def work(item):
-        idx, img = item
+        _idx, img = item
         return detector.poses(*detector.detect(img))
 
-    for (idx, img), markers, err in ordered_parallel(work, frames, workers=workers, total=total,
-                                                     desc=source, show_progress=show_progress):
+    for (idx, img), markers, err in ordered_parallel(
+        work, frames, workers=workers, total=total, desc=source, show_progress=show_progress
+    ):
         if err is not None:
             yield FrameRecord(source, idx, [], status=f"error: {err}"), img
             continue
@@ -73,21 +106,48 @@ def tracked_record(source: str, frame: int, markers: list[MarkerRecord], tracker
     by_id = {m.id: m for m in markers}
     for tp in tracker.update(frame, markers):
         m = by_id[tp.id]
-        rec.markers.append(TrackedMarkerRecord(m.id, m.corners, m.candidates, m.ambiguity, tp.choice,
-                                               tp.pose, tp.ambiguous, tp.held, tp.switched,
-                                               tp.log_odds, tp.separation_deg))
+        rec.markers.append(
+            TrackedMarkerRecord(
+                m.id,
+                m.corners,
+                m.candidates,
+                m.ambiguity,
+                tp.choice,
+                tp.pose,
+                tp.ambiguous,
+                tp.held,
+                tp.switched,
+                tp.log_odds,
+                tp.separation_deg,
+            )
+        )
     return rec
 
 
-def track_video(path: Any, camera: Any, dictionary: Any = "DICT_6X6_250", marker_length: float | None = None,
-                *, config: TrackerConfig | None = None, workers: int | None = None, step: int = 1,
-                max_frames: int | None = None, corner_refinement: str = "subpix",
-                show_progress: bool | None = False) -> Iterator[FrameRecord]:
+def track_video(
+    path: Any,
+    camera: Any,
+    dictionary: Any = "DICT_6X6_250",
+    marker_length: float | None = None,
+    *,
+    config: TrackerConfig | None = None,
+    workers: int | None = None,
+    step: int = 1,
+    max_frames: int | None = None,
+    corner_refinement: str = "subpix",
+    show_progress: bool | None = False,
+) -> Iterator[FrameRecord]:
     """FrameRecords of a video file (raises :class:`InputError` if it cannot be read)."""
     det = MarkerDetector(camera, dictionary, marker_length, corner_refinement=corner_refinement)
     tracker = Tracker(config)
-    for rec, _ in track_frames(iter_video(path, step=step, max_frames=max_frames), det, tracker,
-                               source=str(path), workers=workers, show_progress=show_progress):
+    for rec, _ in track_frames(
+        iter_video(path, step=step, max_frames=max_frames),
+        det,
+        tracker,
+        source=str(path),
+        workers=workers,
+        show_progress=show_progress,
+    ):
         yield rec
 
 
@@ -105,5 +165,4 @@ def draw_frame(image: np.ndarray, rec: FrameRecord, detector: MarkerDetector) ->
     return out
 
 
-__all__ = ["FrameRecord", "TrackedMarkerRecord", "track_frames", "track_video", "draw_frame",
-           "InputError"]
+__all__ = ["FrameRecord", "InputError", "TrackedMarkerRecord", "draw_frame", "track_frames", "track_video"]

@@ -64,8 +64,16 @@ class _Ctx:
 
 
 def _claim(cid, section, statement, test, status, evidence, fails=None):
-    return {"id": cid, "section": section, "claim": statement, "test": test, "status": status,
-            "evidence": evidence, "violations": (fails or [])[:12], "n_violations": len(fails or [])}
+    return {
+        "id": cid,
+        "section": section,
+        "claim": statement,
+        "test": test,
+        "status": status,
+        "evidence": evidence,
+        "violations": (fails or [])[:12],
+        "n_violations": len(fails or []),
+    }
 
 
 def _z(paired, a, b, metric):
@@ -114,8 +122,7 @@ def _status_all(checked, fails):
     return CONFIRMED if not fails else (NOT_CONFIRMED if len(fails) == checked else PARTLY)
 
 
-def _every_claim(ctx, cid, section, statement, test, exps, a, others, metric="rot", stat="mean", cond=None,
-                 factor=1.0):
+def _every_claim(ctx, cid, section, statement, test, exps, a, others, metric="rot", stat="mean", cond=None, factor=1.0):
     why = ctx.missing(exps, [a, *others])
     if why:
         return _claim(cid, section, statement, test, NOT_TESTED, why)
@@ -132,12 +139,16 @@ def evaluate(results: dict, timing: dict | None) -> list:
     c = _Ctx(results, timing)
     out = []
     e15 = ["E1", "E2", "E3", "E4", "E5"]
-    lab = lambda pm, he: f"{pm}+{HE_LABEL[he]}"  # noqa: E731
+
+    def lab(pm, he):
+        return f"{pm}+{HE_LABEL[he]}"
 
     # ---- section 4.4 -----------------------------------------------------------------------------
     stmt = "IPPE consistently outperforms HDZh and HDSt for all HE methods (Tables 3-7)."
-    test = ("For each of E1-E5 and each homography method h of DLT, TAUB, HO, MLGN, STGN: the mean rotation error "
-            "and the mean translation error of IPPE+h, pooled over the sweep, are lower than those of HDZh+h and HDSt+h.")
+    test = (
+        "For each of E1-E5 and each homography method h of DLT, TAUB, HO, MLGN, STGN: the mean rotation error "
+        "and the mean translation error of IPPE+h, pooled over the sweep, are lower than those of HDZh+h and HDSt+h."
+    )
     labels = [lab(p, h) for p in ("IPPE", "HDZh", "HDSt") for h in HE_METHODS]
     why = c.missing(e15, labels)
     if why:
@@ -156,13 +167,25 @@ def evaluate(results: dict, timing: dict | None) -> list:
                         sig += int(z is not None and z < -2)
                         if not xi < xo:
                             fails.append(f"{e} {m}: IPPE+{HE_LABEL[h]} {_fmt(xi)} vs {o}+{HE_LABEL[h]} {_fmt(xo)}")
-        out.append(_claim("C1", "4.4", stmt, test, _status_all(checked, fails),
-                          f"{checked - len(fails)} of {checked} comparisons hold ({sig} by more than 2 paired "
-                          "standard errors)", fails))
+        out.append(
+            _claim(
+                "C1",
+                "4.4",
+                stmt,
+                test,
+                _status_all(checked, fails),
+                f"{checked - len(fails)} of {checked} comparisons hold ({sig} by more than 2 paired standard errors)",
+                fails,
+            )
+        )
 
-    stmt = "Figure 1: a clear improvement for IPPE in all error statistics across all experiments (HD methods with DLT)."
-    test = ("For each of E1-E5, every swept value, each IPPE+h (h of the five HE methods) and each statistic of "
-            "mean/median rotation/translation error: IPPE+h is lower than HDZh+DLT and HDSt+DLT.")
+    stmt = (
+        "Figure 1: a clear improvement for IPPE in all error statistics across all experiments (HD methods with DLT)."
+    )
+    test = (
+        "For each of E1-E5, every swept value, each IPPE+h (h of the five HE methods) and each statistic of "
+        "mean/median rotation/translation error: IPPE+h is lower than HDZh+DLT and HDSt+DLT."
+    )
     why = c.missing(e15, labels)
     if why:
         out.append(_claim("C2", "4.4", stmt, test, NOT_TESTED, why))
@@ -174,8 +197,17 @@ def evaluate(results: dict, timing: dict | None) -> list:
                     k, f = _compare_every(c, e15, lab("IPPE", h), ["HDZh+DLT", "HDSt+DLT"], m, s)
                     checked += k
                     fails += [f"{m} {s}: {x}" for x in f]
-        out.append(_claim("C2", "4.4", stmt, test, _status_all(checked, fails),
-                          f"{checked - len(fails)} of {checked} comparisons hold", fails))
+        out.append(
+            _claim(
+                "C2",
+                "4.4",
+                stmt,
+                test,
+                _status_all(checked, fails),
+                f"{checked - len(fails)} of {checked} comparisons hold",
+                fails,
+            )
+        )
 
     def he_set(e):
         """The paper's four HE columns: MLGN where sigma_M = 0 (E1-E3), STGN in its place where
@@ -184,8 +216,10 @@ def evaluate(results: dict, timing: dict | None) -> list:
         return ("dlt", "taubin", "ho", it)
 
     def he_rank_claim(cid, stmt, test, pose_methods, pick, want):
-        test += (" The HE methods ranked are the paper's four per experiment: DLT, TAUB, HO and MLGN in E1-E3, "
-                 "STGN in place of MLGN in E4-E5 (model noise).")
+        test += (
+            " The HE methods ranked are the paper's four per experiment: DLT, TAUB, HO and MLGN in E1-E3, "
+            "STGN in place of MLGN in E4-E5 (model noise)."
+        )
         why = c.missing(e15, labels)
         if why:
             return _claim(cid, "4.4", stmt, test, NOT_TESTED, why)
@@ -200,22 +234,46 @@ def evaluate(results: dict, timing: dict | None) -> list:
                     z = _z(c.r[e].get("pooled_paired"), lab(p, want), lab(p, got), "rot")
                     zs = f", paired z of {HE_LABEL[want]} - {HE_LABEL[got]} = {z:+.1f}" if z is not None else ""
                     fails.append(f"{e} {p}: {HE_LABEL[got]} instead of {HE_LABEL[want]}{zs}")
-        return _claim(cid, "4.4", stmt, test, _status_all(checked, fails),
-                      f"{checked - len(fails)} of {checked} hold; pooled mean rotation errors (deg): " + "; ".join(ev),
-                      fails)
+        return _claim(
+            cid,
+            "4.4",
+            stmt,
+            test,
+            _status_all(checked, fails),
+            f"{checked - len(fails)} of {checked} hold; pooled mean rotation errors (deg): " + "; ".join(ev),
+            fails,
+        )
 
-    out.append(he_rank_claim(
-        "C3", "TAUB consistently performs the worst for HDZh, HDSt and IPPE.",
-        "For each of E1-E5 and each of IPPE, HDZh, HDSt: TAUB gives the highest pooled mean rotation error of the HE methods.",
-        ("IPPE", "HDZh", "HDSt"), lambda v: max(v, key=v.get), "taubin"))
-    out.append(he_rank_claim(
-        "C4", "Using the DLT gives the lowest errors for HDZh and HDSt.",
-        "For each of E1-E5 and each of HDZh, HDSt: DLT gives the lowest pooled mean rotation error of the HE methods.",
-        ("HDZh", "HDSt"), lambda v: min(v, key=v.get), "dlt"))
-    out.append(he_rank_claim(
-        "C5", "The best performing HE method for IPPE is HO (very closely followed by DLT; about the same as ML).",
-        "For each of E1-E5: HO gives IPPE's lowest pooled mean rotation error of the HE methods.",
-        ("IPPE",), lambda v: min(v, key=v.get), "ho"))
+    out.append(
+        he_rank_claim(
+            "C3",
+            "TAUB consistently performs the worst for HDZh, HDSt and IPPE.",
+            "For each of E1-E5 and each of IPPE, HDZh, HDSt: TAUB gives the highest pooled mean rotation error of the HE methods.",
+            ("IPPE", "HDZh", "HDSt"),
+            lambda v: max(v, key=v.get),
+            "taubin",
+        )
+    )
+    out.append(
+        he_rank_claim(
+            "C4",
+            "Using the DLT gives the lowest errors for HDZh and HDSt.",
+            "For each of E1-E5 and each of HDZh, HDSt: DLT gives the lowest pooled mean rotation error of the HE methods.",
+            ("HDZh", "HDSt"),
+            lambda v: min(v, key=v.get),
+            "dlt",
+        )
+    )
+    out.append(
+        he_rank_claim(
+            "C5",
+            "The best performing HE method for IPPE is HO (very closely followed by DLT; about the same as ML).",
+            "For each of E1-E5: HO gives IPPE's lowest pooled mean rotation error of the HE methods.",
+            ("IPPE",),
+            lambda v: min(v, key=v.get),
+            "ho",
+        )
+    )
 
     stmt = "IPPE is rather insensitive to the choice of HE method."
     test = f"For each of E1-E5: the largest over the five HE methods of IPPE's pooled mean rotation error is at most {CLOSE:.2f}x the smallest."
@@ -235,20 +293,49 @@ def evaluate(results: dict, timing: dict | None) -> list:
     # ---- section 4.5.1: E6-E11, n = 8 -> 50 --------------------------------------------------------
     e611 = [f"E{k}" for k in range(6, 12)]
     others = [m for m in NONITER if m != "IPPE+HO"]
-    out.append(_every_claim(
-        c, "C7", "4.5.1", "E6-E11: across all conditions IPPE+HO is the best method in rotation (excluding GEOMREF).",
-        "At every n of E6-E11, IPPE+HO's mean rotation error is lower than that of RPP-SP, EPnP, RPnP and HDZh+DLT.",
-        e611, "IPPE+HO", others))
-    out.append(_every_claim(
-        c, "C8", "4.5.1", "E6-E11: RPP-SP's mean rotation error remains larger than IPPE+HO's.",
-        "At every n of E6-E11, IPPE+HO's mean rotation error is lower than RPP-SP's.", e611, "IPPE+HO", ["RPP-SP"]))
-    out.append(_every_claim(
-        c, "C9", "4.5.1", "E6-E11: in median rotation error RPP-SP approaches but never exceeds IPPE+HO.",
-        "At every n of E6-E11, IPPE+HO's median rotation error is at most RPP-SP's (we read 'exceeds' as 'does better').",
-        e611, "IPPE+HO", ["RPP-SP"], stat="median", factor=1.0 + 1e-12))
+    out.append(
+        _every_claim(
+            c,
+            "C7",
+            "4.5.1",
+            "E6-E11: across all conditions IPPE+HO is the best method in rotation (excluding GEOMREF).",
+            "At every n of E6-E11, IPPE+HO's mean rotation error is lower than that of RPP-SP, EPnP, RPnP and HDZh+DLT.",
+            e611,
+            "IPPE+HO",
+            others,
+        )
+    )
+    out.append(
+        _every_claim(
+            c,
+            "C8",
+            "4.5.1",
+            "E6-E11: RPP-SP's mean rotation error remains larger than IPPE+HO's.",
+            "At every n of E6-E11, IPPE+HO's mean rotation error is lower than RPP-SP's.",
+            e611,
+            "IPPE+HO",
+            ["RPP-SP"],
+        )
+    )
+    out.append(
+        _every_claim(
+            c,
+            "C9",
+            "4.5.1",
+            "E6-E11: in median rotation error RPP-SP approaches but never exceeds IPPE+HO.",
+            "At every n of E6-E11, IPPE+HO's median rotation error is at most RPP-SP's (we read 'exceeds' as 'does better').",
+            e611,
+            "IPPE+HO",
+            ["RPP-SP"],
+            stat="median",
+            factor=1.0 + 1e-12,
+        )
+    )
     stmt = "E6-E11: beyond n = 15 the performance of IPPE+HO is very close to GEOMREF (gains of refinement very small)."
-    test = (f"At every n > 15 of E6-E11, IPPE+HO's mean rotation error and mean translation error are at most {CLOSE:.2f}x "
-            "GEOMREF's.")
+    test = (
+        f"At every n > 15 of E6-E11, IPPE+HO's mean rotation error and mean translation error are at most {CLOSE:.2f}x "
+        "GEOMREF's."
+    )
     why = c.missing(e611, ["IPPE+HO", "GEOMREF"])
     if why:
         out.append(_claim("C10", "4.5.1", stmt, test, NOT_TESTED, why))
@@ -260,13 +347,32 @@ def evaluate(results: dict, timing: dict | None) -> list:
             for vi, v in enumerate(c.values(e)):
                 if v > 15:
                     ratios.append(c.stat(e, "IPPE+HO", vi) / c.stat(e, "GEOMREF", vi))
-        out.append(_claim("C10", "4.5.1", stmt, test, _status_all(k1 + k2, f1 + f2),
-                          f"{k1 + k2 - len(f1 + f2)} of {k1 + k2} comparisons hold; IPPE+HO/GEOMREF mean rotation "
-                          f"error ratio for n > 15 ranges {min(ratios):.3f}-{max(ratios):.3f}", f1 + f2))
-    out.append(_every_claim(
-        c, "C11", "4.5.1", "E6-E11: RPnP performs behind IPPE+HO and RPP-SP in translation for all experiments.",
-        "At every n of E6-E11, RPnP's mean translation error is higher than IPPE+HO's and RPP-SP's "
-        "(tested as: both IPPE+HO and RPP-SP lower than RPnP).", e611, "IPPE+HO", ["RPnP"], metric="trans"))
+        out.append(
+            _claim(
+                "C10",
+                "4.5.1",
+                stmt,
+                test,
+                _status_all(k1 + k2, f1 + f2),
+                f"{k1 + k2 - len(f1 + f2)} of {k1 + k2} comparisons hold; IPPE+HO/GEOMREF mean rotation "
+                f"error ratio for n > 15 ranges {min(ratios):.3f}-{max(ratios):.3f}",
+                f1 + f2,
+            )
+        )
+    out.append(
+        _every_claim(
+            c,
+            "C11",
+            "4.5.1",
+            "E6-E11: RPnP performs behind IPPE+HO and RPP-SP in translation for all experiments.",
+            "At every n of E6-E11, RPnP's mean translation error is higher than IPPE+HO's and RPP-SP's "
+            "(tested as: both IPPE+HO and RPP-SP lower than RPnP).",
+            e611,
+            "IPPE+HO",
+            ["RPnP"],
+            metric="trans",
+        )
+    )
     if not c.missing(e611, ["RPP-SP", "RPnP"]):
         k, f = _compare_every(c, e611, "RPP-SP", ["RPnP"], "trans")
         out[-1]["violations"] += f
@@ -290,19 +396,48 @@ def evaluate(results: dict, timing: dict | None) -> list:
                 k += 1
                 if not (1 / CLOSE <= r <= CLOSE):
                     fails.append(f"{e} n={v}: ratio {r:.3f}")
-        out.append(_claim("C12", "4.5.1", stmt, test, _status_all(k, fails),
-                          f"{k - len(fails)} of {k} hold; ratios {min(rs):.3f}-{max(rs):.3f}", fails))
+        out.append(
+            _claim(
+                "C12",
+                "4.5.1",
+                stmt,
+                test,
+                _status_all(k, fails),
+                f"{k - len(fails)} of {k} hold; ratios {min(rs):.3f}-{max(rs):.3f}",
+                fails,
+            )
+        )
 
     # ---- section 4.5.2: E12-E17, n = 4 -> 10 -------------------------------------------------------
     e1217 = [f"E{k}" for k in range(12, 18)]
-    out.append(_every_claim(
-        c, "C13", "4.5.2", "E12-E17: for n >= 6 IPPE+HO is the best method in rotation across all conditions (excluding GEOMREF).",
-        "At every n >= 6 of E12-E17, IPPE+HO's mean rotation error is lower than RPP-SP's, EPnP's, RPnP's and HDZh+DLT's.",
-        e1217, "IPPE+HO", others, cond=lambda v: v >= 6))
-    out.append(_every_claim(
-        c, "C14", "4.5.2", "E12-E17: for n >= 6 IPPE+HO performs as well as or better than RPP-SP in translation.",
-        f"At every n >= 6 of E12-E17, IPPE+HO's mean translation error is at most {AS_GOOD:.2f}x RPP-SP's.",
-        e1217, "IPPE+HO", ["RPP-SP"], metric="trans", cond=lambda v: v >= 6, factor=AS_GOOD))
+    out.append(
+        _every_claim(
+            c,
+            "C13",
+            "4.5.2",
+            "E12-E17: for n >= 6 IPPE+HO is the best method in rotation across all conditions (excluding GEOMREF).",
+            "At every n >= 6 of E12-E17, IPPE+HO's mean rotation error is lower than RPP-SP's, EPnP's, RPnP's and HDZh+DLT's.",
+            e1217,
+            "IPPE+HO",
+            others,
+            cond=lambda v: v >= 6,
+        )
+    )
+    out.append(
+        _every_claim(
+            c,
+            "C14",
+            "4.5.2",
+            "E12-E17: for n >= 6 IPPE+HO performs as well as or better than RPP-SP in translation.",
+            f"At every n >= 6 of E12-E17, IPPE+HO's mean translation error is at most {AS_GOOD:.2f}x RPP-SP's.",
+            e1217,
+            "IPPE+HO",
+            ["RPP-SP"],
+            metric="trans",
+            cond=lambda v: v >= 6,
+            factor=AS_GOOD,
+        )
+    )
     stmt = "E12-E17 (random points): for n = 4 IPPE+HO is outperformed by RPnP and RPP-SP."
     test = "At n = 4 in each of E12-E17, RPnP's and RPP-SP's mean rotation errors are both lower than IPPE+HO's."
     why = c.missing(e1217, ["IPPE+HO", "RPnP", "RPP-SP"])
@@ -318,8 +453,20 @@ def evaluate(results: dict, timing: dict | None) -> list:
                 xo = c.stat(e, o, vi)
                 if not xo < xi:
                     fails.append(f"{e}: {o} {_fmt(xo)} vs IPPE+HO {_fmt(xi)}")
-            ev.append(f"{e} IPPE+HO {_fmt(xi)}, RPnP {_fmt(c.stat(e, 'RPnP', vi))}, RPP-SP {_fmt(c.stat(e, 'RPP-SP', vi))}")
-        out.append(_claim("C15", "4.5.2", stmt, test, _status_all(k, fails), "mean rotation error at n = 4 (deg): " + "; ".join(ev), fails))
+            ev.append(
+                f"{e} IPPE+HO {_fmt(xi)}, RPnP {_fmt(c.stat(e, 'RPnP', vi))}, RPP-SP {_fmt(c.stat(e, 'RPP-SP', vi))}"
+            )
+        out.append(
+            _claim(
+                "C15",
+                "4.5.2",
+                stmt,
+                test,
+                _status_all(k, fails),
+                "mean rotation error at n = 4 (deg): " + "; ".join(ev),
+                fails,
+            )
+        )
     stmt = "E12-E17: the performance of IPPE+HO is significantly worse at n = 4 than at n = 5."
     test = f"In each of E12-E17, IPPE+HO's mean rotation error at n = 4 is at least {SIGNIF}x that at n = 5."
     why = c.missing(e1217, ["IPPE+HO"])
@@ -333,51 +480,127 @@ def evaluate(results: dict, timing: dict | None) -> list:
             ev.append(f"{e} {r:.2f}x")
             if not r >= SIGNIF:
                 fails.append(f"{e}: {r:.2f}x")
-        out.append(_claim("C16", "4.5.2", stmt, test, _status_all(6, fails), "ratios n=4 / n=5: " + ", ".join(ev), fails))
+        out.append(
+            _claim("C16", "4.5.2", stmt, test, _status_all(6, fails), "ratios n=4 / n=5: " + ", ".join(ev), fails)
+        )
     stmt = "E15-E17: at n = 4 the gap between RPnP and GEOMREF is larger for larger sigma_M."
     test = "RPnP's mean rotation error over GEOMREF's at n = 4 increases strictly from E15 (sigma_M 0.5) to E16 (3) to E17 (8)."
     why = c.missing(["E15", "E16", "E17"], ["RPnP", "GEOMREF"])
     if why:
         out.append(_claim("C17", "4.5.2", stmt, test, NOT_TESTED, why))
     else:
-        rs = [c.stat(e, "RPnP", c.values(e).index(4)) / c.stat(e, "GEOMREF", c.values(e).index(4)) for e in ("E15", "E16", "E17")]
+        rs = [
+            c.stat(e, "RPnP", c.values(e).index(4)) / c.stat(e, "GEOMREF", c.values(e).index(4))
+            for e in ("E15", "E16", "E17")
+        ]
         ok = rs[0] < rs[1] < rs[2]
-        out.append(_claim("C17", "4.5.2", stmt, test, CONFIRMED if ok else NOT_CONFIRMED,
-                          "ratios E15, E16, E17: " + ", ".join(f"{r:.3f}" for r in rs),
-                          [] if ok else ["not strictly increasing"]))
+        out.append(
+            _claim(
+                "C17",
+                "4.5.2",
+                stmt,
+                test,
+                CONFIRMED if ok else NOT_CONFIRMED,
+                "ratios E15, E16, E17: " + ", ".join(f"{r:.3f}" for r in rs),
+                [] if ok else ["not strictly increasing"],
+            )
+        )
 
     # ---- section 4.5.2: E18-E23, corners -------------------------------------------------------------
     e1823 = [f"E{k}" for k in range(18, 24)]
-    out.append(_every_claim(
-        c, "C18", "4.5.2", "E18-E23 (corners): IPPE+HO significantly outperforms RPnP in rotation and translation for all n.",
-        "At every n of E18-E23, IPPE+HO's mean rotation error is lower than RPnP's (the translation half is C19).",
-        e1823, "IPPE+HO", ["RPnP"]))
-    out.append(_every_claim(
-        c, "C19", "4.5.2", "E18-E23 (corners): IPPE+HO outperforms RPnP in translation for all n.",
-        "At every n of E18-E23, IPPE+HO's mean translation error is lower than RPnP's.",
-        e1823, "IPPE+HO", ["RPnP"], metric="trans"))
-    out.append(_every_claim(
-        c, "C20", "4.5.2", "E18-E23: with respect to rotation, RPP-SP is consistently outperformed by IPPE+HO.",
-        "At every n of E18-E23, IPPE+HO's mean rotation error is lower than RPP-SP's.", e1823, "IPPE+HO", ["RPP-SP"]))
-    out.append(_every_claim(
-        c, "C21", "4.5.2", "E18-E23: in translation IPPE+HO performs at least as well as RPP-SP.",
-        f"At every n of E18-E23, IPPE+HO's mean translation error is at most {AS_GOOD:.2f}x RPP-SP's.",
-        e1823, "IPPE+HO", ["RPP-SP"], metric="trans", factor=AS_GOOD))
+    out.append(
+        _every_claim(
+            c,
+            "C18",
+            "4.5.2",
+            "E18-E23 (corners): IPPE+HO significantly outperforms RPnP in rotation and translation for all n.",
+            "At every n of E18-E23, IPPE+HO's mean rotation error is lower than RPnP's (the translation half is C19).",
+            e1823,
+            "IPPE+HO",
+            ["RPnP"],
+        )
+    )
+    out.append(
+        _every_claim(
+            c,
+            "C19",
+            "4.5.2",
+            "E18-E23 (corners): IPPE+HO outperforms RPnP in translation for all n.",
+            "At every n of E18-E23, IPPE+HO's mean translation error is lower than RPnP's.",
+            e1823,
+            "IPPE+HO",
+            ["RPnP"],
+            metric="trans",
+        )
+    )
+    out.append(
+        _every_claim(
+            c,
+            "C20",
+            "4.5.2",
+            "E18-E23: with respect to rotation, RPP-SP is consistently outperformed by IPPE+HO.",
+            "At every n of E18-E23, IPPE+HO's mean rotation error is lower than RPP-SP's.",
+            e1823,
+            "IPPE+HO",
+            ["RPP-SP"],
+        )
+    )
+    out.append(
+        _every_claim(
+            c,
+            "C21",
+            "4.5.2",
+            "E18-E23: in translation IPPE+HO performs at least as well as RPP-SP.",
+            f"At every n of E18-E23, IPPE+HO's mean translation error is at most {AS_GOOD:.2f}x RPP-SP's.",
+            e1823,
+            "IPPE+HO",
+            ["RPP-SP"],
+            metric="trans",
+            factor=AS_GOOD,
+        )
+    )
 
     # ---- section 4.5.3: E24-E29, Mode 2 ---------------------------------------------------------------
     e2429 = [f"E{k}" for k in range(24, 30)]
-    out.append(_every_claim(
-        c, "C22", "4.5.3", "E24-E29 (Mode 2): IPPE+HO is the best method in rotation (excluding GEOMREF) in all conditions.",
-        "At every n of E24-E29, IPPE+HO's mean rotation error (best returned solution) is lower than RPP-SP's, EPnP's, RPnP's and HDZh+DLT's.",
-        e2429, "IPPE+HO", others))
-    out.append(_every_claim(
-        c, "C23", "4.5.3", "E24-E29: a very small gap between IPPE+HO and GEOMREF (virtually none at n = 4).",
-        f"At every n of E24-E29, IPPE+HO's mean rotation error is at most {CLOSE:.2f}x GEOMREF's.",
-        e2429, "IPPE+HO", ["GEOMREF"], factor=CLOSE))
-    out.append(_every_claim(
-        c, "C24", "4.5.3", "E24-E29: IPPE+HO performs as well as or better than RPP-SP in translation.",
-        f"At every n of E24-E29, IPPE+HO's mean translation error is at most {AS_GOOD:.2f}x RPP-SP's.",
-        e2429, "IPPE+HO", ["RPP-SP"], metric="trans", factor=AS_GOOD))
+    out.append(
+        _every_claim(
+            c,
+            "C22",
+            "4.5.3",
+            "E24-E29 (Mode 2): IPPE+HO is the best method in rotation (excluding GEOMREF) in all conditions.",
+            "At every n of E24-E29, IPPE+HO's mean rotation error (best returned solution) is lower than RPP-SP's, EPnP's, RPnP's and HDZh+DLT's.",
+            e2429,
+            "IPPE+HO",
+            others,
+        )
+    )
+    out.append(
+        _every_claim(
+            c,
+            "C23",
+            "4.5.3",
+            "E24-E29: a very small gap between IPPE+HO and GEOMREF (virtually none at n = 4).",
+            f"At every n of E24-E29, IPPE+HO's mean rotation error is at most {CLOSE:.2f}x GEOMREF's.",
+            e2429,
+            "IPPE+HO",
+            ["GEOMREF"],
+            factor=CLOSE,
+        )
+    )
+    out.append(
+        _every_claim(
+            c,
+            "C24",
+            "4.5.3",
+            "E24-E29: IPPE+HO performs as well as or better than RPP-SP in translation.",
+            f"At every n of E24-E29, IPPE+HO's mean translation error is at most {AS_GOOD:.2f}x RPP-SP's.",
+            e2429,
+            "IPPE+HO",
+            ["RPP-SP"],
+            metric="trans",
+            factor=AS_GOOD,
+        )
+    )
     stmt = "E24-E29: HDZh and EPnP perform rather worse than IPPE+HO, RPnP and RPP-SP."
     test = "At every n of E24-E29, the mean rotation errors of HDZh+DLT and of EPnP are each higher than those of IPPE+HO, RPnP and RPP-SP."
     why = c.missing(e2429, ["HDZh+DLT", "EPnP", "IPPE+HO", "RPnP", "RPP-SP"])
@@ -389,7 +612,11 @@ def evaluate(results: dict, timing: dict | None) -> list:
             kk, ff = _compare_every(c, e2429, good, ["HDZh+DLT", "EPnP"])
             k += kk
             fails += ff
-        out.append(_claim("C25", "4.5.3", stmt, test, _status_all(k, fails), f"{k - len(fails)} of {k} comparisons hold", fails))
+        out.append(
+            _claim(
+                "C25", "4.5.3", stmt, test, _status_all(k, fails), f"{k - len(fails)} of {k} comparisons hold", fails
+            )
+        )
 
     # ---- section 4.6 -----------------------------------------------------------------------------------
     ep3 = ["E6", "E7", "E8", "E18", "E19", "E20"]
@@ -402,8 +629,17 @@ def evaluate(results: dict, timing: dict | None) -> list:
     else:
         k1, f1 = _compare_every(c, ep3, "IPPE+HO", p3p, "rot")
         k2, f2 = _compare_every(c, ep3, "IPPE+HO", p3p, "trans")
-        out.append(_claim("C26", "4.6", stmt, test, _status_all(k1 + k2, f1 + f2),
-                          f"{k1 + k2 - len(f1 + f2)} of {k1 + k2} comparisons hold", f1 + f2))
+        out.append(
+            _claim(
+                "C26",
+                "4.6",
+                stmt,
+                test,
+                _status_all(k1 + k2, f1 + f2),
+                f"{k1 + k2 - len(f1 + f2)} of {k1 + k2} comparisons hold",
+                f1 + f2,
+            )
+        )
     stmt = "P3P-Random returns zero solutions 3-4% of the time depending on noise."
     test = "P3P-Random's share of trials without a solution, per experiment of E6-E8 and E18-E20, lies in [3%, 4%]."
     why = c.missing(ep3, ["P3P-Random"])
@@ -473,8 +709,17 @@ def timing_claims(timing):
             best = min(t12, key=lambda m: med[m][n])
             if best != "IPPE+HO":
                 fails.append(f"n={n}: {best} {_fmt(med[best][n])} ms < IPPE+HO {_fmt(med['IPPE+HO'][n])} ms")
-        out.append(_claim("T1", sec, stmt, test, _status_all(len(grid), fails),
-                          f"fastest at {len(grid) - len(fails)} of {len(grid)} values of n", fails))
+        out.append(
+            _claim(
+                "T1",
+                sec,
+                stmt,
+                test,
+                _status_all(len(grid), fails),
+                f"fastest at {len(grid) - len(fails)} of {len(grid)} values of n",
+                fails,
+            )
+        )
     stmt = "IPPE+HO is marginally faster than HDZh+DLT."
     test = "At every n, IPPE+HO's median time is lower than HDZh+DLT's (paper's ratio HDZh+DLT / IPPE+HO: 1.17-1.74)."
     why = need("IPPE+HO", "HDZh+DLT")
@@ -483,12 +728,23 @@ def timing_claims(timing):
     else:
         rs = {n: med["HDZh+DLT"][n] / med["IPPE+HO"][n] for n in grid}
         fails = [f"n={n}: ratio {r:.2f}" for n, r in rs.items() if not r > 1]
-        out.append(_claim("T2", sec, stmt, test, _status_all(len(grid), fails),
-                          "HDZh+DLT / IPPE+HO: " + ", ".join(f"n={n} {r:.2f}" for n, r in rs.items()), fails))
+        out.append(
+            _claim(
+                "T2",
+                sec,
+                stmt,
+                test,
+                _status_all(len(grid), fails),
+                "HDZh+DLT / IPPE+HO: " + ", ".join(f"n={n} {r:.2f}" for n, r in rs.items()),
+                fails,
+            )
+        )
     stmt = "At n = 4 IPPE is about 6.7x faster than EPnP, 6.2x faster than RPnP and 75x faster than RPP-SP."
-    test = ("Direction: each measured ratio (median time of the other method / IPPE+HO's, n = 4) exceeds 1; "
-            "magnitude: within a factor 2 of the paper's ratio. Confirmed if both hold for all three, partly if only "
-            "the direction holds, not confirmed otherwise.")
+    test = (
+        "Direction: each measured ratio (median time of the other method / IPPE+HO's, n = 4) exceeds 1; "
+        "magnitude: within a factor 2 of the paper's ratio. Confirmed if both hold for all three, partly if only "
+        "the direction holds, not confirmed otherwise."
+    )
     why = need("IPPE+HO", "EPnP", "RPnP", "RPP-SP")
     if why:
         out.append(_claim("T3", sec, stmt, test, NOT_TESTED, why))
@@ -498,9 +754,20 @@ def timing_claims(timing):
         direction = all(r > 1 for r in rs.values())
         mag = all(0.5 <= rs[o] / paper[o] <= 2.0 for o in paper)
         st = CONFIRMED if direction and mag else (PARTLY if direction else NOT_CONFIRMED)
-        fails = [f"{o}: {rs[o]:.2f}x (paper {paper[o]}x)" for o in paper if not (rs[o] > 1 and 0.5 <= rs[o] / paper[o] <= 2)]
-        out.append(_claim("T3", sec, stmt, test, st,
-                          "measured: " + ", ".join(f"{o} {rs[o]:.2f}x (paper {paper[o]}x)" for o in paper), fails))
+        fails = [
+            f"{o}: {rs[o]:.2f}x (paper {paper[o]}x)" for o in paper if not (rs[o] > 1 and 0.5 <= rs[o] / paper[o] <= 2)
+        ]
+        out.append(
+            _claim(
+                "T3",
+                sec,
+                stmt,
+                test,
+                st,
+                "measured: " + ", ".join(f"{o} {rs[o]:.2f}x (paper {paper[o]}x)" for o in paper),
+                fails,
+            )
+        )
     stmt = "RPP-SP is by far the slowest method."
     test = f"At every n, RPP-SP's median time is at least {BY_FAR:.0f}x that of every other Table 12 method."
     why = need(*t12)
@@ -515,11 +782,15 @@ def timing_claims(timing):
             if not r >= BY_FAR:
                 fails.append(f"n={n}: {r:.2f}x over {nxt}")
         out.append(_claim("T4", sec, stmt, test, _status_all(len(grid), fails), "; ".join(ev), fails))
-    stmt = ("At n = 500 IPPE is only about 1.5x slower than at n = 6, EPnP and RPnP about 4.3x and 9.6x: IPPE's "
-            "slope is considerably lower.")
-    test = ("Direction: the growth ratio time(n = 500) / time(n = 6) of IPPE+HO is lower than those of EPnP and "
-            "RPnP; magnitude: IPPE+HO's growth is within a factor 2 of the paper's 1.56x. Confirmed if both hold, "
-            "partly if only the direction holds, not confirmed otherwise (as T3).")
+    stmt = (
+        "At n = 500 IPPE is only about 1.5x slower than at n = 6, EPnP and RPnP about 4.3x and 9.6x: IPPE's "
+        "slope is considerably lower."
+    )
+    test = (
+        "Direction: the growth ratio time(n = 500) / time(n = 6) of IPPE+HO is lower than those of EPnP and "
+        "RPnP; magnitude: IPPE+HO's growth is within a factor 2 of the paper's 1.56x. Confirmed if both hold, "
+        "partly if only the direction holds, not confirmed otherwise (as T3)."
+    )
     why = need("IPPE+HO", "EPnP", "RPnP")
     if why:
         out.append(_claim("T5", sec, stmt, test, NOT_TESTED, why))
@@ -528,9 +799,19 @@ def timing_claims(timing):
         ok = g["IPPE+HO"] < g["EPnP"] and g["IPPE+HO"] < g["RPnP"]
         mag = 0.5 <= g["IPPE+HO"] / 1.56 <= 2.0
         fails = ([] if ok else ["IPPE+HO's growth is not the lowest"]) + (
-            [] if mag else [f"IPPE+HO's growth {g['IPPE+HO']:.2f}x is not within a factor 2 of 1.56x"])
-        out.append(_claim("T5", sec, stmt, test, CONFIRMED if ok and mag else (PARTLY if ok else NOT_CONFIRMED),
-                          f"measured growth: IPPE+HO {g['IPPE+HO']:.2f}x (paper 1.56x), EPnP {g['EPnP']:.2f}x "
-                          f"(paper 4.26x), RPnP {g['RPnP']:.2f}x (paper 9.54x)", fails))
+            [] if mag else [f"IPPE+HO's growth {g['IPPE+HO']:.2f}x is not within a factor 2 of 1.56x"]
+        )
+        out.append(
+            _claim(
+                "T5",
+                sec,
+                stmt,
+                test,
+                CONFIRMED if ok and mag else (PARTLY if ok else NOT_CONFIRMED),
+                f"measured growth: IPPE+HO {g['IPPE+HO']:.2f}x (paper 1.56x), EPnP {g['EPnP']:.2f}x "
+                f"(paper 4.26x), RPnP {g['RPnP']:.2f}x (paper 9.54x)",
+                fails,
+            )
+        )
     del miss
     return out

@@ -33,26 +33,45 @@ only what is missing.
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default="reproduction_out", metavar="DIR", help="output directory (default: %(default)s)")
-    p.add_argument("--trials", type=int, default=None, metavar="N",
-                   help=f"poses per swept value (default {DEFAULT_TRIALS}, the paper's; {QUICK_TRIALS} with --quick)")
-    p.add_argument("--quick", action="store_true",
-                   help=f"every experiment at {QUICK_TRIALS} trials per value and a short timing study (minutes)")
+    p.add_argument(
+        "--trials",
+        type=int,
+        default=None,
+        metavar="N",
+        help=f"poses per swept value (default {DEFAULT_TRIALS}, the paper's; {QUICK_TRIALS} with --quick)",
+    )
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help=f"every experiment at {QUICK_TRIALS} trials per value and a short timing study (minutes)",
+    )
     p.add_argument("--only", nargs="+", metavar="E", help="run only these experiments, e.g. --only E6 E7")
     p.add_argument("--seed", type=int, default=0, help="master seed (default: %(default)s)")
     p.add_argument("--jobs", type=int, default=None, help="worker processes (default: all CPUs)")
     p.add_argument("--no-timing", action="store_true", help="skip the timing study (Table 12, Figure 14)")
-    p.add_argument("--timing-configs", type=int, default=None, metavar="K",
-                   help=f"configurations per n in the timing study (default {DEFAULT_TIMING_CONFIGS}; "
-                        f"{QUICK_TIMING_CONFIGS} with --quick)")
+    p.add_argument(
+        "--timing-configs",
+        type=int,
+        default=None,
+        metavar="K",
+        help=f"configurations per n in the timing study (default {DEFAULT_TIMING_CONFIGS}; "
+        f"{QUICK_TIMING_CONFIGS} with --quick)",
+    )
     p.add_argument("--retime", action="store_true", help="measure the timing study again even if cached")
-    p.add_argument("--note", default=None, help="a sentence added to the report's header (e.g. why trials were reduced)")
+    p.add_argument(
+        "--note", default=None, help="a sentence added to the report's header (e.g. why trials were reduced)"
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
 
 
 def register(subparsers) -> argparse.ArgumentParser:
     """Adds the ``reproduce`` subcommand to an argparse subparsers object."""
-    p = subparsers.add_parser("reproduce", help="rerun the paper's simulations and timing study, write a report",
-                              description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = subparsers.add_parser(
+        "reproduce",
+        help="rerun the paper's simulations and timing study, write a report",
+        description=DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     add_arguments(p)
     p.set_defaults(func=run)
     return p
@@ -64,7 +83,7 @@ def _versions():
         try:
             m = __import__(mod)
             out[mod] = getattr(m, "__version__", "installed")
-        except Exception:  # noqa: BLE001
+        except Exception:
             out[mod] = None
     return out
 
@@ -105,8 +124,14 @@ def run(args) -> int:
         from .timing import run_timing
 
         configs = args.timing_configs or (QUICK_TIMING_CONFIGS if args.quick else DEFAULT_TIMING_CONFIGS)
-        key = _hash({"configs": configs, "seed": args.seed, "version": version,
-                     "probed": sorted(k for k, v in probed.items() if v is None)})
+        key = _hash(
+            {
+                "configs": configs,
+                "seed": args.seed,
+                "version": version,
+                "probed": sorted(k for k, v in probed.items() if v is None),
+            }
+        )
         cache = out / "cache" / "timing.json"
         if cache.exists() and not args.retime:
             try:
@@ -116,27 +141,46 @@ def run(args) -> int:
             except (OSError, ValueError):
                 timing = None
         if timing is None:
-            timing = run_timing(probed, configs=configs, seed=args.seed, progress=progress,
-                                min_seconds=1e-4 if args.quick else 2e-4, budget_per_cell=0.5 if args.quick else 3.0)
+            timing = run_timing(
+                probed,
+                configs=configs,
+                seed=args.seed,
+                progress=progress,
+                min_seconds=1e-4 if args.quick else 2e-4,
+                budget_per_cell=0.5 if args.quick else 3.0,
+            )
             cache.write_text(json.dumps({"key": key, "timing": timing}))
             computed += 1
     timing_seconds = time.perf_counter() - t1
     claims = claims_mod.evaluate(results, timing)
     cross = cross_check_opencv(args.seed)
-    trials_text = f"{trials} trials per swept value" + ("" if trials == DEFAULT_TRIALS else f" (the paper uses {DEFAULT_TRIALS})")
+    trials_text = f"{trials} trials per swept value" + (
+        "" if trials == DEFAULT_TRIALS else f" (the paper uses {DEFAULT_TRIALS})"
+    )
     note = args.note or ""
     if trials < DEFAULT_TRIALS and not args.note:
-        note = (f"This run used {trials} trials per swept value instead of the paper's {DEFAULT_TRIALS}"
-                + (" (--quick)." if args.quick else "."))
+        note = f"This run used {trials} trials per swept value instead of the paper's {DEFAULT_TRIALS}" + (
+            " (--quick)." if args.quick else "."
+        )
     load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
     run_info = {
-        "date": datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC"), "argv": sys.argv[1:],
-        "trials": trials, "trials_text": trials_text, "trials_note": note, "quick": bool(args.quick),
-        "seed": args.seed, "jobs": jobs, "experiments": names, "code_version": version,
-        "planarpose_version": _versions().get("planarpose"), "versions": _versions(),
+        "date": datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+        "argv": sys.argv[1:],
+        "trials": trials,
+        "trials_text": trials_text,
+        "trials_note": note,
+        "quick": bool(args.quick),
+        "seed": args.seed,
+        "jobs": jobs,
+        "experiments": names,
+        "code_version": version,
+        "planarpose_version": _versions().get("planarpose"),
+        "versions": _versions(),
         "machine": f"{platform.machine()}, {os.cpu_count()} CPUs, {platform.system()} {platform.release()}, "
-                   f"load average {load[0]:.2f}",
-        "simulation_seconds": sim_seconds, "timing_seconds": timing_seconds, "computed_chunks": computed,
+        f"load average {load[0]:.2f}",
+        "simulation_seconds": sim_seconds,
+        "timing_seconds": timing_seconds,
+        "computed_chunks": computed,
         "unavailable": unavailable,
         "from_cache": {n: bool(r.get("from_cache")) for n, r in results.items()},
         "cross_checks": cross,
@@ -145,8 +189,11 @@ def run(args) -> int:
     counts = {}
     for c in claims:
         counts[c["status"]] = counts.get(c["status"], 0) + 1
-    print(f"wrote {out / 'report.md'} ({sim_seconds:.0f} s simulation, {timing_seconds:.0f} s timing); claims: "
-          + ", ".join(f"{v} {k}" for k, v in counts.items()), file=sys.stderr)
+    print(
+        f"wrote {out / 'report.md'} ({sim_seconds:.0f} s simulation, {timing_seconds:.0f} s timing); claims: "
+        + ", ".join(f"{v} {k}" for k, v in counts.items()),
+        file=sys.stderr,
+    )
     return 0
 
 
@@ -158,15 +205,24 @@ def cross_check_opencv(seed: int, trials: int = 200) -> dict:
         import cv2
         import numpy as np
 
-        from .methods import MethodFailed, run_one
         from .experiments import IPPE_HO
+        from .methods import MethodFailed, run_one
         from .metrics import rotation_error_deg
         from .simulation import camera_matrix, generate
     except ImportError as e:
         return {"skipped": str(e)}
     k = camera_matrix(800.0)
-    s = generate(np.random.default_rng(np.random.SeedSequence([seed, 99])), trials, f=800.0, w=300.0, n=20,
-                 sigma_i=3.0, sigma_m=0.0, corners=False, mode=1)
+    s = generate(
+        np.random.default_rng(np.random.SeedSequence([seed, 99])),
+        trials,
+        f=800.0,
+        w=300.0,
+        n=20,
+        sigma_i=3.0,
+        sigma_m=0.0,
+        corners=False,
+        mode=1,
+    )
     diffs, e_pp, e_cv = [], [], []
     for j in range(trials):
         try:
@@ -179,16 +235,20 @@ def cross_check_opencv(seed: int, trials: int = 200) -> dict:
         diffs.append(rotation_error_deg(c.R, r_cv))
         e_pp.append(rotation_error_deg(c.R, s.r[j]))
         e_cv.append(rotation_error_deg(r_cv, s.r[j]))
-    return {"what": "IPPE+HO vs OpenCV SOLVEPNP_IPPE, n = 20, w = 300, sigma_I = 3, Mode 1", "trials": len(diffs),
-            "max_angle_between_deg": float(max(diffs)) if diffs else None,
-            "median_angle_between_deg": float(np.median(diffs)) if diffs else None,
-            "mean_rot_error_planarpose_deg": float(np.mean(e_pp)) if e_pp else None,
-            "mean_rot_error_opencv_deg": float(np.mean(e_cv)) if e_cv else None}
+    return {
+        "what": "IPPE+HO vs OpenCV SOLVEPNP_IPPE, n = 20, w = 300, sigma_I = 3, Mode 1",
+        "trials": len(diffs),
+        "max_angle_between_deg": float(max(diffs)) if diffs else None,
+        "median_angle_between_deg": float(np.median(diffs)) if diffs else None,
+        "mean_rot_error_planarpose_deg": float(np.mean(e_pp)) if e_pp else None,
+        "mean_rot_error_opencv_deg": float(np.mean(e_cv)) if e_cv else None,
+    }
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="planarpose reproduce", description=DESCRIPTION,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        prog="planarpose reproduce", description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     add_arguments(p)
     return run(p.parse_args(argv))
 

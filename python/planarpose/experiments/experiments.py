@@ -48,9 +48,7 @@ HE_LABEL = {"dlt": "DLT", "taubin": "TAUB", "ho": "HO", "mlgn": "MLGN", "stgn": 
 PHD_POSE = (("IPPE", "ippe"), ("HDZh", "hd_zhang"), ("HDSt", "hd_sturm"))
 
 #: E1-E5: IPPE, HDZh and HDSt under each homography estimator.
-PHD_METHODS = tuple(
-    _spec(f"{lab}+{HE_LABEL[he]}", name, homography=he) for lab, name in PHD_POSE for he in HE_METHODS
-)
+PHD_METHODS = tuple(_spec(f"{lab}+{HE_LABEL[he]}", name, homography=he) for lab, name in PHD_POSE for he in HE_METHODS)
 
 IPPE_HO = _spec("IPPE+HO", "ippe", homography="ho")
 RPP_SP = _spec("RPP-SP", "rpp_sp")
@@ -128,23 +126,32 @@ def _build() -> dict:
     noise8 = ((0.5, 0), (3, 0), (8, 0), (2, 0.5), (2, 3), (2, 8))
     for k, (si, sm) in enumerate(noise8):
         extra = P3P_METHODS if k < 3 else ()
-        ex.append(_e(f"E{6 + k}", 2, "8", "n", N_MEDIUM, w=300, sigma_i=si, sigma_m=sm,
-                     methods=PNP_METHODS + extra))
+        ex.append(_e(f"E{6 + k}", 2, "8", "n", N_MEDIUM, w=300, sigma_i=si, sigma_m=sm, methods=PNP_METHODS + extra))
     for k, (si, sm) in enumerate(noise8):
         ex.append(_e(f"E{12 + k}", 3, "8", "n", N_SMALL, w=300, sigma_i=si, sigma_m=sm))
     # Table 9, E18-E23: four points on the corners, w = 100, Figure 4.
     noise9 = ((0.5, 0), (2, 0), (5, 0), (2, 0.5), (2, 1), (2, 3))
     for k, (si, sm) in enumerate(noise9):
         extra = P3P_METHODS if k < 3 else ()
-        ex.append(_e(f"E{18 + k}", 4, "9", "n", N_SMALL, w=100, sigma_i=si, sigma_m=sm, corners=True,
-                     methods=PNP_METHODS + extra))
+        ex.append(
+            _e(
+                f"E{18 + k}",
+                4,
+                "9",
+                "n",
+                N_SMALL,
+                w=100,
+                sigma_i=si,
+                sigma_m=sm,
+                corners=True,
+                methods=PNP_METHODS + extra,
+            )
+        )
     # Table 10, E24-E29: Mode 2, corners, w = 50, Figure 5.
-    t10 = (((4, 10), 0.5, 0), ((4, 10), 1, 0), ((8, 40), 2, 0), ((8, 10), 1, 0.5), ((4, 10), 1, 1),
-           ((4, 10), 1, 2))
+    t10 = (((4, 10), 0.5, 0), ((4, 10), 1, 0), ((8, 40), 2, 0), ((8, 10), 1, 0.5), ((4, 10), 1, 1), ((4, 10), 1, 2))
     grids = {(4, 10): N_SMALL, (8, 40): (8, 10, 15, 20, 30, 40), (8, 10): (8, 9, 10)}
     for k, (rng, si, sm) in enumerate(t10):
-        ex.append(_e(f"E{24 + k}", 5, "10", "n", grids[rng], w=50, sigma_i=si, sigma_m=sm,
-                     corners=True, mode=2))
+        ex.append(_e(f"E{24 + k}", 5, "10", "n", grids[rng], w=50, sigma_i=si, sigma_m=sm, corners=True, mode=2))
     return {e.name: e for e in ex}
 
 

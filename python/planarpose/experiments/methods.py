@@ -20,15 +20,16 @@ def available_methods() -> dict:
     try:
         pp = _planarpose()
         listing = pp.methods()
-    except Exception:  # noqa: BLE001 - no build, or no methods() yet
+    except Exception:
         return {}
     out = {}
     for m in listing:
         if isinstance(m, dict):
             out[m["name"]] = dict(m)
         else:
-            out[m.name] = {k: getattr(m, k) for k in ("name", "min_points", "max_solutions", "exact", "citation")
-                           if hasattr(m, k)}
+            out[m.name] = {
+                k: getattr(m, k) for k in ("name", "min_points", "max_solutions", "exact", "citation") if hasattr(m, k)
+            }
     return out
 
 
@@ -50,8 +51,9 @@ def probe(specs) -> dict:
     from .simulation import camera_matrix, generate
 
     avail = available_methods()
-    s = generate(np.random.default_rng(12345), 1, f=800.0, w=300.0, n=12, sigma_i=0.0, sigma_m=0.0,
-                 corners=False, mode=2)
+    s = generate(
+        np.random.default_rng(12345), 1, f=800.0, w=300.0, n=12, sigma_i=0.0, sigma_m=0.0, corners=False, mode=2
+    )
     out = {}
     for spec in specs:
         if spec.label in out:
@@ -78,8 +80,7 @@ def run_one(spec, model, image, camera_matrix, seed):
     """Candidates of one method on one sample, best first; raises MethodFailed on library error."""
     pp = _planarpose()
     try:
-        return pp.estimate(spec.method, model, image, camera_matrix=camera_matrix,
-                           **spec_options(spec, seed))
+        return pp.estimate(spec.method, model, image, camera_matrix=camera_matrix, **spec_options(spec, seed))
     except (ValueError, RuntimeError, ArithmeticError) as e:  # PlanarPoseError is a ValueError
         raise MethodFailed(str(e)) from e
 

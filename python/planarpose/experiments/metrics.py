@@ -27,8 +27,9 @@ def summarize(values: np.ndarray) -> dict:
     f = v[ok]
     out = {"count": int(f.size), "failures": int(v.size - f.size)}
     if f.size:
-        out.update(mean=float(np.mean(f)), median=float(np.median(f)),
-                   std=float(np.std(f, ddof=1)) if f.size > 1 else 0.0)
+        out.update(
+            mean=float(np.mean(f)), median=float(np.median(f)), std=float(np.std(f, ddof=1)) if f.size > 1 else 0.0
+        )
     else:
         out.update(mean=float("nan"), median=float("nan"), std=float("nan"))
     return out

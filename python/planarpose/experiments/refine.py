@@ -31,7 +31,7 @@ def _exp(w):
     k = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
     if th < 1e-12:
         return np.eye(3) + k
-    return np.eye(3) + np.sin(th) / th * k + (1 - np.cos(th)) / th ** 2 * (k @ k)
+    return np.eye(3) + np.sin(th) / th * k + (1 - np.cos(th)) / th**2 * (k @ k)
 
 
 _E = np.stack([_exp(_H_ROT * np.eye(3)[k]) for k in range(3)])
@@ -102,7 +102,7 @@ def refine(r0, t0, uv, xy, k, symmetric, max_iterations=50):
 class Pose:
     """A refined pose with the attributes the scorer reads."""
 
-    __slots__ = ("R", "t", "rms")
+    __slots__ = ("R", "rms", "t")
 
     def __init__(self, r, t, c, m):
         self.R, self.t, self.rms = r, t, float(np.sqrt(c / max(1, m)))

@@ -46,7 +46,7 @@ def code_version() -> str:
 
         h.update(str(getattr(planarpose, "__version__", "")).encode())
         roots = [Path(p) for p in getattr(planarpose, "__path__", [])]
-    except Exception:  # noqa: BLE001
+    except Exception:
         roots = []
     for root in roots:  # the compiled extension: the methods' numerics
         for p in sorted(root.glob("*")):
@@ -82,8 +82,17 @@ def run_chunk(task):
     ss = np.random.SeedSequence([seed, exp.number, vi, ci])
     data_ss, method_ss = ss.spawn(2)
     rng = np.random.default_rng(data_ss)
-    samples = generate(rng, count, f=p["f"], w=p["w"], n=p["n"], sigma_i=p["sigma_i"],
-                       sigma_m=p["sigma_m"], corners=exp.corners, mode=exp.mode)
+    samples = generate(
+        rng,
+        count,
+        f=p["f"],
+        w=p["w"],
+        n=p["n"],
+        sigma_i=p["sigma_i"],
+        sigma_m=p["sigma_m"],
+        corners=exp.corners,
+        mode=exp.mode,
+    )
     seeds = np.random.default_rng(method_ss).integers(0, 2**63 - 1, size=count)
     rot, tra, msgs = mth.evaluate_samples(specs, samples, p["f"], exp.mode, seeds, p["sigma_m"])
     sampling = np.array([samples.drawn, samples.rejected_geometry, samples.rejected_ambiguous, samples.accepted])
@@ -125,8 +134,16 @@ class Runner:
         yield from self._pool.imap_unordered(run_chunk, tasks)
 
     def key(self, exp, trials, labels):
-        return _hash({"exp": exp.describe(), "trials": trials, "seed": self.seed, "version": self.version,
-                      "labels": labels, "chunk": CHUNK})
+        return _hash(
+            {
+                "exp": exp.describe(),
+                "trials": trials,
+                "seed": self.seed,
+                "version": self.version,
+                "labels": labels,
+                "chunk": CHUNK,
+            }
+        )
 
     def run(self, exp, trials):
         specs, missing = experiment_specs(exp, self.probed)
@@ -146,8 +163,7 @@ class Runner:
         t0 = time.perf_counter()
         chunk_dir = self.cache / "chunks" / exp.name
         chunk_dir.mkdir(parents=True, exist_ok=True)
-        base = {"exp": exp.describe(), "seed": self.seed, "version": self.version, "labels": labels,
-                "chunk": CHUNK}
+        base = {"exp": exp.describe(), "seed": self.seed, "version": self.version, "labels": labels, "chunk": CHUNK}
         results, tasks = {}, []
         for vi in range(len(exp.values)):
             for ci, count in chunk_plan(trials):
@@ -164,12 +180,18 @@ class Runner:
         if self.progress:
             from tqdm import tqdm
 
-            bar = tqdm(total=trials * len(exp.values), desc=exp.name, unit="trial", file=sys.stderr,
-                       leave=True, dynamic_ncols=True)
+            bar = tqdm(
+                total=trials * len(exp.values),
+                desc=exp.name,
+                unit="trial",
+                file=sys.stderr,
+                leave=True,
+                dynamic_ncols=True,
+            )
             bar.update(sum(r[0].shape[1] for r in results.values()))
         paths = {t[1:3]: p for t, p in tasks}
         counts = {t[1:3]: t[3] for t, p in tasks}
-        for name, vi, ci, rot, tra, sampling, msgs in self._map([t for t, _ in tasks]):
+        for _name, vi, ci, rot, tra, sampling, msgs in self._map([t for t, _ in tasks]):
             np.savez(paths[(vi, ci)], rot=rot, tra=tra, sampling=sampling, msgs=np.array(json.dumps(msgs)))
             results[(vi, ci)] = (rot, tra, sampling, msgs)
             self.computed_chunks += 1
@@ -178,8 +200,13 @@ class Runner:
         if bar is not None:
             bar.close()
         res = aggregate(exp, trials, specs, missing, results, self.probed)
-        res.update(key=key, seed=self.seed, code_version=self.version, seconds=time.perf_counter() - t0,
-                   computed_chunks=len(tasks))
+        res.update(
+            key=key,
+            seed=self.seed,
+            code_version=self.version,
+            seconds=time.perf_counter() - t0,
+            computed_chunks=len(tasks),
+        )
         final.write_text(json.dumps({"key": key, "result": res}, allow_nan=True))
         res["from_cache"] = False
         return res
@@ -207,25 +234,48 @@ def aggregate(exp, trials, specs, missing, results, probed):
             pooled_tra[i].append(tra[i])
         paired = paired_differences(specs, rot, tra)
         drawn, rej_geo, rej_amb, acc = (int(x) for x in samp)
-        per_value.append({
-            "value": exp.values[vi], "params": exp.params_at(exp.values[vi]), "stats": stats, "paired": paired,
-            "sampling": {"drawn": drawn, "rejected_geometry": rej_geo, "rejected_ambiguous": rej_amb,
-                         "accepted": acc,
-                         "ambiguous_fraction_of_valid": (rej_amb / (drawn - rej_geo)) if drawn > rej_geo else 0.0},
-        })
-    pooled = {s.label: {"rot": summarize(np.concatenate(pooled_rot[i])),
-                        "trans": summarize(np.concatenate(pooled_tra[i]))} for i, s in enumerate(specs)}
-    pooled_paired = paired_differences(specs, np.array([np.concatenate(x) for x in pooled_rot]).reshape(len(specs), -1),
-                                       np.array([np.concatenate(x) for x in pooled_tra]).reshape(len(specs), -1))
+        per_value.append(
+            {
+                "value": exp.values[vi],
+                "params": exp.params_at(exp.values[vi]),
+                "stats": stats,
+                "paired": paired,
+                "sampling": {
+                    "drawn": drawn,
+                    "rejected_geometry": rej_geo,
+                    "rejected_ambiguous": rej_amb,
+                    "accepted": acc,
+                    "ambiguous_fraction_of_valid": (rej_amb / (drawn - rej_geo)) if drawn > rej_geo else 0.0,
+                },
+            }
+        )
+    pooled = {
+        s.label: {"rot": summarize(np.concatenate(pooled_rot[i])), "trans": summarize(np.concatenate(pooled_tra[i]))}
+        for i, s in enumerate(specs)
+    }
+    pooled_paired = paired_differences(
+        specs,
+        np.array([np.concatenate(x) for x in pooled_rot]).reshape(len(specs), -1),
+        np.array([np.concatenate(x) for x in pooled_tra]).reshape(len(specs), -1),
+    )
     return {
-        "name": exp.name, "figure": exp.figure, "table": exp.table, "sweep": exp.sweep,
-        "values": list(exp.values), "mode": exp.mode, "corners": exp.corners,
+        "name": exp.name,
+        "figure": exp.figure,
+        "table": exp.table,
+        "sweep": exp.sweep,
+        "values": list(exp.values),
+        "mode": exp.mode,
+        "corners": exp.corners,
         "params": {k: getattr(exp, k) for k in ("f", "w", "n", "sigma_i", "sigma_m")},
-        "trials": trials, "methods": [s.label for s in specs],
+        "trials": trials,
+        "methods": [s.label for s in specs],
         "method_names": {s.label: s.method for s in specs},
         "method_options": {s.label: dict(s.options) for s in specs},
         "unavailable": [{"label": s.label, "method": s.method, "reason": probed.get(s.label)} for s in missing],
-        "per_value": per_value, "pooled": pooled, "pooled_paired": pooled_paired, "failure_messages": {k: v for k, v in msgs.items() if v},
+        "per_value": per_value,
+        "pooled": pooled,
+        "pooled_paired": pooled_paired,
+        "failure_messages": {k: v for k, v in msgs.items() if v},
     }
 
 

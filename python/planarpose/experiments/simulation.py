@@ -149,7 +149,7 @@ def affine_sse(uv, xy):
     ata += 1e-12 * np.trace(ata, axis1=1, axis2=2)[:, None, None] * np.eye(3)
     m = np.linalg.solve(ata, atb)  # (b, 3, 2)
     res = np.einsum("bni,bij->bnj", a, m) - xy
-    return np.sum(res ** 2, axis=(1, 2))
+    return np.sum(res**2, axis=(1, 2))
 
 
 def ambiguity_d(r, t, uv_obs, px_obs, f, w, sigma_i):
@@ -172,7 +172,7 @@ def ambiguity_d(r, t, uv_obs, px_obs, f, w, sigma_i):
     sse_a = affine_sse(uvn, xyn)
     sse_p, sse_a = sse_p * f * f, sse_a * f * f
     if sigma_i > 0:
-        d = (sse_a - sse_p) / (2 * sigma_i ** 2)
+        d = (sse_a - sse_p) / (2 * sigma_i**2)
     else:
         d = np.where(sse_a > sse_p, np.inf, -np.inf)
     return d, sse_p, sse_a

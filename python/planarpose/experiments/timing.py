@@ -10,25 +10,37 @@ over configurations. Times include the Python call overhead of each library's bi
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import sys
 import time
 
 import numpy as np
 
-from .experiments import IPPE_HO, EPNP, GEOMREF_LIB, HDZH_DLT, RPNP, RPP_SP, P3P_METHODS, _spec
+from .experiments import EPNP, GEOMREF_LIB, HDZH_DLT, IPPE_HO, P3P_METHODS, RPNP, RPP_SP, _spec
 from .simulation import camera_matrix, generate
 
 GRID = (4, 6, 10, 60, 160, 340, 500, 700)
 #: Table 12's columns, then the rest of planarpose's methods.
 TABLE12 = ("IPPE+HO", "HDZh+DLT", "RPP-SP", "EPnP", "RPnP")
-PLANARPOSE_SPECS = (IPPE_HO, HDZH_DLT, RPP_SP, EPNP, RPNP,
-                    _spec("HDSt+DLT", "hd_sturm", homography="dlt"),
-                    _spec("IPPE+DLT", "ippe", homography="dlt"),
-                    GEOMREF_LIB) + P3P_METHODS + (
-                    _spec("IPPE-paraperspective", "ippe_paraperspective"),
-                    _spec("IPPE-weak-perspective", "ippe_weak_perspective"),
-                    _spec("IPPE-optimal-u0", "ippe_optimal_u0"))
+PLANARPOSE_SPECS = (
+    (
+        IPPE_HO,
+        HDZH_DLT,
+        RPP_SP,
+        EPNP,
+        RPNP,
+        _spec("HDSt+DLT", "hd_sturm", homography="dlt"),
+        _spec("IPPE+DLT", "ippe", homography="dlt"),
+        GEOMREF_LIB,
+    )
+    + P3P_METHODS
+    + (
+        _spec("IPPE-paraperspective", "ippe_paraperspective"),
+        _spec("IPPE-weak-perspective", "ippe_weak_perspective"),
+        _spec("IPPE-optimal-u0", "ippe_optimal_u0"),
+    )
+)
 
 
 def _planarpose_caller(spec, obj2, img, k, seed):
@@ -72,8 +84,11 @@ def peers() -> dict:
     try:
         import cv2
 
-        for label, flag in (("OpenCV IPPE", "SOLVEPNP_IPPE"), ("OpenCV EPnP", "SOLVEPNP_EPNP"),
-                            ("OpenCV SQPnP", "SOLVEPNP_SQPNP")):
+        for label, flag in (
+            ("OpenCV IPPE", "SOLVEPNP_IPPE"),
+            ("OpenCV EPnP", "SOLVEPNP_EPNP"),
+            ("OpenCV SQPnP", "SOLVEPNP_SQPNP"),
+        ):
             if hasattr(cv2, flag):
                 out[label] = getattr(cv2, flag)
     except ImportError:
@@ -82,12 +97,7 @@ def peers() -> dict:
 
 
 def poselib_available() -> bool:
-    try:
-        import poselib  # noqa: F401
-
-        return True
-    except ImportError:
-        return False
+    return importlib.util.find_spec("poselib") is not None
 
 
 def _time_call(call, min_seconds):
@@ -103,8 +113,7 @@ def _time_call(call, min_seconds):
         reps = max(reps * 2, int(reps * min_seconds / max(elapsed, 1e-9)) + 1)
 
 
-def run_timing(probed: dict, configs=500, grid=GRID, seed=0, min_seconds=2e-4, budget_per_cell=3.0,
-               progress=True):
+def run_timing(probed: dict, configs=500, grid=GRID, seed=0, min_seconds=2e-4, budget_per_cell=3.0, progress=True):
     """Median seconds per call, per method label and n. Returns a JSON-ready dict."""
     from .runner import code_version
 
@@ -143,7 +152,7 @@ def run_timing(probed: dict, configs=500, grid=GRID, seed=0, min_seconds=2e-4, b
                 t0 = time.perf_counter()
                 try:
                     per = _time_call(calls[label], min_seconds)
-                except Exception as e:  # noqa: BLE001 - a failing solve is counted, not timed
+                except Exception as e:
                     failures.setdefault(label, {}).setdefault(str(n), str(e)[:120])
                     spent[label] = spent.get(label, 0.0) + time.perf_counter() - t0
                     continue
@@ -154,18 +163,29 @@ def run_timing(probed: dict, configs=500, grid=GRID, seed=0, min_seconds=2e-4, b
     if bar is not None:
         bar.close()
     med = {lab: {n: float(np.median(v)) * 1e3 for n, v in d.items()} for lab, d in times.items()}
-    q = {lab: {n: [float(np.percentile(v, 25)) * 1e3, float(np.percentile(v, 75)) * 1e3] for n, v in d.items()}
-         for lab, d in times.items()}
+    q = {
+        lab: {n: [float(np.percentile(v, 25)) * 1e3, float(np.percentile(v, 75)) * 1e3] for n, v in d.items()}
+        for lab, d in times.items()
+    }
     counts = {lab: {n: len(v) for n, v in d.items()} for lab, d in times.items()}
     order = [s.label for s in specs] + list(cvpeers) + (["PoseLib (P3P-RANSAC + LO)"] if use_poselib else [])
     return {
-        "grid": list(grid), "configs": configs, "seed": seed, "median_ms": med, "iqr_ms": q, "counts": counts,
-        "methods": [m for m in order if m in med], "unavailable": missing, "failures": failures,
+        "grid": list(grid),
+        "configs": configs,
+        "seed": seed,
+        "median_ms": med,
+        "iqr_ms": q,
+        "counts": counts,
+        "methods": [m for m in order if m in med],
+        "unavailable": missing,
+        "failures": failures,
         "outside_peers": list(cvpeers) + (["PoseLib (P3P-RANSAC + LO)"] if use_poselib else []),
-        "seconds": time.perf_counter() - t_start, "loadavg_start": load0,
+        "seconds": time.perf_counter() - t_start,
+        "loadavg_start": load0,
         "loadavg_end": os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan"),
-        "cpu_count": os.cpu_count(), "code_version": code_version(),
+        "cpu_count": os.cpu_count(),
+        "code_version": code_version(),
         "setup": "w = 300, sigma_I = 1, sigma_M = 0, points uniform, valid poses of section 4.1 (no ambiguity test); "
-                 f"{configs} configurations per n; each call repeated for >= {min_seconds * 1e3:.1f} ms; "
-                 "median over configurations",
+        f"{configs} configurations per n; each call repeated for >= {min_seconds * 1e3:.1f} ms; "
+        "median over configurations",
     }
