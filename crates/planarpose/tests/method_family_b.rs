@@ -14,10 +14,12 @@ use planarpose::{Error, ModelPoints, Pose};
 use proptest::prelude::*;
 
 /// The methods of this part.
-const FAMILY_B: [Method; 6] = [
+const FAMILY_B: [Method; 8] = [
     Method::Epnp,
+    Method::EpnpGn,
     Method::Rpnp,
     Method::RppSp,
+    Method::RppSpConverged,
     Method::P3pRandom,
     Method::P3pRegular,
     Method::RpnpVirtual,
@@ -163,8 +165,9 @@ const PER_CONFIG: usize = 130;
 
 #[test]
 fn epnp_is_exact_on_noise_free_scenes() {
+    // epnp_gn: the toolbox's `epnp` is not exact to rounding (tests/toolbox_baselines.rs).
     let a = accuracy(
-        Method::Epnp,
+        Method::EpnpGn,
         "epnp_is_exact_on_noise_free_scenes",
         PER_CONFIG,
     );
@@ -186,8 +189,9 @@ fn rpnp_is_exact_on_noise_free_scenes() {
 /// bound below is that measured rate, so a regression in the starts or the descent shows up.
 #[test]
 fn rpp_sp_is_exact_when_it_reaches_the_global_minimum() {
+    // rpp_sp_converged; the toolbox's capped `rpp_sp` is in tests/toolbox_baselines.rs.
     let a = accuracy(
-        Method::RppSp,
+        Method::RppSpConverged,
         "rpp_sp_is_exact_on_noise_free_scenes",
         PER_CONFIG,
     );
@@ -316,7 +320,7 @@ fn rpp_sp_returns_both_poses_of_an_ambiguous_view() {
         let truth = facing_pose(&mut rng, 60.0, 45.0, 0.2);
         let image = project_normalized(&truth, &lift(&model));
         let c = estimate(
-            Method::RppSp,
+            Method::RppSpConverged,
             ModelPoints::Planar(&model),
             Observations::Normalized(&image),
             &MethodOptions::default(),

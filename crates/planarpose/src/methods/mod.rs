@@ -7,7 +7,8 @@
 //! every method reports candidates the same way: best first, each with its RMS reprojection
 //! error and in-front flag.
 
-pub mod epnp;
+pub mod epnp_gn;
+pub mod epnp_toolbox;
 pub mod geomref;
 pub mod hd_sturm;
 pub mod hd_zhang;
@@ -19,7 +20,8 @@ pub mod p3p_random;
 pub mod p3p_regular;
 pub mod rpnp;
 pub mod rpnp_virtual;
-pub mod rpp_sp;
+pub mod rpp_sp_converged;
+pub mod rpp_sp_toolbox;
 mod support;
 
 use crate::camera::Camera;
@@ -101,12 +103,16 @@ pub enum Method {
     IppeWeakPerspective,
     /// IPPE at the `u0` minimising the first-order uncertainty of `J` (§3.2.2).
     IppeOptimalU0,
-    /// EPnP, planar case (Lepetit, Moreno-Noguer & Fua 2009).
+    /// EPnP, planar case, as the RPnP toolbox runs it: fixed control points, no Gauss–Newton.
     Epnp,
+    /// EPnP, planar case (Lepetit, Moreno-Noguer & Fua 2009), PCA control points, Gauss–Newton.
+    EpnpGn,
     /// RPnP (Li, Xu & Xie 2012).
     Rpnp,
-    /// RPP-SP: orthogonal iteration and the second minimum (Schweighofer & Pinz 2006).
+    /// RPP-SP as the authors' toolbox runs it: ≤ 21 orthogonal-iteration steps, second minimum.
     RppSp,
+    /// RPP-SP iterated to convergence (Schweighofer & Pinz 2006).
+    RppSpConverged,
     /// P3P on three random virtual correspondences from the homography (§4.6).
     P3pRandom,
     /// P3P on three bounding-box corners as virtual correspondences (§4.6).
@@ -127,8 +133,10 @@ impl Method {
         Method::IppeWeakPerspective,
         Method::IppeOptimalU0,
         Method::Epnp,
+        Method::EpnpGn,
         Method::Rpnp,
         Method::RppSp,
+        Method::RppSpConverged,
         Method::P3pRandom,
         Method::P3pRegular,
         Method::RpnpVirtual,
@@ -143,9 +151,11 @@ impl Method {
             Method::IppeParaperspective => ippe_affine::paraperspective::INFO,
             Method::IppeWeakPerspective => ippe_affine::weak_perspective::INFO,
             Method::IppeOptimalU0 => ippe_optimal_u0::INFO,
-            Method::Epnp => epnp::INFO,
+            Method::Epnp => epnp_toolbox::INFO,
+            Method::EpnpGn => epnp_gn::INFO,
             Method::Rpnp => rpnp::INFO,
-            Method::RppSp => rpp_sp::INFO,
+            Method::RppSp => rpp_sp_toolbox::INFO,
+            Method::RppSpConverged => rpp_sp_converged::INFO,
             Method::P3pRandom => p3p_random::INFO,
             Method::P3pRegular => p3p_regular::INFO,
             Method::RpnpVirtual => rpnp_virtual::INFO,
@@ -176,9 +186,11 @@ impl Method {
             Method::IppeParaperspective => ippe_affine::paraperspective::solve(problem, opts),
             Method::IppeWeakPerspective => ippe_affine::weak_perspective::solve(problem, opts),
             Method::IppeOptimalU0 => ippe_optimal_u0::solve(problem, opts),
-            Method::Epnp => epnp::solve(problem, opts),
+            Method::Epnp => epnp_toolbox::solve(problem, opts),
+            Method::EpnpGn => epnp_gn::solve(problem, opts),
             Method::Rpnp => rpnp::solve(problem, opts),
-            Method::RppSp => rpp_sp::solve(problem, opts),
+            Method::RppSp => rpp_sp_toolbox::solve(problem, opts),
+            Method::RppSpConverged => rpp_sp_converged::solve(problem, opts),
             Method::P3pRandom => p3p_random::solve(problem, opts),
             Method::P3pRegular => p3p_regular::solve(problem, opts),
             Method::RpnpVirtual => rpnp_virtual::solve(problem, opts),

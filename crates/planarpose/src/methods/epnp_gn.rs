@@ -1,5 +1,11 @@
 //! EPnP (Lepetit, Moreno-Noguer & Fua, "EPnP: An Accurate O(n) Solution to the PnP Problem",
-//! IJCV 81, 2009) in its planar form (§3.4 of the paper: three control points).
+//! IJCV 81, 2009) in its planar form (§3.4 of the paper: three control points), with the
+//! paper's Gauss–Newton refinement.
+//!
+//! `epnp_gn`, not the toolbox's `epnp` (`epnp_toolbox.rs`): control points from the model's
+//! principal axes, normalised image points and Gauss–Newton on β make this one 3–7× more
+//! accurate than the toolbox's `efficient_pnp_planar.m` the paper ran, which fixes the control
+//! points at (1,0,0), (0,1,0), (0,0,0) in the model's units and stops at the linear β.
 //!
 //! Contract: n ≥ 4 canonical points (z = 0) → 1 pose, the best of the N = 1, 2, 3 β-estimates
 //! after Gauss–Newton refinement, by reprojection error. O(n); exact on noise-free data.
@@ -26,7 +32,7 @@ use crate::pose::Pose;
 use nalgebra::{Matrix3, SMatrix, SVector, SymmetricEigen, Vector2, Vector3};
 
 pub const INFO: MethodInfo = MethodInfo {
-    name: "epnp",
+    name: "epnp_gn",
     min_points: 4,
     max_solutions: 1,
     exact: true,

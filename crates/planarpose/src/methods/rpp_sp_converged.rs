@@ -1,6 +1,12 @@
 //! RPP-SP (Schweighofer & Pinz, "Robust Pose Estimation from a Planar Target", PAMI 28(12),
 //! 2006) on the orthogonal iteration of Lu, Hager & Mjolsness ("Fast and Globally Convergent
-//! Pose Estimation from Video Images", PAMI 22(6), 2000).
+//! Pose Estimation from Video Images", PAMI 22(6), 2000), iterated to convergence.
+//!
+//! `rpp_sp_converged`, not the toolbox's `rpp_sp` (`rpp_sp_toolbox.rs`): this one starts from
+//! both Necker solutions of IPPE's Algorithm 1 on the affine fit and descends each to the minimum
+//! (≤ `max_iterations` OI steps, then Levenberg–Marquardt), so it lands within ~1 % of GEOMREF;
+//! the toolbox the paper ran starts from one weak-perspective alignment and stops after 21 OI
+//! steps (tolerance 1e-5), which leaves it visibly short of the minimum under noise.
 //!
 //! Contract: n ≥ 4 canonical points (z = 0) → up to 2 poses: the best local minimum of the
 //! object-space error found, and the best other one (the second minimum of the paper). A local
@@ -31,10 +37,11 @@ use super::{MethodInfo, MethodOptions, Poses, Problem};
 use crate::error::{Error, Result};
 use crate::plane::rotation_z_to;
 use crate::pose::{rvec_to_rotation, skew, Pose};
+use arrayvec::ArrayVec;
 use nalgebra::{Matrix2, Matrix3, Matrix6, Vector2, Vector3, Vector6};
 
 pub const INFO: MethodInfo = MethodInfo {
-    name: "rpp_sp",
+    name: "rpp_sp_converged",
     min_points: 4,
     max_solutions: 2,
     // Local: misses the truth when every start falls into a spurious minimum (see above).
@@ -49,15 +56,15 @@ const POLISH_ITERATIONS: usize = 100;
 const OI_TOLERANCE: f64 = 1e-12;
 
 /// The lines of sight and the factor of the optimal translation.
-struct Rays {
+pub(super) struct Rays {
     /// Projectors `Vᵢ`.
-    v: Vec<Matrix3<f64>>,
+    pub(super) v: Vec<Matrix3<f64>>,
     /// `(n·I − Σ Vᵢ)⁻¹`: `t(R) = G·Σ (Vᵢ − I)·R·pᵢ`.
     g: Matrix3<f64>,
 }
 
 impl Rays {
-    fn new(q: &[Vector2<f64>], rotate: &Matrix3<f64>) -> Option<Rays> {
+    pub(super) fn new(q: &[Vector2<f64>], rotate: &Matrix3<f64>) -> Option<Rays> {
         let v: Vec<Matrix3<f64>> = q
             .iter()
             .map(|q| {
@@ -73,7 +80,7 @@ impl Rays {
         finite3(&g).then_some(Rays { v, g })
     }
 
-    fn t_opt(&self, r: &Matrix3<f64>, p: &[Vector3<f64>]) -> Vector3<f64> {
+    pub(super) fn t_opt(&self, r: &Matrix3<f64>, p: &[Vector3<f64>]) -> Vector3<f64> {
         let mut s = Vector3::zeros();
         for (vi, pi) in self.v.iter().zip(p) {
             let x = r * pi;
@@ -82,7 +89,7 @@ impl Rays {
         self.g * s
     }
 
-    fn error(&self, r: &Matrix3<f64>, t: &Vector3<f64>, p: &[Vector3<f64>]) -> f64 {
+    pub(super) fn error(&self, r: &Matrix3<f64>, t: &Vector3<f64>, p: &[Vector3<f64>]) -> f64 {
         self.v
             .iter()
             .zip(p)
@@ -300,8 +307,24 @@ fn zyz(r: &Matrix3<f64>) -> (f64, f64, f64) {
 }
 
 /// The start of the second solution (a rotation in the original camera frame), if E along the
-/// 1-DoF family through the first solution has another local minimum.
+/// 1-DoF family through the first solution has another local minimum: the one farthest in β.
 fn second_start(q: &[Vector2<f64>], p: &[Vector3<f64>], r1: &Matrix3<f64>) -> Option<Matrix3<f64>> {
+    beta_minima(q, p, r1)?
+        .into_iter()
+        .filter(|&(d, _)| d > 1e-6)
+        .max_by(|a, b| a.0.total_cmp(&b.0))
+        .map(|(_, r)| r)
+}
+
+/// Every local minimum of E along the 1-DoF family through `r1` (Schweighofer & Pinz's
+/// `getRotationY_wrtT`), each as (its angular distance in β from `r1`, the rotation in the
+/// original camera frame); the minimum `r1` sits in (distance ≈ 0) is included. `None` when the
+/// family cannot be set up (degenerate rays).
+pub(super) fn beta_minima(
+    q: &[Vector2<f64>],
+    p: &[Vector3<f64>],
+    r1: &Matrix3<f64>,
+) -> Option<ArrayVec<(f64, Matrix3<f64>), 5>> {
     // Camera rotated so the mean line of sight is the optical axis.
     let mut mean = Vector3::zeros();
     for x in q {
@@ -377,12 +400,16 @@ fn second_start(q: &[Vector2<f64>], p: &[Vector3<f64>], r1: &Matrix3<f64>) -> Op
         let d = (x - y).rem_euclid(2.0 * std::f64::consts::PI);
         d.min(2.0 * std::f64::consts::PI - d)
     };
-    let beta2 = betas
-        .into_iter()
-        .filter(|&bt| second_derivative(bt) > 0.0 && angular(bt, beta1) > 1e-6)
-        .max_by(|x, y| angular(*x, beta1).total_cmp(&angular(*y, beta1)))?;
-    let r2 = rim.transpose() * rz_g * rot_y(beta2) * rz_a;
-    finite3(&r2).then_some(r2)
+    let mut out = ArrayVec::new();
+    for bt in betas {
+        if second_derivative(bt) > 0.0 && out.len() < out.capacity() {
+            let r = rim.transpose() * rz_g * rot_y(bt) * rz_a;
+            if finite3(&r) {
+                out.push((angular(bt, beta1), r));
+            }
+        }
+    }
+    Some(out)
 }
 
 #[cfg(test)]
