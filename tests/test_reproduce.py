@@ -11,14 +11,23 @@ import math
 import numpy as np
 import pytest
 
-from planarpose.experiments import cli
+from planarpose.experiments import claims, cli, runner
 from planarpose.experiments import methods as mth
-from planarpose.experiments.experiments import EXPERIMENTS, HDZH_DLT, IPPE_HO
-from planarpose.experiments.report import CSV_COLUMNS
-from planarpose.experiments.simulation import COS_MAX_TILT, ambiguity_d, generate, psi_max, rodrigues, sample_poses
+from planarpose.experiments.experiments import EXPERIMENTS, HDZH_DLT, IPPE_HO, VARIANTS
+from planarpose.experiments.report import CSV_COLUMNS, TIMING_COLUMNS
+from planarpose.experiments.simulation import (
+    COS_MAX_TILT,
+    ambiguity_d,
+    camera_matrix,
+    generate,
+    psi_max,
+    rodrigues,
+    sample_poses,
+)
+from planarpose.experiments.timing import rust_timing_unavailable
 
 TINY = ["--trials", "3", "--seed", "11", "--timing-configs", "2", "--no-progress"]
-STATUSES = {"confirmed", "partly confirmed", "not confirmed", "not tested"}
+STATUSES = set(claims.STATUSES)
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
@@ -58,26 +67,42 @@ def test_every_output_exists_and_is_well_formed(run_dir):
         assert png[:8] == PNG_MAGIC and len(png) > 1000
     for fig in ("figure1", "figure2", "figure3", "figure4", "figure5", "figure14"):
         assert (run_dir / f"{fig}.png").read_bytes()[:8] == PNG_MAGIC
-    assert doc["timing"]["grid"] == [4, 6, 10, 60, 160, 340, 500, 700]
-    assert "IPPE+HO" in doc["timing"]["median_ms"]
-    assert {"OpenCV IPPE", "OpenCV EPnP", "OpenCV SQPnP"} <= set(doc["timing"]["methods"])
+    timing = doc["timing"]
+    assert timing["grid"] == [4, 6, 10, 60, 160, 340, 500, 700]
+    assert "IPPE+HO" in timing["python"]["median_ms"]
+    assert {"OpenCV IPPE", "OpenCV EPnP", "OpenCV SQPnP"} <= set(timing["python"]["methods"])
     with open(run_dir / "timing.csv", newline="") as fh:
-        assert next(csv.reader(fh)) == ["method", "n", "median_ms", "q25_ms", "q75_ms", "configs"]
-    claims = doc["claims"]
-    assert len(claims) >= 30
-    for c in claims:
-        assert c["status"] in STATUSES and c["claim"] and c["test"] and c["evidence"]
+        assert next(csv.reader(fh)) == TIMING_COLUMNS
     md = (run_dir / "report.md").read_text()
+    why = rust_timing_unavailable()
+    if why is None:
+        # Table 12 timed in Rust: every Table 12 column and both variants, labelled as ours.
+        rust = timing["rust"]["median_ms"]
+        assert {"IPPE+HO", "HDZh+DLT", "RPP-SP", "EPnP", "RPnP", "RPP-SP converged", "EPnP+GN"} <= set(rust)
+        assert {"HO (homography)", "DLT (homography)"} <= set(rust)
+        assert all(len(rust[m]) == 8 for m in ("IPPE+HO", "RPP-SP", "EPnP"))
+        assert "| IPPE+HO (this project) |" in md and "Rust core" in doc["timing_ratios"]["source"]
+    else:
+        assert timing["rust"]["unavailable_reason"] == why and why in md
+    found = doc["claims"]
+    assert len(found) == len(claims.REGISTRY) >= 37
+    for c in found:
+        assert c["status"] in STATUSES and c["claim"] and c["test"] and c["evidence"]
+        if "variant" in c:
+            assert c["variant"]["status"] in STATUSES and set(c["variant"]["labels"]) <= set(VARIANTS)
+    by_id = {c["id"]: c for c in found}
+    assert "variant" in by_id["C8"] and "variant" not in by_id["C16"]
     html = (run_dir / "report.html").read_text()
     assert "## Claims" in md and 'id="claims"' in html
+    assert "## Departures from the paper" in md and "](real/report.md)" in md and 'href="real/report.html"' in html
     for name in EXPERIMENTS:
         assert f"## {name}\n" in md and f'id="{name.lower()}"' in html
         assert f"]({name}.png)" in md and f'src="{name}.png"' in html
-    for c in claims:
+    for c in found:
         assert f"| {c['id']} |" in md
     assert html.startswith("<!DOCTYPE html>") and html.rstrip().endswith("</html>")
     table = (run_dir / "CLAIMS_TABLE.md").read_text()
-    assert all(f"| {c['id']} |" in table for c in claims)
+    assert all(f"| {c['id']} |" in table for c in found)
 
 
 def test_second_run_recomputes_nothing(run_dir):
@@ -178,7 +203,7 @@ def test_register_adds_the_reproduce_subcommand():
     args = parser.parse_args(
         ["reproduce", "--quick", "--only", "E6", "E7", "--seed", "3", "--jobs", "2", "--no-timing"]
     )
-    assert args.func is cli.run and args.quick and args.only == ["E6", "E7"] and args.seed == 3
+    assert args.func is cli.reproduce and args.quick and args.only == ["E6", "E7"] and args.seed == 3
     assert args.out == "reproduction_out" and args.no_timing and args.trials is None
     assert "reproduce" in sub.choices and "IJCV 2014" in sub.choices["reproduce"].description
 
@@ -208,7 +233,8 @@ def test_ippe_ho_beats_hdzh_dlt_on_e1_at_sigma_3():
         corners=False,
         mode=1,
     )
-    rot, _, _ = mth.evaluate_samples([IPPE_HO, HDZH_DLT], s, p["f"], 1, np.arange(400))
+    rot, _, nsol, _ = mth.evaluate_samples([IPPE_HO, HDZH_DLT], s, camera_matrix(p["f"]), 1, np.arange(400))
+    assert np.all(nsol[0] == 2) and np.all(nsol[1] == 1)
     assert np.all(np.isfinite(rot))
     diff = rot[1] - rot[0]
     se = np.std(diff, ddof=1) / math.sqrt(len(diff))
@@ -222,10 +248,9 @@ def test_harness_geomref_reaches_planarpose_geomref_minimum():
     import planarpose
     from planarpose.experiments.metrics import rotation_error_deg
     from planarpose.experiments.refine import geomref
-    from planarpose.experiments.simulation import camera_matrix
 
     probed = mth.probe([IPPE_HO, HDZH_DLT])
-    if any(probed.values()) or "geomref" not in mth.available_methods():
+    if any(probed.values()) or "geomref" not in mth.method_names():
         pytest.skip("ippe / hd_zhang / geomref not available in this build")
     k = camera_matrix(800.0)
     s = generate(np.random.default_rng(31), 60, f=800.0, w=300.0, n=12, sigma_i=2.0, sigma_m=0.0, corners=False, mode=1)
@@ -238,7 +263,7 @@ def test_harness_geomref_reaches_planarpose_geomref_minimum():
             + planarpose.estimate("hd_zhang", m, x, camera_matrix=k, homography="dlt")
             + planarpose.estimate("hd_sturm", m, x, camera_matrix=k, homography="dlt")
         )
-        ours = geomref(pool, ippe, m, x, k, 0.0, 1)[0]
+        ours = geomref(pool, ippe, m, x, k, False, 1)[0]
         lib = planarpose.estimate("geomref", m, x, camera_matrix=k, homography="ho")[0]
         gaps.append(rotation_error_deg(ours.R, lib.R))
         assert ours.rms <= lib.rms * (1 + 1e-6) + 1e-9
@@ -247,7 +272,6 @@ def test_harness_geomref_reaches_planarpose_geomref_minimum():
 
 def test_harness_geomref_is_exact_and_symmetric_cost_vanishes_on_clean_data():
     from planarpose.experiments.refine import cost, refine
-    from planarpose.experiments.simulation import camera_matrix, rodrigues
 
     k = camera_matrix(800.0)
     s = generate(np.random.default_rng(32), 20, f=800.0, w=100.0, n=6, sigma_i=0.0, sigma_m=0.0, corners=True, mode=2)
@@ -258,3 +282,159 @@ def test_harness_geomref_is_exact_and_symmetric_cost_vanishes_on_clean_data():
             r, t, _c = refine(kick[j] @ s.r[j], s.t[j] * 1.02, s.model[j], s.image[j], k, sym)
             assert np.degrees(np.arccos(np.clip((np.trace(r.T @ s.r[j]) - 1) / 2, -1, 1))) < 1e-5
             assert np.linalg.norm(t - s.t[j]) < 1e-6 * np.linalg.norm(s.t[j])
+
+
+# --- the cache survives a run killed at any moment (issue 8, item 12) -----------------------------
+
+
+def test_a_chunk_left_unreadable_is_recomputed_and_the_run_resumes(tmp_path):
+    """A chunk file truncated by a killed run (as before writes were atomic) or corrupted is
+    treated as missing: the rerun recomputes that chunk only and gets the same statistics."""
+    args = ["--out", str(tmp_path), "--jobs", "1", "--only", "E12", "--no-timing", *TINY]
+    assert cli.main(args) == 0
+    before = _stats(_load(tmp_path))["E12"]
+    chunks = sorted((tmp_path / "cache" / "chunks" / "E12").glob("*.npz"))
+    assert len(chunks) == len(EXPERIMENTS["E12"].values)
+    chunks[0].write_bytes(chunks[0].read_bytes()[:100])  # truncated mid-write
+    chunks[1].write_bytes(b"not a chunk")  # corrupted
+    (tmp_path / "cache" / "E12.json").write_text('{"key": "trunc')  # the final entry cut short
+    assert cli.main(args) == 0
+    doc = _load(tmp_path)
+    assert doc["run"]["computed_chunks"] == 2
+    assert _stats(doc)["E12"] == before
+    assert not list((tmp_path / "cache").rglob("*.tmp"))
+
+
+def test_a_chunk_write_interrupted_midway_leaves_no_partial_file(tmp_path):
+    """save_chunk writes a temporary file and renames it: an interruption during the write
+    leaves neither the chunk path nor the temporary file behind."""
+    path = tmp_path / "chunk.npz"
+    arr = np.zeros((2, 3))
+
+    def interrupted(fh, **_):
+        fh.write(b"PK\x03\x04 half a zip")
+        raise KeyboardInterrupt
+
+    saved = runner.np.savez
+    runner.np.savez = interrupted
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            runner.save_chunk(path, arr, arr, arr.astype(int), np.zeros(4), [[]])
+    finally:
+        runner.np.savez = saved
+    assert not path.exists() and not list(tmp_path.iterdir())
+    runner.save_chunk(path, arr, arr + 1, arr.astype(int), np.arange(4), [["m"]])
+    _rot, tra, _nsol, sampling, msgs = runner.load_chunk(path)
+    assert np.array_equal(tra, arr + 1) and np.array_equal(sampling, np.arange(4)) and msgs == [["m"]]
+    path.write_bytes(path.read_bytes()[:-10])
+    assert runner.load_chunk(path) is None and runner.load_chunk(tmp_path / "missing.npz") is None
+
+
+# --- claim tests on synthetic statistics ---------------------------------------------------------
+
+
+def _fake(values, stats, sweep="n", params=None):
+    """A minimal experiment aggregate: stats maps label -> list (per value) of
+    (rot mean, rot median, trans mean, trans median)."""
+    per_value = []
+    for vi, v in enumerate(values):
+        per_value.append(
+            {
+                "value": v,
+                "stats": {
+                    lab: {
+                        "rot": {"mean": x[vi][0], "median": x[vi][1]},
+                        "trans": {"mean": x[vi][2], "median": x[vi][3]},
+                    }
+                    for lab, x in stats.items()
+                },
+                "paired": {},
+            }
+        )
+    pooled = {
+        lab: {
+            "rot": {"mean": float(np.mean([r[0] for r in x])), "median": 0.0},
+            "trans": {"mean": float(np.mean([r[2] for r in x])), "median": 0.0},
+        }
+        for lab, x in stats.items()
+    }
+    return {
+        "methods": list(stats),
+        "values": list(values),
+        "sweep": sweep,
+        "per_value": per_value,
+        "pooled": pooled,
+        "pooled_paired": {},
+        "params": params or {"sigma_m": 0.0},
+    }
+
+
+def _claim(results, cid, timing=None):
+    return next(c for c in claims.evaluate(results, timing) if c["id"] == cid)
+
+
+def test_significantly_means_the_reports_1_5x_threshold():
+    """C18: RPnP 1.4x IPPE+HO's error everywhere is lower, but not 'significantly' lower."""
+    values = list(range(4, 11))
+    rows = {"IPPE+HO": [(1.0, 1.0, 1.0, 1.0)] * 7, "RPnP": [(1.4, 1.4, 1.4, 1.4)] * 7}
+    res = {f"E{k}": _fake(values, rows) for k in range(18, 24)}
+    c = _claim(res, "C18")
+    assert c["status"] == "not confirmed" and "0 of 84" in c["evidence"] and "merely lower: 84 of 84" in c["evidence"]
+    rows["RPnP"] = [(1.6, 1.6, 1.6, 1.6)] * 7
+    res = {f"E{k}": _fake(values, rows) for k in range(18, 24)}
+    assert _claim(res, "C18")["status"] == "confirmed"
+
+
+def test_the_gap_claim_is_judged_on_the_absolute_gap_and_reports_the_ratio():
+    """C17: the ratio RPnP/GEOMREF falls from E15 to E17 while the absolute gap grows."""
+    values = list(range(4, 11))
+    res = {}
+    for e, (rpnp, geo) in zip(("E15", "E16", "E17"), ((2.0, 1.0), (3.5, 2.0), (6.0, 4.0))):
+        res[e] = _fake(values, {"RPnP": [(rpnp, 0, 0, 0)] * 7, "GEOMREF": [(geo, 0, 0, 0)] * 7})
+    c = _claim(res, "C17")
+    assert c["status"] == "confirmed" and "(increasing); ratio: 2.000, 1.750, 1.500 (falling)" in c["evidence"]
+
+
+def test_an_unmeasurable_ranking_is_said_so():
+    """C5: when IPPE's five homography estimators differ by < 1 %, the claim is 'no measurable
+    difference', not 'not confirmed'."""
+    from planarpose.experiments.experiments import HE_LABEL, HE_METHODS
+
+    values = [0, 1]
+    res = {}
+    for e in ("E1", "E2", "E3", "E4", "E5"):
+        rows = {}
+        for pm in ("IPPE", "HDZh", "HDSt"):
+            for h in HE_METHODS:
+                base = 1.0 if pm == "IPPE" else 3.0
+                # IPPE: DLT lowest, HO 0.5 % above it.
+                x = base * (1.0 + {"dlt": 0.0, "taubin": 0.004, "ho": 0.005, "mlgn": 0.003, "stgn": 0.003}[h])
+                rows[f"{pm}+{HE_LABEL[h]}"] = [(x, x, x, x)] * 2
+        res[e] = _fake(values, rows, sweep="sigma_i")
+    c = _claim(res, "C5")
+    assert c["status"] == "no measurable difference" and "no measurable ranking" in c["evidence"]
+    assert _claim(res, "C6")["status"] == "confirmed"
+
+
+def test_closeness_to_geomref_is_tested_on_medians_as_well_as_means():
+    """C10: means within 10 % of GEOMREF but medians 20 % above it: partly confirmed."""
+    values = [8, 10, 15, 20, 25, 30, 40, 50]
+    rows = {"IPPE+HO": [(1.05, 1.2, 1.05, 1.2)] * 8, "GEOMREF": [(1.0, 1.0, 1.0, 1.0)] * 8}
+    res = {f"E{k}": _fake(values, rows) for k in range(6, 12)}
+    c = _claim(res, "C10")
+    assert c["status"] == "partly confirmed"
+    assert c["evidence"].startswith("means: 60 of 60 hold") and "medians: 0 of 60 hold" in c["evidence"]
+
+
+def test_claims_naming_a_baseline_are_rerun_with_this_projects_variant():
+    """C8 on the toolbox's RPP-SP (worse than IPPE+HO) and on RPP-SP converged (better)."""
+    values = [8, 10, 15, 20, 25, 30, 40, 50]
+    rows = {
+        "IPPE+HO": [(1.0, 1.0, 1.0, 1.0)] * 8,
+        "RPP-SP": [(1.3, 1.0, 1.0, 1.0)] * 8,
+        "RPP-SP converged": [(0.95, 0.9, 1.0, 1.0)] * 8,
+    }
+    res = {f"E{k}": _fake(values, rows) for k in range(6, 12)}
+    c = _claim(res, "C8")
+    assert c["status"] == "confirmed"
+    assert c["variant"]["status"] == "not confirmed" and c["variant"]["labels"] == {"RPP-SP": "RPP-SP converged"}

@@ -1,14 +1,28 @@
-//! Time per call of every pose method (`methods::estimate`, normalised input) at the n of the
-//! paper's Table 12, single thread. Prints one JSON object per line:
-//! `{"method": …, "n": …, "seconds": …}` — the median over seeded configurations of the time
-//! per call. `benchmarks/bench_methods.py` runs this and prints it beside the Python timings.
+//! Time per call of pose methods in the Rust core (`methods::estimate`, normalised input, single
+//! thread): the algorithms, without any binding's call overhead. Prints one JSON object per line.
+//!
+//! Two modes.
+//! - Without arguments (`benchmarks/bench_methods.py`): every method with default options on
+//!   its own seeded §4.1-like scenes at the n of the paper's Table 12 (plus n = 100); lines
+//!   `{"method": …, "n": …, "seconds": …}`, the median over configurations.
+//! - `--scenes FILE --spec 'LABEL|method|homography' … [--min-seconds S] [--seed K]`
+//!   (`planarpose reproduce`, Table 12; method `homography` times a homography estimator
+//!   alone): the given configurations — the file holds, per
+//!   configuration, little-endian f64: n, then n model points (x, y), then n normalised image
+//!   points (x, y) — and the given specs. Per configuration the specs run in a seeded shuffled
+//!   order (so a shared machine's drift hits all alike), each call repeated until `S` seconds
+//!   have passed. Lines `{"label": …, "n": …, "median_s": …, "q25_s": …, "q75_s": …,
+//!   "configs": …, "failures": …}`, quantiles over configurations.
 //!
 //!     cargo run --release -p planarpose --example time_methods [-- --quick]
 
+use nalgebra::Vector2;
+use planarpose::homography::{self, HomographyMethod};
 use planarpose::methods::{estimate, Method, MethodOptions};
 use planarpose::plane::ModelPoints;
 use planarpose::reprojection::Observations;
 use planarpose::rng::SplitMix64;
+use std::collections::BTreeMap;
 use std::hint::black_box;
 use std::time::Instant;
 
@@ -42,8 +56,19 @@ fn scene(rng: &mut SplitMix64, n: usize) -> (Vec<[f64; 2]>, Vec<[f64; 2]>) {
     }
 }
 
-fn main() {
-    let quick = std::env::args().any(|a| a == "--quick");
+/// Seconds per call of `call`, repeated until `min_seconds` have passed (after one warm call).
+fn seconds_per_call<T>(mut call: impl FnMut() -> T, min_seconds: f64) -> f64 {
+    black_box(call());
+    let mut reps = 0u64;
+    let start = Instant::now();
+    while start.elapsed().as_secs_f64() < min_seconds {
+        black_box(call());
+        reps += 1;
+    }
+    start.elapsed().as_secs_f64() / reps as f64
+}
+
+fn every_method(quick: bool) {
     let configs = if quick { 5 } else { 21 };
     let min_seconds = if quick { 2e-3 } else { 1e-2 };
     // The paper's Table 12 grid, plus n = 100 for the README's solver table.
@@ -73,13 +98,7 @@ fn main() {
                 if call().is_err() {
                     continue;
                 }
-                let mut reps = 0u64;
-                let start = Instant::now();
-                while start.elapsed().as_secs_f64() < min_seconds {
-                    black_box(call().ok());
-                    reps += 1;
-                }
-                times.push(start.elapsed().as_secs_f64() / reps as f64);
+                times.push(seconds_per_call(|| call().ok(), min_seconds));
             }
             if times.is_empty() {
                 continue;
@@ -91,6 +110,204 @@ fn main() {
                 n,
                 times[times.len() / 2]
             );
+        }
+    }
+}
+
+/// What a spec times: a pose method through `methods::estimate`, or a homography estimator
+/// alone (`homography::estimate` on the model and normalised image points).
+enum Timed {
+    Method(Method),
+    Homography(HomographyMethod),
+}
+
+/// A timed spec: its label, what it times and the options.
+struct Spec {
+    label: String,
+    timed: Timed,
+    opts: MethodOptions,
+}
+
+/// `LABEL|method|homography` (homography may be empty: the method's default), or
+/// `LABEL|homography|name` for a homography estimator alone.
+fn parse_spec(s: &str) -> Result<Spec, String> {
+    let parts: Vec<&str> = s.split('|').collect();
+    let [label, method, homography] = parts[..] else {
+        return Err(format!("--spec wants 'LABEL|method|homography', got {s:?}"));
+    };
+    let mut opts = MethodOptions::default();
+    if !homography.is_empty() {
+        opts.homography = HomographyMethod::from_name(homography).map_err(|e| e.to_string())?;
+    }
+    let timed = if method == "homography" {
+        Timed::Homography(opts.homography)
+    } else {
+        Timed::Method(Method::from_name(method).map_err(|e| e.to_string())?)
+    };
+    Ok(Spec {
+        label: label.to_string(),
+        timed,
+        opts,
+    })
+}
+
+/// The configurations of a `--scenes` file: (model, normalised image) per configuration.
+fn read_scenes(path: &str) -> Result<Vec<(Vec<[f64; 2]>, Vec<[f64; 2]>)>, String> {
+    let bytes = std::fs::read(path).map_err(|e| format!("{path}: {e}"))?;
+    let (chunks, rest) = bytes.as_chunks::<8>();
+    if !rest.is_empty() {
+        return Err(format!("{path}: not a whole number of f64"));
+    }
+    let values: Vec<f64> = chunks.iter().map(|c| f64::from_le_bytes(*c)).collect();
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i < values.len() {
+        let n = values[i];
+        if !(n >= 1.0 && n.fract() == 0.0) {
+            return Err(format!("{path}: bad point count {n} at value {i}"));
+        }
+        let n = n as usize;
+        let end = i + 1 + 4 * n;
+        if end > values.len() {
+            return Err(format!("{path}: truncated configuration at value {i}"));
+        }
+        let pts = |start: usize| -> Vec<[f64; 2]> {
+            (0..n)
+                .map(|k| [values[start + 2 * k], values[start + 2 * k + 1]])
+                .collect()
+        };
+        out.push((pts(i + 1), pts(i + 1 + 2 * n)));
+        i = end;
+    }
+    Ok(out)
+}
+
+fn quantile(sorted: &[f64], q: f64) -> f64 {
+    let x = q * (sorted.len() - 1) as f64;
+    let (lo, hi) = (x.floor() as usize, x.ceil() as usize);
+    sorted[lo] + (sorted[hi] - sorted[lo]) * (x - lo as f64)
+}
+
+fn timed_specs(
+    scenes_path: &str,
+    specs: &[Spec],
+    min_seconds: f64,
+    seed: u64,
+) -> Result<(), String> {
+    let scenes = read_scenes(scenes_path)?;
+    let mut rng = SplitMix64::new(seed);
+    // (spec index, n) → per-configuration seconds, and failures.
+    let mut times: BTreeMap<(usize, usize), Vec<f64>> = BTreeMap::new();
+    let mut failures: BTreeMap<(usize, usize), usize> = BTreeMap::new();
+    for (c, (model, image)) in scenes.iter().enumerate() {
+        let n = model.len();
+        let (u, q): (Vec<Vector2<f64>>, Vec<Vector2<f64>>) = model
+            .iter()
+            .zip(image)
+            .map(|(m, i)| (Vector2::new(m[0], m[1]), Vector2::new(i[0], i[1])))
+            .unzip();
+        let mut order: Vec<usize> = (0..specs.len()).collect();
+        for k in (1..order.len()).rev() {
+            order.swap(k, rng.below(k + 1));
+        }
+        for &s in &order {
+            let spec = &specs[s];
+            let opts = MethodOptions {
+                seed: c as u64,
+                ..spec.opts
+            };
+            let t = match spec.timed {
+                Timed::Method(method) => {
+                    let call = || {
+                        estimate(
+                            method,
+                            ModelPoints::Planar(model),
+                            Observations::Normalized(image),
+                            &opts,
+                        )
+                    };
+                    (n >= method.info().min_points && call().is_ok())
+                        .then(|| seconds_per_call(|| call().ok(), min_seconds))
+                }
+                Timed::Homography(h) => {
+                    let call = || homography::estimate(h, &u, &q);
+                    call()
+                        .is_ok()
+                        .then(|| seconds_per_call(|| call().ok(), min_seconds))
+                }
+            };
+            match t {
+                Some(t) => times.entry((s, n)).or_default().push(t),
+                None => *failures.entry((s, n)).or_default() += 1,
+            }
+        }
+    }
+    let mut keys: Vec<(usize, usize)> = times.keys().chain(failures.keys()).copied().collect();
+    keys.sort_unstable();
+    keys.dedup();
+    for (s, n) in keys {
+        let mut v = times.get(&(s, n)).cloned().unwrap_or_default();
+        v.sort_by(f64::total_cmp);
+        let fails = failures.get(&(s, n)).copied().unwrap_or(0);
+        let stat = |q: f64| {
+            if v.is_empty() {
+                "null".to_string()
+            } else {
+                format!("{:e}", quantile(&v, q))
+            }
+        };
+        println!(
+            "{{\"label\": \"{}\", \"n\": {n}, \"median_s\": {}, \"q25_s\": {}, \"q75_s\": {}, \
+             \"configs\": {}, \"failures\": {fails}}}",
+            specs[s].label.replace('\\', "\\\\").replace('"', "\\\""),
+            stat(0.5),
+            stat(0.25),
+            stat(0.75),
+            v.len()
+        );
+    }
+    Ok(())
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let (mut scenes, mut specs, mut min_seconds, mut seed) = (None, Vec::new(), 2e-4, 0u64);
+    let mut quick = false;
+    let mut it = args.iter();
+    let fail = |msg: String| -> ! {
+        eprintln!("time_methods: {msg}");
+        std::process::exit(2)
+    };
+    while let Some(a) = it.next() {
+        let mut value = || {
+            it.next()
+                .unwrap_or_else(|| fail(format!("{a} needs a value")))
+                .clone()
+        };
+        match a.as_str() {
+            "--quick" => quick = true,
+            "--scenes" => scenes = Some(value()),
+            "--spec" => specs.push(parse_spec(&value()).unwrap_or_else(|e| fail(e))),
+            "--min-seconds" => {
+                min_seconds = value()
+                    .parse()
+                    .unwrap_or_else(|e| fail(format!("--min-seconds: {e}")))
+            }
+            "--seed" => {
+                seed = value()
+                    .parse()
+                    .unwrap_or_else(|e| fail(format!("--seed: {e}")))
+            }
+            other => fail(format!("unknown argument {other:?}")),
+        }
+    }
+    match scenes {
+        None => every_method(quick),
+        Some(path) => {
+            if specs.is_empty() {
+                fail("--scenes needs at least one --spec".to_string());
+            }
+            timed_specs(&path, &specs, min_seconds, seed).unwrap_or_else(|e| fail(e));
         }
     }
 }

@@ -19,8 +19,9 @@ DEFAULT_TIMING_CONFIGS = 500
 
 DESCRIPTION = """\
 Rerun the simulation experiments E1-E29 of section 4 (Tables 2-10, Figures 1-6) and the timing
-study of section 5.3.1 (Table 12, Figure 14) of Collins & Bartoli, "Infinitesimal Plane-based
-Pose Estimation" (IJCV 2014), and write into --out: results.csv and results.json (every
+study of section 5.3.1 (Table 12, Figure 14; in Rust when cargo and the source tree are here,
+and from Python) of Collins & Bartoli, "Infinitesimal Plane-based Pose Estimation" (IJCV 2014),
+and write into --out: results.csv and results.json (every
 statistic), one PNG per experiment plus composites laid out like the paper's figures,
 report.md and report.html (figures and tables inline, a claims section stating each claim of
 the paper, its test and whether this run confirms it) and CLAIMS_TABLE.md.
@@ -73,7 +74,7 @@ def register(subparsers) -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     add_arguments(p)
-    p.set_defaults(func=run)
+    p.set_defaults(func=reproduce)
     return p
 
 
@@ -88,11 +89,13 @@ def _versions():
     return out
 
 
-def run(args) -> int:
+def reproduce(args) -> int:
+    """The ``reproduce`` subcommand: simulations, timing, claims, report."""
     from . import claims as claims_mod
+    from . import departures
     from .experiments import EXPERIMENTS
     from .report import write_all
-    from .runner import Runner, _hash
+    from .runner import Runner, _hash, write_atomically
 
     names = args.only or list(EXPERIMENTS)
     bad = [n for n in names if n not in EXPERIMENTS]
@@ -149,11 +152,19 @@ def run(args) -> int:
                 min_seconds=1e-4 if args.quick else 2e-4,
                 budget_per_cell=0.5 if args.quick else 3.0,
             )
-            cache.write_text(json.dumps({"key": key, "timing": timing}))
+            text = json.dumps({"key": key, "timing": timing}).encode()
+            write_atomically(cache, lambda fh: fh.write(text))
             computed += 1
     timing_seconds = time.perf_counter() - t1
     claims = claims_mod.evaluate(results, timing)
     cross = cross_check_opencv(args.seed)
+    side_trials = 200 if args.quick else 2000
+    departure_effects = {
+        "variants": departures.variant_effects(results),
+        "geomref": departures.geomref_effect(results),
+        "psi": departures.psi_reading(args.seed, kept=side_trials),
+        "p3p_random": departures.p3p_random_area_filter(args.seed, trials=side_trials),
+    }
     trials_text = f"{trials} trials per swept value" + (
         "" if trials == DEFAULT_TRIALS else f" (the paper uses {DEFAULT_TRIALS})"
     )
@@ -184,6 +195,7 @@ def run(args) -> int:
         "unavailable": unavailable,
         "from_cache": {n: bool(r.get("from_cache")) for n, r in results.items()},
         "cross_checks": cross,
+        "departures": departure_effects,
     }
     write_all(out, run_info, results, timing, claims)
     counts = {}
@@ -206,7 +218,7 @@ def cross_check_opencv(seed: int, trials: int = 200) -> dict:
         import numpy as np
 
         from .experiments import IPPE_HO
-        from .methods import MethodFailed, run_one
+        from .methods import MethodFailed, estimate_candidates
         from .metrics import rotation_error_deg
         from .simulation import camera_matrix, generate
     except ImportError as e:
@@ -226,7 +238,7 @@ def cross_check_opencv(seed: int, trials: int = 200) -> dict:
     diffs, e_pp, e_cv = [], [], []
     for j in range(trials):
         try:
-            c = run_one(IPPE_HO, s.model[j], s.image[j], k, 0)[0]
+            c = estimate_candidates(IPPE_HO, s.model[j], s.image[j], k, 0)[0]
         except MethodFailed:
             continue
         obj = np.column_stack([s.model[j], np.zeros(20)])
@@ -250,7 +262,7 @@ def main(argv=None) -> int:
         prog="planarpose reproduce", description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     add_arguments(p)
-    return run(p.parse_args(argv))
+    return reproduce(p.parse_args(argv))
 
 
 if __name__ == "__main__":

@@ -51,8 +51,13 @@ PHD_POSE = (("IPPE", "ippe"), ("HDZh", "hd_zhang"), ("HDSt", "hd_sturm"))
 PHD_METHODS = tuple(_spec(f"{lab}+{HE_LABEL[he]}", name, homography=he) for lab, name in PHD_POSE for he in HE_METHODS)
 
 IPPE_HO = _spec("IPPE+HO", "ippe", homography="ho")
+#: RPP-SP and EPnP as the paper ran them: the RPnP toolbox's code (planarpose's rpp_sp, epnp).
 RPP_SP = _spec("RPP-SP", "rpp_sp")
 EPNP = _spec("EPnP", "epnp")
+#: This project's stronger versions, shown beside them: RPP-SP iterated to convergence, EPnP with
+#: principal-axis control points, normalisation and Gauss-Newton on beta.
+RPP_SP_CONVERGED = _spec("RPP-SP converged", "rpp_sp_converged")
+EPNP_GN = _spec("EPnP+GN", "epnp_gn")
 RPNP = _spec("RPnP", "rpnp")
 HDZH_DLT = _spec("HDZh+DLT", "hd_zhang", homography="dlt")
 #: The paper's GEOMREF, computed in the harness (refine.py): the lowest-cost candidate of the
@@ -61,9 +66,12 @@ HDZH_DLT = _spec("HDZh+DLT", "hd_zhang", homography="dlt")
 GEOMREF = _spec("GEOMREF", "harness:geomref")
 #: planarpose's own geomref (pools IPPE, HDZh, HDSt only; always the reprojection error).
 GEOMREF_LIB = _spec("GEOMREF (planarpose)", "geomref")
-#: Non-iterative methods of section 4.5 (GEOMREF is the iterative gold standard).
+#: Non-iterative methods of section 4.5 as the paper compared them; GEOMREF starts from the best
+#: of their candidates (GEOMREF is the iterative gold standard).
 PNP_NONITER = (IPPE_HO, RPP_SP, EPNP, RPNP, HDZH_DLT)
-PNP_METHODS = PNP_NONITER + (GEOMREF, GEOMREF_LIB)
+#: The variants each paper baseline is also run as (the paper's label -> this project's spec).
+VARIANTS = {RPP_SP.label: RPP_SP_CONVERGED, EPNP.label: EPNP_GN}
+PNP_METHODS = PNP_NONITER + tuple(VARIANTS.values()) + (GEOMREF, GEOMREF_LIB)
 
 #: Section 4.6: P3P on virtual correspondences predicted by the HO homography.
 P3P_METHODS = (
@@ -109,32 +117,34 @@ class Experiment:
 SWEEP_LABEL = {"sigma_i": "σ_I (pixels)", "sigma_m": "σ_M (model units)", "n": "n", "w": "w"}
 
 
-def _e(name, fig, table, sweep, values, **kw):
+def _experiment(name, fig, table, sweep, values, **kw):
     return Experiment(name, fig, table, sweep, tuple(values), **kw)
 
 
 def _build() -> dict:
     ex = [
         # Table 2 (Mode 1, IPPE vs PHD under five homography estimators), Figure 1.
-        _e("E1", 1, "2", "sigma_i", (0, 1, 2, 3, 4, 5, 6), w=200, n=10, methods=PHD_METHODS),
-        _e("E2", 1, "2", "n", (5, 10, 15, 20, 25, 30, 35, 40), w=300, sigma_i=2, methods=PHD_METHODS),
-        _e("E3", 1, "2", "w", (200, 250, 300, 350, 400), n=12, sigma_i=3, methods=PHD_METHODS),
-        _e("E4", 1, "2", "sigma_m", (0, 1, 2, 3, 4, 5, 6, 7), w=250, n=15, sigma_i=3.5, methods=PHD_METHODS),
-        _e("E5", 1, "2", "sigma_m", (0, 1, 2, 3, 4, 5), w=350, n=8, sigma_i=3.5, methods=PHD_METHODS),
+        _experiment("E1", 1, "2", "sigma_i", (0, 1, 2, 3, 4, 5, 6), w=200, n=10, methods=PHD_METHODS),
+        _experiment("E2", 1, "2", "n", (5, 10, 15, 20, 25, 30, 35, 40), w=300, sigma_i=2, methods=PHD_METHODS),
+        _experiment("E3", 1, "2", "w", (200, 250, 300, 350, 400), n=12, sigma_i=3, methods=PHD_METHODS),
+        _experiment("E4", 1, "2", "sigma_m", (0, 1, 2, 3, 4, 5, 6, 7), w=250, n=15, sigma_i=3.5, methods=PHD_METHODS),
+        _experiment("E5", 1, "2", "sigma_m", (0, 1, 2, 3, 4, 5), w=350, n=8, sigma_i=3.5, methods=PHD_METHODS),
     ]
     # Table 8, E6-E11: n = 8 -> 50, Figure 2; E12-E17: n = 4 -> 10, Figure 3 (see module doc).
     noise8 = ((0.5, 0), (3, 0), (8, 0), (2, 0.5), (2, 3), (2, 8))
     for k, (si, sm) in enumerate(noise8):
         extra = P3P_METHODS if k < 3 else ()
-        ex.append(_e(f"E{6 + k}", 2, "8", "n", N_MEDIUM, w=300, sigma_i=si, sigma_m=sm, methods=PNP_METHODS + extra))
+        ex.append(
+            _experiment(f"E{6 + k}", 2, "8", "n", N_MEDIUM, w=300, sigma_i=si, sigma_m=sm, methods=PNP_METHODS + extra)
+        )
     for k, (si, sm) in enumerate(noise8):
-        ex.append(_e(f"E{12 + k}", 3, "8", "n", N_SMALL, w=300, sigma_i=si, sigma_m=sm))
+        ex.append(_experiment(f"E{12 + k}", 3, "8", "n", N_SMALL, w=300, sigma_i=si, sigma_m=sm))
     # Table 9, E18-E23: four points on the corners, w = 100, Figure 4.
     noise9 = ((0.5, 0), (2, 0), (5, 0), (2, 0.5), (2, 1), (2, 3))
     for k, (si, sm) in enumerate(noise9):
         extra = P3P_METHODS if k < 3 else ()
         ex.append(
-            _e(
+            _experiment(
                 f"E{18 + k}",
                 4,
                 "9",
@@ -151,7 +161,9 @@ def _build() -> dict:
     t10 = (((4, 10), 0.5, 0), ((4, 10), 1, 0), ((8, 40), 2, 0), ((8, 10), 1, 0.5), ((4, 10), 1, 1), ((4, 10), 1, 2))
     grids = {(4, 10): N_SMALL, (8, 40): (8, 10, 15, 20, 30, 40), (8, 10): (8, 9, 10)}
     for k, (rng, si, sm) in enumerate(t10):
-        ex.append(_e(f"E{24 + k}", 5, "10", "n", grids[rng], w=50, sigma_i=si, sigma_m=sm, corners=True, mode=2))
+        ex.append(
+            _experiment(f"E{24 + k}", 5, "10", "n", grids[rng], w=50, sigma_i=si, sigma_m=sm, corners=True, mode=2)
+        )
     return {e.name: e for e in ex}
 
 

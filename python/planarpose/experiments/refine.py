@@ -1,5 +1,9 @@
 """GEOMREF as section 4.5 of the paper defines it, computed in the harness.
 
+The Levenberg-Marquardt below (numpy, finite differences) is to be replaced by the Rust
+refinement (``refine_pose(cost="reprojection" | "symmetric")``) once its bindings land; only the
+candidate-pool logic of :func:`geomref` stays here.
+
 "GEOMREF is used as the gold standard. This is initialised using the compared method which gives
 the solution with the lowest residual error, and refined with Gauss-Newton iterations. When
 sigma_M = 0 we use the ML error as the geometric cost. When sigma_M > 0 we use the symmetric
@@ -108,9 +112,10 @@ class Pose:
         self.R, self.t, self.rms = r, t, float(np.sqrt(c / max(1, m)))
 
 
-def geomref(pool, ippe_cands, uv, xy, k, sigma_m, mode):
-    """The paper's GEOMREF on one trial. pool: every candidate of the compared methods."""
-    symmetric = sigma_m > 0
+def geomref(pool, ippe_cands, uv, xy, k, symmetric, mode):
+    """The paper's GEOMREF on one trial. pool: every candidate of the compared methods;
+    ``symmetric``: minimise the symmetric transfer error (the paper's choice when sigma_M > 0)
+    instead of the ML reprojection error."""
     cands = [c for c in pool if getattr(c, "in_front", True)] or list(pool)
     if not cands:
         return []

@@ -4,7 +4,9 @@ Work is split into chunks of at most CHUNK trials per swept value. The samples a
 of a chunk come from ``numpy.random.SeedSequence([seed, experiment number, value index, chunk
 index])``, so the statistics do not depend on the number of workers or on the order in which
 chunks finish. Each finished chunk is written to OUT/cache/chunks/<experiment>/<hash>.npz at
-once, so an interrupted run resumes where it stopped; each finished experiment is written to
+once, atomically (a temporary file in the same folder, then a rename), and a chunk file that
+cannot be read is treated as missing and recomputed, so a run killed at any moment — even
+mid-write — resumes where it stopped. Each finished experiment is written (atomically too) to
 OUT/cache/<experiment>.json under a key hashing its parameters, the trial count, the seed, the
 available methods and the code version (the numeric experiment modules' source, planarpose's
 version and its compiled extension).
@@ -17,7 +19,9 @@ import json
 import multiprocessing as mp
 import os
 import sys
+import tempfile
 import time
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +29,7 @@ import numpy as np
 from . import methods as mth
 from .experiments import EXPERIMENTS
 from .metrics import summarize
-from .simulation import generate
+from .simulation import camera_matrix, generate
 
 CHUNK = 250
 _HERE = Path(__file__).resolve().parent
@@ -54,6 +58,38 @@ def code_version() -> str:
                 h.update(p.name.encode())
                 h.update(p.read_bytes())
     return h.hexdigest()[:16]
+
+
+def write_atomically(path: Path, write) -> None:
+    """``write(file object)`` into a temporary file next to ``path``, then rename it over
+    ``path``: readers see either the old file or the whole new one, never a partial one."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            write(fh)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def save_chunk(path: Path, rot, tra, nsol, sampling, msgs) -> None:
+    write_atomically(
+        path,
+        lambda fh: np.savez(fh, rot=rot, tra=tra, nsol=nsol, sampling=sampling, msgs=np.array(json.dumps(msgs))),
+    )
+
+
+def load_chunk(path: Path):
+    """(rot, tra, nsol, sampling, msgs) of a chunk file, or None when it is missing or cannot be
+    read whole (e.g. left truncated by a run killed before atomic writes existed)."""
+    if not path.exists():
+        return None
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return z["rot"], z["tra"], z["nsol"], z["sampling"], json.loads(str(z["msgs"]))
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
+        return None
 
 
 def experiment_specs(exp, probed: dict):
@@ -94,9 +130,11 @@ def run_chunk(task):
         mode=exp.mode,
     )
     seeds = np.random.default_rng(method_ss).integers(0, 2**63 - 1, size=count)
-    rot, tra, msgs = mth.evaluate_samples(specs, samples, p["f"], exp.mode, seeds, p["sigma_m"])
+    rot, tra, nsol, msgs = mth.evaluate_samples(
+        specs, samples, camera_matrix(p["f"]), exp.mode, seeds, symmetric=p["sigma_m"] > 0
+    )
     sampling = np.array([samples.drawn, samples.rejected_geometry, samples.rejected_ambiguous, samples.accepted])
-    return name, vi, ci, rot, tra, sampling, msgs
+    return name, vi, ci, rot, tra, nsol, sampling, msgs
 
 
 class Runner:
@@ -109,7 +147,6 @@ class Runner:
         self.progress = progress
         self.log = log or (lambda msg: print(msg, file=sys.stderr))
         self.version = code_version()
-        self.avail = mth.available_methods()
         self.probed = mth.probe([s for e in EXPERIMENTS.values() for s in e.methods])
         self._pool = None
         self.computed_chunks = 0
@@ -158,7 +195,7 @@ class Runner:
                     res["from_cache"] = True
                     res["computed_chunks"] = 0
                     return res
-            except (OSError, ValueError):
+            except (OSError, ValueError, UnicodeDecodeError):
                 pass
         t0 = time.perf_counter()
         chunk_dir = self.cache / "chunks" / exp.name
@@ -168,13 +205,10 @@ class Runner:
         for vi in range(len(exp.values)):
             for ci, count in chunk_plan(trials):
                 path = chunk_dir / f"{_hash({**base, 'vi': vi, 'ci': ci, 'count': count})}.npz"
-                if path.exists():
-                    try:
-                        z = np.load(path, allow_pickle=False)
-                        results[(vi, ci)] = (z["rot"], z["tra"], z["sampling"], json.loads(str(z["msgs"])))
-                        continue
-                    except (OSError, ValueError, KeyError):
-                        pass
+                chunk = load_chunk(path)
+                if chunk is not None:
+                    results[(vi, ci)] = chunk
+                    continue
                 tasks.append(((exp.name, vi, ci, count, self.seed, labels), path))
         bar = None
         if self.progress:
@@ -191,9 +225,9 @@ class Runner:
             bar.update(sum(r[0].shape[1] for r in results.values()))
         paths = {t[1:3]: p for t, p in tasks}
         counts = {t[1:3]: t[3] for t, p in tasks}
-        for _name, vi, ci, rot, tra, sampling, msgs in self._map([t for t, _ in tasks]):
-            np.savez(paths[(vi, ci)], rot=rot, tra=tra, sampling=sampling, msgs=np.array(json.dumps(msgs)))
-            results[(vi, ci)] = (rot, tra, sampling, msgs)
+        for _name, vi, ci, rot, tra, nsol, sampling, msgs in self._map([t for t, _ in tasks]):
+            save_chunk(paths[(vi, ci)], rot, tra, nsol, sampling, msgs)
+            results[(vi, ci)] = (rot, tra, nsol, sampling, msgs)
             self.computed_chunks += 1
             if bar is not None:
                 bar.update(counts[(vi, ci)])
@@ -207,7 +241,8 @@ class Runner:
             seconds=time.perf_counter() - t0,
             computed_chunks=len(tasks),
         )
-        final.write_text(json.dumps({"key": key, "result": res}, allow_nan=True))
+        text = json.dumps({"key": key, "result": res}, allow_nan=True).encode()
+        write_atomically(final, lambda fh: fh.write(text))
         res["from_cache"] = False
         return res
 
@@ -221,15 +256,21 @@ def aggregate(exp, trials, specs, missing, results, probed):
         cis = sorted(ci for (v, ci) in results if v == vi)
         rot = np.concatenate([results[(vi, ci)][0] for ci in cis], axis=1) if specs else np.zeros((0, trials))
         tra = np.concatenate([results[(vi, ci)][1] for ci in cis], axis=1) if specs else np.zeros((0, trials))
-        samp = np.sum([results[(vi, ci)][2] for ci in cis], axis=0)
+        nsol = np.concatenate([results[(vi, ci)][2] for ci in cis], axis=1) if specs else np.zeros((0, trials))
+        samp = np.sum([results[(vi, ci)][3] for ci in cis], axis=0)
         for ci in cis:
             for i, s in enumerate(specs):
-                for m in results[(vi, ci)][3][i]:
+                for m in results[(vi, ci)][4][i]:
                     if len(msgs[s.label]) < 3 and m not in msgs[s.label]:
                         msgs[s.label].append(m)
         stats = {}
         for i, s in enumerate(specs):
-            stats[s.label] = {"rot": summarize(rot[i]), "trans": summarize(tra[i])}
+            stats[s.label] = {
+                "rot": summarize(rot[i]),
+                "trans": summarize(tra[i]),
+                # Trials by number of candidates returned (index k: k candidates; 0: failed).
+                "solutions": np.bincount(nsol[i], minlength=mth.MAX_COUNTED_SOLUTIONS + 1).tolist(),
+            }
             pooled_rot[i].append(rot[i])
             pooled_tra[i].append(tra[i])
         paired = paired_differences(specs, rot, tra)

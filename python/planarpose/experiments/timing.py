@@ -1,28 +1,50 @@
-"""Timing study of section 5.3.1 (Table 12, Figure 14): time per call against n.
+"""Timing study of section 5.3.1 (Table 12, Figure 14): time per call against n, two ways.
 
-Every method is timed on the same configurations, in one process, interleaved (the order of the
-methods is shuffled per configuration with a seeded generator) so that drift of a shared machine
-hits all methods alike. For each (method, n, configuration) the call is repeated until at least
-``min_seconds`` has elapsed and the time per call is recorded; the reported figure is the median
-over configurations. Times include the Python call overhead of each library's binding
-(planarpose, cv2, poselib all go through one Python call per solve).
+- **Rust core** (the table the claims are judged on): every planarpose method called directly in
+  Rust (``crates/planarpose/examples/time_methods.rs``, built and run here with cargo), single
+  thread, on normalised image points: the algorithms as this project implements them, without
+  any binding overhead. Needs the source tree and a Rust toolchain; otherwise it is reported as
+  not measured.
+- **Python calls**: ``planarpose.estimate`` from Python, beside OpenCV's and PoseLib's Python
+  calls — what a Python user pays, including each binding's per-call cost.
+
+Both time the same configurations (section 4.1 scenes, seeded). Methods are interleaved in a
+seeded shuffled order per configuration so that drift of a shared machine hits all alike; each
+(method, n, configuration) call is repeated until ``min_seconds`` has elapsed, and the reported
+figure is the median over configurations.
 """
 
 from __future__ import annotations
 
 import importlib.util
+import json
 import os
+import shutil
+import subprocess
 import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
-from .experiments import EPNP, GEOMREF_LIB, HDZH_DLT, IPPE_HO, P3P_METHODS, RPNP, RPP_SP, _spec
+from .experiments import (
+    EPNP,
+    EPNP_GN,
+    GEOMREF_LIB,
+    HDZH_DLT,
+    IPPE_HO,
+    P3P_METHODS,
+    RPNP,
+    RPP_SP,
+    RPP_SP_CONVERGED,
+    _spec,
+)
 from .simulation import camera_matrix, generate
 
 GRID = (4, 6, 10, 60, 160, 340, 500, 700)
-#: Table 12's columns, then the rest of planarpose's methods.
-TABLE12 = ("IPPE+HO", "HDZh+DLT", "RPP-SP", "EPnP", "RPnP")
+#: Table 12's columns (RPP-SP and EPnP as the paper ran them), this project's variants of them,
+#: then the rest of planarpose's methods.
 PLANARPOSE_SPECS = (
     (
         IPPE_HO,
@@ -30,6 +52,8 @@ PLANARPOSE_SPECS = (
         RPP_SP,
         EPNP,
         RPNP,
+        RPP_SP_CONVERGED,
+        EPNP_GN,
         _spec("HDSt+DLT", "hd_sturm", homography="dlt"),
         _spec("IPPE+DLT", "ippe", homography="dlt"),
         GEOMREF_LIB,
@@ -113,29 +137,48 @@ def _time_call(call, min_seconds):
         reps = max(reps * 2, int(reps * min_seconds / max(elapsed, 1e-9)) + 1)
 
 
-def run_timing(probed: dict, configs=500, grid=GRID, seed=0, min_seconds=2e-4, budget_per_cell=3.0, progress=True):
-    """Median seconds per call, per method label and n. Returns a JSON-ready dict."""
-    from .runner import code_version
+#: Homography estimators timed alone in Rust (the claim that HO is 5-6x faster than the DLT).
+HOMOGRAPHY_SPECS = (("HO (homography)", "ho"), ("DLT (homography)", "dlt"))
+_ROOT = Path(__file__).resolve().parents[3]
 
-    specs = [s for s in PLANARPOSE_SPECS if probed.get(s.label, "not probed") is None]
-    missing = [s.label for s in PLANARPOSE_SPECS if probed.get(s.label, "not probed") is not None]
+
+def timing_configurations(configs, grid=GRID, seed=0):
+    """n -> the seeded section 4.1 samples (w = 300, sigma_I = 1, no ambiguity test) timed at n."""
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 12, 0]))
+    return {
+        n: generate(rng, configs, f=800.0, w=300.0, n=n, sigma_i=1.0, sigma_m=0.0, corners=False, mode=2) for n in grid
+    }
+
+
+def _quantile_table(times):
+    """label -> n -> list of seconds  =>  (median ms, [q25, q75] ms, counts)."""
+    med = {lab: {n: float(np.median(v)) * 1e3 for n, v in d.items()} for lab, d in times.items()}
+    q = {
+        lab: {n: [float(np.percentile(v, 25)) * 1e3, float(np.percentile(v, 75)) * 1e3] for n, v in d.items()}
+        for lab, d in times.items()
+    }
+    counts = {lab: {n: len(v) for n, v in d.items()} for lab, d in times.items()}
+    return med, q, counts
+
+
+def run_python_timing(specs, configs_by_n, seed=0, min_seconds=2e-4, budget_per_cell=3.0, progress=True):
+    """planarpose.estimate from Python and the outside peers' Python calls, per label and n."""
     cvpeers = peers()
     use_poselib = poselib_available()
     k = camera_matrix(800.0)
-    rng = np.random.default_rng(np.random.SeedSequence([seed, 12, 0]))
-    times = {}  # label -> n -> list of per-call seconds
-    failures = {}
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 12, 1]))
+    times, failures = {}, {}
     bar = None
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=len(grid) * configs, desc="timing", unit="config", file=sys.stderr, dynamic_ncols=True)
-    t_start = time.perf_counter()
+        total = sum(len(s) for s in configs_by_n.values())
+        bar = tqdm(total=total, desc="timing (Python)", unit="config", file=sys.stderr, dynamic_ncols=True)
     load0 = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    for n in grid:
-        samples = generate(rng, configs, f=800.0, w=300.0, n=n, sigma_i=1.0, sigma_m=0.0, corners=False, mode=2)
+    t_start = time.perf_counter()
+    for n, samples in configs_by_n.items():
         spent = {}
-        for j in range(configs):
+        for j in range(len(samples)):
             obj2 = np.ascontiguousarray(samples.model[j])
             obj3 = np.ascontiguousarray(np.column_stack([obj2, np.zeros(n)]))
             img = np.ascontiguousarray(samples.image[j])
@@ -162,30 +205,113 @@ def run_timing(probed: dict, configs=500, grid=GRID, seed=0, min_seconds=2e-4, b
                 bar.update(1)
     if bar is not None:
         bar.close()
-    med = {lab: {n: float(np.median(v)) * 1e3 for n, v in d.items()} for lab, d in times.items()}
-    q = {
-        lab: {n: [float(np.percentile(v, 25)) * 1e3, float(np.percentile(v, 75)) * 1e3] for n, v in d.items()}
-        for lab, d in times.items()
-    }
-    counts = {lab: {n: len(v) for n, v in d.items()} for lab, d in times.items()}
-    order = [s.label for s in specs] + list(cvpeers) + (["PoseLib (P3P-RANSAC + LO)"] if use_poselib else [])
+    med, q, counts = _quantile_table(times)
+    outside = list(cvpeers) + (["PoseLib (P3P-RANSAC + LO)"] if use_poselib else [])
+    order = [s.label for s in specs] + outside
     return {
-        "grid": list(grid),
-        "configs": configs,
-        "seed": seed,
+        "grid": list(configs_by_n),
         "median_ms": med,
         "iqr_ms": q,
         "counts": counts,
         "methods": [m for m in order if m in med],
-        "unavailable": missing,
         "failures": failures,
-        "outside_peers": list(cvpeers) + (["PoseLib (P3P-RANSAC + LO)"] if use_poselib else []),
+        "outside_peers": outside,
         "seconds": time.perf_counter() - t_start,
         "loadavg_start": load0,
         "loadavg_end": os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan"),
+        "setup": f"planarpose.estimate (pixels through K) and the peers' Python calls; each call repeated for "
+        f">= {min_seconds * 1e3:.1f} ms, at most {budget_per_cell:.0f} s per method and n",
+    }
+
+
+def _write_scenes(path, configs_by_n, k):
+    """The configurations in time_methods' --scenes format: per configuration, little-endian
+    f64 n, the n model points, the n normalised image points."""
+    with open(path, "wb") as fh:
+        for n, samples in configs_by_n.items():
+            for j in range(len(samples)):
+                norm = (samples.image[j] - k[:2, 2]) / np.diag(k)[:2]
+                fh.write(np.concatenate([[n], samples.model[j].ravel(), norm.ravel()]).astype("<f8").tobytes())
+
+
+def rust_timing_unavailable() -> str | None:
+    """Why the Rust timing cannot run here (no source tree, no cargo), or None."""
+    if not (_ROOT / "crates" / "planarpose" / "examples" / "time_methods.rs").exists():
+        return "the planarpose source tree is not next to this installation"
+    if shutil.which("cargo") is None:
+        return "cargo (the Rust toolchain) is not on PATH"
+    return None
+
+
+def run_rust_timing(specs, configs_by_n, seed=0, min_seconds=2e-4, progress=True):
+    """Every spec (and the homography estimators alone) timed by time_methods in Rust."""
+    why = rust_timing_unavailable()
+    if why:
+        return {"unavailable_reason": why}
+    k = camera_matrix(800.0)
+    args = []
+    for s in specs:
+        args += ["--spec", f"{s.label}|{s.method}|{s.opts.get('homography', '')}"]
+    for label, h in HOMOGRAPHY_SPECS:
+        args += ["--spec", f"{label}|homography|{h}"]
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        scenes = Path(tmp) / "scenes.f64"
+        _write_scenes(scenes, configs_by_n, k)
+        cmd = ["cargo", "run", "--quiet", "--release", "-p", "planarpose", "--example", "time_methods", "--"]
+        cmd += ["--scenes", str(scenes), "--min-seconds", repr(min_seconds), "--seed", str(seed), *args]
+        if progress:
+            print("timing (Rust): building and running time_methods ...", file=sys.stderr)
+        try:
+            run = subprocess.run(cmd, cwd=_ROOT, capture_output=True, text=True, check=False)
+        except OSError as e:
+            return {"unavailable_reason": f"cannot run cargo: {e}"}
+    if run.returncode != 0:
+        return {"unavailable_reason": f"time_methods failed: {run.stderr.strip()[-300:]}"}
+    times_ms, q, counts, failures = {}, {}, {}, {}
+    for line in run.stdout.splitlines():
+        row = json.loads(line)
+        lab, n = row["label"], str(row["n"])
+        if row["median_s"] is not None:
+            times_ms.setdefault(lab, {})[n] = row["median_s"] * 1e3
+            q.setdefault(lab, {})[n] = [row["q25_s"] * 1e3, row["q75_s"] * 1e3]
+            counts.setdefault(lab, {})[n] = row["configs"]
+        if row["failures"]:
+            failures.setdefault(lab, {})[n] = row["failures"]
+    order = [s.label for s in specs] + [lab for lab, _ in HOMOGRAPHY_SPECS]
+    return {
+        "grid": list(configs_by_n),
+        "median_ms": times_ms,
+        "iqr_ms": q,
+        "counts": counts,
+        "methods": [m for m in order if m in times_ms],
+        "failures": failures,
+        "seconds": time.perf_counter() - t0,
+        "setup": "methods::estimate in Rust (crates/planarpose/examples/time_methods.rs, release build, single "
+        f"thread) on normalised image points; each call repeated for >= {min_seconds * 1e3:.1f} ms",
+    }
+
+
+def run_timing(probed: dict, configs=500, grid=GRID, seed=0, min_seconds=2e-4, budget_per_cell=3.0, progress=True):
+    """The timing study: Rust core and Python calls on the same configurations. JSON-ready."""
+    from .runner import code_version
+
+    specs = [s for s in PLANARPOSE_SPECS if probed.get(s.label, "not probed") is None]
+    missing = [s.label for s in PLANARPOSE_SPECS if probed.get(s.label, "not probed") is not None]
+    configs_by_n = timing_configurations(configs, grid, seed)
+    t0 = time.perf_counter()
+    rust = run_rust_timing(specs, configs_by_n, seed, min_seconds, progress)
+    python = run_python_timing(specs, configs_by_n, seed, min_seconds, budget_per_cell, progress)
+    return {
+        "grid": list(grid),
+        "configs": configs,
+        "seed": seed,
+        "rust": rust,
+        "python": python,
+        "unavailable": missing,
+        "seconds": time.perf_counter() - t0,
         "cpu_count": os.cpu_count(),
         "code_version": code_version(),
         "setup": "w = 300, sigma_I = 1, sigma_M = 0, points uniform, valid poses of section 4.1 (no ambiguity test); "
-        f"{configs} configurations per n; each call repeated for >= {min_seconds * 1e3:.1f} ms; "
-        "median over configurations",
+        f"{configs} configurations per n; median over configurations",
     }
