@@ -153,6 +153,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_demo)
 
     _register_optional(sub, "planarpose.experiments.cli", ["reproduce"], "cv")
+    _register_optional(sub, "planarpose.experiments.real", ["study"], "cv")
     _register_optional(sub, "planarpose.apps.cli", ["markers", "chessboard", "template", "track"], "cv")
     return parser
 

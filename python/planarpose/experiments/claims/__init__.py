@@ -10,34 +10,17 @@ record's ``variant``. Thresholds and statuses: :mod:`.common`.
 
 from __future__ import annotations
 
-from ..experiments import VARIANTS
 from . import homography, pnp, timing, virtual
-from .common import STATUSES, ClaimContext, Labels
+from .common import STATUSES, ClaimContext, run_with_variants
 from .timing import PAPER_TABLE12, TABLE12, timing_ratios, timing_source
 
 #: Every claim, in the report's order (section 4.4, 4.5, 4.6, then 5.3.1).
 REGISTRY = homography.CLAIMS + pnp.CLAIMS + virtual.CLAIMS + timing.CLAIMS
 
-#: The paper's label -> the label of this project's variant.
-VARIANT_LABELS = Labels({paper: spec.label for paper, spec in VARIANTS.items()})
-
 
 def evaluate(results: dict, timing: dict | None) -> list:
     """Every claim of the registry on this run, with its variant outcome where it has one."""
-    ctx = ClaimContext(results, timing)
-    out = []
-    for fn in REGISTRY:
-        paper = Labels()
-        rec = fn(ctx, paper)
-        if paper.used & set(VARIANTS):
-            alt = fn(ctx, Labels(VARIANT_LABELS))
-            rec["variant"] = {
-                "labels": {k: v for k, v in VARIANT_LABELS.items() if k in paper.used},
-                "status": alt["status"],
-                "evidence": alt["evidence"],
-            }
-        out.append(rec)
-    return out
+    return run_with_variants(REGISTRY, ClaimContext(results, timing))
 
 
 __all__ = [
@@ -45,7 +28,6 @@ __all__ = [
     "REGISTRY",
     "STATUSES",
     "TABLE12",
-    "VARIANT_LABELS",
     "evaluate",
     "timing_ratios",
     "timing_source",

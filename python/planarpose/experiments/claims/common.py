@@ -211,3 +211,24 @@ def ratio_claim(cid, section, statement, test, measured: dict, paper: dict, unit
     ]
     evidence = "measured: " + ", ".join(f"{k} {measured[k]:.2f}{unit} (paper {paper[k]}{unit})" for k in paper)
     return record(cid, section, statement, test, status, evidence, fails)
+
+
+def run_with_variants(fns, ctx) -> list:
+    """Every claim function on the paper's methods; a claim that looked up RPP-SP or EPnP is run
+    again with this project's variants of them, and that outcome attached as ``variant``."""
+    from ..experiments import VARIANTS
+
+    variant = {paper: spec.label for paper, spec in VARIANTS.items()}
+    out = []
+    for fn in fns:
+        paper = Labels()
+        rec = fn(ctx, paper)
+        if paper.used & set(variant):
+            alt = fn(ctx, Labels(variant))
+            rec["variant"] = {
+                "labels": {k: v for k, v in variant.items() if k in paper.used},
+                "status": alt["status"],
+                "evidence": alt["evidence"],
+            }
+        out.append(rec)
+    return out
