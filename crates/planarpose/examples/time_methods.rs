@@ -27,7 +27,7 @@ use std::hint::black_box;
 use std::time::Instant;
 
 /// A paper-style scene (§4.1, f = 800, w = 300): n points on a square, noisy normalised image.
-fn scene(rng: &mut SplitMix64, n: usize) -> (Vec<[f64; 2]>, Vec<[f64; 2]>) {
+fn scene(rng: &mut SplitMix64, n: usize) -> Scene {
     let f = 800.0;
     loop {
         let (ax, ay) = (rng.range(-0.4, 0.4), rng.range(-0.3, 0.3));
@@ -151,8 +151,11 @@ fn parse_spec(s: &str) -> Result<Spec, String> {
     })
 }
 
-/// The configurations of a `--scenes` file: (model, normalised image) per configuration.
-fn read_scenes(path: &str) -> Result<Vec<(Vec<[f64; 2]>, Vec<[f64; 2]>)>, String> {
+/// One configuration: model points and normalised image points.
+type Scene = (Vec<[f64; 2]>, Vec<[f64; 2]>);
+
+/// The configurations of a `--scenes` file.
+fn read_scenes(path: &str) -> Result<Vec<Scene>, String> {
     let bytes = std::fs::read(path).map_err(|e| format!("{path}: {e}"))?;
     let (chunks, rest) = bytes.as_chunks::<8>();
     if !rest.is_empty() {

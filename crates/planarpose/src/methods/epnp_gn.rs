@@ -24,12 +24,13 @@
 //! (β₁, β₂, β₃) as in §3.5. R, t follow from the camera-frame points by absolute orientation.
 //! `opts.seed` and `opts.max_iterations` are not used.
 
-use super::support::{check_problem, kabsch, lift, reprojection_sse, DECOMPOSITION_ITERATIONS};
+use super::epnp_kernel::{kernel, Ctrl};
+use super::support::{check_problem, kabsch, lift, reprojection_sse};
 use super::{MethodInfo, MethodOptions, Poses, Problem};
 use crate::error::{Error, Result};
 use crate::ippe::image_moments;
 use crate::pose::Pose;
-use nalgebra::{Matrix3, SMatrix, SVector, SymmetricEigen, Vector2, Vector3};
+use nalgebra::{Matrix3, Vector2, Vector3};
 
 pub const INFO: MethodInfo = MethodInfo {
     name: "epnp_gn",
@@ -43,9 +44,6 @@ pub const INFO: MethodInfo = MethodInfo {
 const PAIRS: [(usize, usize); 3] = [(0, 1), (0, 2), (1, 2)];
 /// Gauss–Newton iterations on β (the paper uses a handful; each is a 3 × 3 solve).
 const GN_ITERATIONS: usize = 10;
-
-/// Camera coordinates of the three control points.
-type Ctrl = [Vector3<f64>; 3];
 
 pub fn solve(p: &Problem<'_>, _opts: &MethodOptions) -> Result<Poses> {
     check_problem(p, INFO.min_points)?;
@@ -85,36 +83,10 @@ pub fn solve(p: &Problem<'_>, _opts: &MethodOptions) -> Result<Poses> {
     if !k.is_finite() || !(k > 0.0) {
         return Err(Error::DegenerateHomography);
     }
-    let mut mtm = SMatrix::<f64, 9, 9>::zeros();
-    for (a, q) in alphas.iter().zip(p.q) {
-        let qn = (q - qm) * k;
-        let mut rx = SVector::<f64, 9>::zeros();
-        let mut ry = SVector::<f64, 9>::zeros();
-        for j in 0..3 {
-            rx[3 * j] = a[j];
-            rx[3 * j + 2] = -a[j] * qn.x;
-            ry[3 * j + 1] = a[j];
-            ry[3 * j + 2] = -a[j] * qn.y;
-        }
-        mtm += rx * rx.transpose() + ry * ry.transpose();
-    }
-    if mtm.iter().any(|x| !x.is_finite()) {
-        return Err(Error::Numerical(
-            "epnp: the measurement matrix is not finite",
-        ));
-    }
-    let eig = SymmetricEigen::try_new(mtm, f64::EPSILON, DECOMPOSITION_ITERATIONS).ok_or(
-        Error::Numerical("epnp: the eigen-decomposition did not converge"),
-    )?;
-    let mut order: [usize; 9] = std::array::from_fn(|i| i);
-    order.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
+    let kernel = kernel(&alphas, p.q.iter().map(|q| (q - qm) * k))?;
     // Null vectors back in camera coordinates: x = x'/k + q̄ₓ·z, y = y'/k + q̄ᵧ·z, z = z'.
     let v: [Ctrl; 3] = std::array::from_fn(|m| {
-        let col = eig.eigenvectors.column(order[m]);
-        std::array::from_fn(|j| {
-            let (x, y, z) = (col[3 * j], col[3 * j + 1], col[3 * j + 2]);
-            Vector3::new(x / k + qm.x * z, y / k + qm.y * z, z)
-        })
+        kernel[m].map(|c| Vector3::new(c.x / k + qm.x * c.z, c.y / k + qm.y * c.z, c.z))
     });
 
     let d2: [f64; 3] = PAIRS.map(|(a, b)| (world[a] - world[b]).norm_squared());

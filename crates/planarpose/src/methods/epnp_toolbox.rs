@@ -15,7 +15,8 @@
 //!   point is `x·c₁ + y·c₂ + (1 − x − y)·c₃`; for a target hundreds of units wide the
 //!   barycentric weights are in the hundreds and `MᵀM` is badly conditioned.
 //! - `M` (2n × 9) built on the normalised image points as given (the toolbox calls it with
-//!   K = I), its kernel from the eigenvectors of `MᵀM` for the two smallest eigenvalues.
+//!   K = I), its kernel from the eigenvectors of `MᵀM` for the two smallest eigenvalues
+//!   (`epnp_kernel.rs`, shared with `epnp_gn`).
 //! - N = 1: the smallest eigenvector; N = 2: the three inter-control-point distances linear in
 //!   (β₁₁, β₁₂, β₂₂), β₁ = √|β₁₁|, β₂ = √|β₂₂|·sign(β₁₂)·sign(β₁₁). Each is scaled by the
 //!   least-squares fit of the camera points' distances to their centroid against the model's,
@@ -33,11 +34,12 @@
 //! restores — but it scores N = 1 against N = 2 before that restoration).
 //! `opts.seed` and `opts.max_iterations` are not used.
 
-use super::support::{check_problem, kabsch, lift, DECOMPOSITION_ITERATIONS};
+use super::epnp_kernel::{kernel, Ctrl};
+use super::support::{check_problem, kabsch, lift};
 use super::{MethodInfo, MethodOptions, Poses, Problem};
 use crate::error::{Error, Result};
 use crate::pose::Pose;
-use nalgebra::{Matrix3, SMatrix, SVector, SymmetricEigen, Vector2, Vector3};
+use nalgebra::{Matrix3, Vector2, Vector3};
 
 pub const INFO: MethodInfo = MethodInfo {
     name: "epnp",
@@ -54,48 +56,13 @@ const CONTROL: [[f64; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.0
 /// Control-point pairs of the three distance constraints, the toolbox's order.
 const PAIRS: [(usize, usize); 3] = [(0, 1), (0, 2), (1, 2)];
 
-/// Camera coordinates of the three control points.
-type Ctrl = [Vector3<f64>; 3];
-
 pub fn solve(p: &Problem<'_>, _opts: &MethodOptions) -> Result<Poses> {
     check_problem(p, INFO.min_points)?;
     let alphas: Vec<[f64; 3]> = p.u.iter().map(|u| [u.x, u.y, 1.0 - u.x - u.y]).collect();
 
-    let mut mtm = SMatrix::<f64, 9, 9>::zeros();
-    for (a, q) in alphas.iter().zip(p.q) {
-        let mut rx = SVector::<f64, 9>::zeros();
-        let mut ry = SVector::<f64, 9>::zeros();
-        for j in 0..3 {
-            rx[3 * j] = a[j];
-            rx[3 * j + 2] = -a[j] * q.x;
-            ry[3 * j + 1] = a[j];
-            ry[3 * j + 2] = -a[j] * q.y;
-        }
-        mtm += rx * rx.transpose() + ry * ry.transpose();
-    }
-    if mtm.iter().any(|x| !x.is_finite()) {
-        return Err(Error::Numerical(
-            "epnp: the measurement matrix is not finite",
-        ));
-    }
-    let eig = SymmetricEigen::try_new(mtm, f64::EPSILON, DECOMPOSITION_ITERATIONS).ok_or(
-        Error::Numerical("epnp: the eigen-decomposition did not converge"),
-    )?;
-    // Ranked by their Rayleigh quotients, not by `eig.eigenvalues`: nalgebra 0.33 can pair
-    // eigenvalues with the wrong eigenvectors (dimforge/nalgebra#1109), which here picks a
-    // non-null vector as the kernel on ill-conditioned (large-unit) models.
-    let rayleigh: [f64; 9] = std::array::from_fn(|k| {
-        let v = eig.eigenvectors.column(k);
-        (v.transpose() * mtm * v)[0]
-    });
-    let mut order: [usize; 9] = std::array::from_fn(|i| i);
-    order.sort_by(|&a, &b| rayleigh[a].total_cmp(&rayleigh[b]));
     // The toolbox's Km(:, end) (smallest) and Km(:, end − 1).
-    let kernel = |k: usize| -> Ctrl {
-        let col = eig.eigenvectors.column(order[k]);
-        std::array::from_fn(|j| Vector3::new(col[3 * j], col[3 * j + 1], col[3 * j + 2]))
-    };
-    let (smallest, second) = (kernel(0), kernel(1));
+    let k = kernel(&alphas, p.q.iter().copied())?;
+    let (smallest, second) = (k[0], k[1]);
 
     let world: Vec<Vector3<f64>> = p.u.iter().map(lift).collect();
     let mut best: Option<(f64, Matrix3<f64>)> = None;

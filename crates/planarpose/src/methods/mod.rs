@@ -8,6 +8,7 @@
 //! error and in-front flag.
 
 pub mod epnp_gn;
+mod epnp_kernel;
 pub mod epnp_toolbox;
 pub mod geomref;
 pub mod hd_sturm;
