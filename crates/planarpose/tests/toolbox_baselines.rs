@@ -288,3 +288,53 @@ fn toolbox_rpp_sp_misses_the_second_pose_more_often_than_rpp_sp_converged() {
         worst[1]
     );
 }
+
+#[test]
+fn both_rpp_sp_variants_report_a_second_minimum_not_a_copy_of_the_first() {
+    // Noisy, near-ambiguous views (a 50-wide target 400–1600 away, 2 px): both Necker starts of
+    // rpp_sp_converged often descend into one basin; its second candidate must be the other
+    // minimum, not that near-copy (which hid the flip in Mode 2 before minima were compared at
+    // 1e-4), so in Mode 2 it is at least as good as the toolbox's.
+    let mut rng = rng("both_rpp_sp_variants_report_a_second_minimum_not_a_copy_of_the_first");
+    let (views, mut copies, mut mode2) = (300, [0usize; 2], [0.0f64; 2]);
+    for _ in 0..views {
+        // The pose of a §4.1 scene (depth 400–1600), the target shrunk to 50 units wide (E26).
+        let mut s = scene(&mut rng, 20, 300.0, 0.0);
+        s.model
+            .iter_mut()
+            .for_each(|p| *p = [p[0] / 6.0, p[1] / 6.0]);
+        s.image = project_normalized(&s.truth, &lift(&s.model));
+        for q in &mut s.image {
+            q[0] += rng.normal() * 2.0 / F;
+            q[1] += rng.normal() * 2.0 / F;
+        }
+        for (k, method) in [Method::RppSp, Method::RppSpConverged]
+            .into_iter()
+            .enumerate()
+        {
+            let c = estimate(
+                method,
+                ModelPoints::Planar(&s.model),
+                Observations::Normalized(&s.image),
+                &MethodOptions::default(),
+            )
+            .unwrap();
+            if c.len() == 2 && c[0].pose.rotation_distance(&c[1].pose) < 1e-4 {
+                copies[k] += 1;
+            }
+            mode2[k] += c
+                .iter()
+                .map(|c| c.pose.rotation_distance(&s.truth))
+                .fold(f64::INFINITY, f64::min);
+        }
+    }
+    eprintln!(
+        "near-copies: rpp_sp {}, rpp_sp_converged {}; Mode 2 mean rotation error {:.3}° and {:.3}°",
+        copies[0],
+        copies[1],
+        (mode2[0] / views as f64).to_degrees(),
+        (mode2[1] / views as f64).to_degrees()
+    );
+    assert_eq!(copies, [0, 0]);
+    assert!(mode2[1] <= mode2[0] * 1.10, "{mode2:?}");
+}

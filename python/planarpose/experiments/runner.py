@@ -32,6 +32,9 @@ from .metrics import summarize
 from .simulation import camera_matrix, generate
 
 CHUNK = 250
+#: The process's umask, read once (os.umask can only be read by setting it).
+_UMASK = os.umask(0)
+os.umask(_UMASK)
 _HERE = Path(__file__).resolve().parent
 #: Modules whose source decides the numbers (report/plot code does not invalidate the cache).
 _NUMERIC_MODULES = ("experiments.py", "simulation.py", "metrics.py", "methods.py", "runner.py", "refine.py")
@@ -67,6 +70,7 @@ def write_atomically(path: Path, write) -> None:
     try:
         with os.fdopen(fd, "wb") as fh:
             write(fh)
+        os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp's 0600 would make the cache private
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

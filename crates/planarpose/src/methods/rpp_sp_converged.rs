@@ -54,6 +54,10 @@ pub const INFO: MethodInfo = MethodInfo {
 const POLISH_ITERATIONS: usize = 100;
 /// Relative decrease of E below which orthogonal iteration stops early.
 const OI_TOLERANCE: f64 = 1e-12;
+/// Two minima are the same pose when their rotations differ by less than this (Frobenius) and
+/// their translations by less than this relatively: descents into one basin agree far closer
+/// (~1e-8), the two branches of the planar ambiguity are degrees apart.
+pub(super) const DISTINCT_MINIMA: f64 = 1e-4;
 
 /// The lines of sight and the factor of the optimal translation.
 pub(super) struct Rays {
@@ -142,9 +146,10 @@ pub fn solve(p: &Problem<'_>, opts: &MethodOptions) -> Result<Poses> {
     }
     minima.sort_by(|a, b| a.2.total_cmp(&b.2));
     let (r1, t1, _) = minima[0];
-    // The best pose and the best one distinct from it.
+    // The best pose and the best one distinct from it: the two Necker starts often descend
+    // into one basin, and a near-copy of the first pose must not hide the second minimum.
     let distinct = |a: &(Matrix3<f64>, Vector3<f64>, f64)| {
-        (a.0 - r1).norm() > 1e-9 || (a.1 - t1).norm() > 1e-9 * t1.norm()
+        (a.0 - r1).norm() > DISTINCT_MINIMA || (a.1 - t1).norm() > DISTINCT_MINIMA * t1.norm()
     };
     let second = minima
         .iter()

@@ -26,7 +26,7 @@
 //!
 //! Deterministic: `opts.seed` and `opts.max_iterations` are unused (the cap is the toolbox's).
 
-use super::rpp_sp_converged::{beta_minima, Rays};
+use super::rpp_sp_converged::{beta_minima, Rays, DISTINCT_MINIMA};
 use super::support::{check_problem, kabsch, lift, mean2};
 use super::{MethodInfo, MethodOptions, Poses, Problem};
 use crate::error::{Error, Result};
@@ -95,7 +95,8 @@ fn solve_with(p: &Problem<'_>, stop: (usize, f64, f64)) -> Result<Poses> {
     minima.sort_by(|a, b| a.e.total_cmp(&b.e));
     let best = minima[0];
     let distinct = |m: &&Estimate| {
-        (m.r - best.r).norm() > 1e-9 || (m.t - best.t).norm() > 1e-9 * best.t.norm()
+        (m.r - best.r).norm() > DISTINCT_MINIMA
+            || (m.t - best.t).norm() > DISTINCT_MINIMA * best.t.norm()
     };
     let mut out = Poses::new();
     for m in std::iter::once(&best).chain(minima.iter().skip(1).find(distinct)) {

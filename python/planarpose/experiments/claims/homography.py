@@ -90,8 +90,9 @@ def _estimator_ranking(ctx, cid, stmt, test, pose_methods, pick, want, measurabl
     )
     if measurable:
         test += (
-            f" Where every one of these pooled means is within {MEASURABLE - 1:.0%} of the smallest, the data "
-            f"cannot rank them: the status is then '{UNMEASURABLE}'."
+            f" Where {HE_LABEL[want]}'s pooled mean is within {MEASURABLE - 1:.0%} of the smallest, the data cannot "
+            "rank it below the best: a tie, not a violation. If every experiment holds or ties, the status is "
+            f"'{UNMEASURABLE}'; if some tie and some fail, partly confirmed."
         )
     why = ctx.missing(E1_5, PHD_LABELS)
     if why:
@@ -102,22 +103,29 @@ def _estimator_ranking(ctx, cid, stmt, test, pose_methods, pick, want, measurabl
             vals = {h: ctx.pooled(e, _lab(p, h)) for h in _paper_estimators(ctx, e)}
             got = pick(vals)
             checked += 1
-            spread = max(vals.values()) / min(vals.values())
-            ties += spread < MEASURABLE
+            gap = abs(vals[want] / vals[got] - 1)
             ev.append(
                 f"{e} {p}: "
                 + ", ".join(f"{HE_LABEL[h]} {fmt(v)}" for h, v in vals.items())
-                + f" (max/min {spread:.4f})"
+                + (f" ({HE_LABEL[want]} {gap:.2%} from {HE_LABEL[got]})" if got != want else "")
             )
-            if got != want:
-                z = ctx.paired_z(e, _lab(p, want), _lab(p, got), "rot")
-                zs = f", paired z of {HE_LABEL[want]} - {HE_LABEL[got]} = {z:+.1f}" if z is not None else ""
-                fails.append(f"{e} {p}: {HE_LABEL[got]} instead of {HE_LABEL[want]}{zs}")
+            if got == want:
+                continue
+            if measurable and gap < MEASURABLE - 1:
+                ties += 1
+                continue
+            z = ctx.paired_z(e, _lab(p, want), _lab(p, got), "rot")
+            zs = f", paired z of {HE_LABEL[want]} - {HE_LABEL[got]} = {z:+.1f}" if z is not None else ""
+            fails.append(f"{e} {p}: {HE_LABEL[got]} instead of {HE_LABEL[want]}, {gap:.2%} apart{zs}")
     status = status_of(checked, fails)
-    head = f"{checked - len(fails)} of {checked} hold"
-    if measurable and fails and ties == checked:
-        status = UNMEASURABLE
-        head = f"no measurable ranking: in all {checked} experiments the estimators' means differ by < {MEASURABLE - 1:.0%}"
+    head = f"{checked - len(fails) - ties} of {checked} hold"
+    if measurable:
+        head += f", {ties} tie (within {MEASURABLE - 1:.0%})"
+        if ties and not fails:
+            status = UNMEASURABLE
+            head = "no measurable ranking: " + head
+        elif ties:
+            status = PARTLY
     return record(
         cid, SECTION, stmt, test, status, head + "; pooled mean rotation errors (deg): " + "; ".join(ev), fails
     )
@@ -132,6 +140,7 @@ def taub_is_worst(ctx, L):
         ("IPPE", "HDZh", "HDSt"),
         lambda v: max(v, key=v.get),
         "taubin",
+        measurable=True,
     )
 
 
@@ -144,6 +153,7 @@ def dlt_is_best_for_phd(ctx, L):
         ("HDZh", "HDSt"),
         lambda v: min(v, key=v.get),
         "dlt",
+        measurable=True,
     )
 
 

@@ -126,7 +126,8 @@ def ippe_slope_lowest(ctx, L):
     test = (
         "Direction: the growth ratio time(n = 500) / time(n = 6) of IPPE+HO is lower than those of EPnP and "
         "RPnP; magnitude: IPPE+HO's growth is within a factor 2 of the paper's 1.56x. Confirmed if both hold, "
-        "partly if only the direction holds, not confirmed otherwise (as T3)."
+        "partly if only the direction holds, not confirmed otherwise (as T3). The paper quotes ratios, so they "
+        "decide; the absolute slope (time added per point, the figure's reading) is reported beside them."
     )
     med, _grid, src = timing_source(ctx.timing)
     epnp = L["EPnP"]
@@ -140,9 +141,16 @@ def ippe_slope_lowest(ctx, L):
         [] if mag else [f"IPPE+HO's growth {g['IPPE+HO']:.2f}x is not within a factor 2 of 1.56x"]
     )
     status = CONFIRMED if ok and mag else (PARTLY if ok else NOT_CONFIRMED)
+    # The figure's reading: time added per point from n = 6 to n = 500, ns.
+    slope = {m: (med[m]["500"] - med[m]["6"]) / 494 * 1e6 for m in g}
+    paper_slope = {m: (PAPER_TABLE12[m][500] - PAPER_TABLE12[m][6]) / 494 * 1e6 for m in ("IPPE+HO", "EPnP", "RPnP")}
     evidence = (
         f"{src}, growth: IPPE+HO {g['IPPE+HO']:.2f}x (paper 1.56x), {epnp} {g[epnp]:.2f}x (paper 4.26x), "
-        f"RPnP {g['RPnP']:.2f}x (paper 9.54x)"
+        f"RPnP {g['RPnP']:.2f}x (paper 9.54x); slope (ns per point): "
+        + ", ".join(f"{m} {v:.0f}" for m, v in slope.items())
+        + " (paper: "
+        + ", ".join(f"{m} {v:.0f}" for m, v in paper_slope.items())
+        + ")"
     )
     return record("T5", SECTION, stmt, test, status, evidence, fails)
 
