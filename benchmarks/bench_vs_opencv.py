@@ -1,12 +1,21 @@
 """Time per pose: planarpose against OpenCV, side by side in one run, with ratios.
 
-    python benchmarks/bench_vs_opencv.py [--quick] [--json OUT.json]
+    python benchmarks/bench_vs_opencv.py [--quick] [--json OUT.json] [--models none,k5,k8,fisheye]
 
 Single calls: the median over repeated blocks of the time per call, for a square marker and
-n = 4, 10, 50, 500, 1000 points, of planarpose (solve_square / solve) and of
-cv2.solvePnPGeneric with SOLVEPNP_IPPE_SQUARE / SOLVEPNP_IPPE / SOLVEPNP_SQPNP.
+n = 4, 10, 50, 100, 500, 1000 points, of planarpose (solve_square / solve) and of
+cv2.solvePnPGeneric with SOLVEPNP_IPPE_SQUARE / SOLVEPNP_IPPE / SOLVEPNP_SQPNP, once per lens
+model: no distortion, OpenCV 5 coefficients (k1 k2 p1 p2 k3), OpenCV 8 coefficients (rational)
+and the fisheye model (Kannala-Brandt, 4 coefficients). For the fisheye model OpenCV's pipeline
+is cv2.fisheye.undistortPoints followed by the solver on normalised points (OpenCV's solvers
+take no fisheye model); planarpose takes the fisheye camera directly (when its Python binding
+exposes one; otherwise the column says so).
 Batches: planarpose's solve_square_batch / solve_batch on 10^5 problems (fewer for n >= 500,
-stated in the output) against a Python loop of OpenCV calls over the same problems.
+stated in the output) against a Python loop of OpenCV calls over the same problems, without
+distortion and with the 5 coefficients.
+
+Scenes: a 20 cm plane at 0.4-1.5 m, pixels projected by OpenCV (cv2.projectPoints or
+cv2.fisheye.projectPoints) with Gaussian noise of 0.5 px, the size of a detector's corner error.
 The machine is shared and noisy: read the ratios, and the medians rather than single runs.
 """
 
@@ -28,28 +37,54 @@ except ImportError:  # pragma: no cover
     raise SystemExit("this benchmark compares against OpenCV: pip install opencv-python-headless") from None
 
 K = np.array([[800.0, 0.0, 320.0], [0.0, 800.0, 240.0], [0.0, 0.0, 1.0]])
+#: The lens models timed: OpenCV coefficient vectors, and the fisheye model's k1..k4.
+MODELS = {
+    "none": None,
+    "k5": np.array([-0.21, 0.05, 8e-4, -6e-4, 0.012]),
+    "k8": np.array([0.35, -0.12, 6e-4, -9e-4, 0.02, 0.62, -0.08, 0.04]),
+    "fisheye": np.array([0.05, -0.01, 0.003, -0.0005]),
+}
+SIGMA_PX = 0.5
+SQUARE_SIDE = 0.1
 
 
-def rodrigues(r):
-    return cv2.Rodrigues(np.asarray(r, dtype=np.float64))[0]
+def fisheye_camera(d):
+    """planarpose's fisheye camera from K and k1..k4, or None when the binding has none yet."""
+    camera_type = getattr(planarpose, "Camera", None)
+    if camera_type is None:
+        return None
+    try:
+        return camera_type(K, d, model="fisheye")
+    except TypeError:
+        return None
 
 
-def scenes(rng, n, m, sigma=0.5):
+def project(obj, R, t, model, d):
+    """Pixels of (N, 3) object points under (R, t) through the lens model, by OpenCV."""
+    rvec = cv2.Rodrigues(R)[0]
+    if model == "fisheye":
+        px, _ = cv2.fisheye.projectPoints(obj.reshape(-1, 1, 3), rvec, t, K, d)
+    else:
+        px, _ = cv2.projectPoints(obj, rvec, t, K, d)
+    return px.reshape(-1, 2)
+
+
+def scenes(rng, n, m, model="none"):
     """m problems of n points on a 20 cm plane at 0.4-1.5 m, noisy pixels; n = 0 means a square."""
+    d = MODELS[model]
     square = n == 0
     npts = 4 if square else n
     obj = np.zeros((m, npts, 3))
     img = np.zeros((m, npts, 2))
-    h = 0.05
+    h = SQUARE_SIDE / 2
     for i in range(m):
         if square:
             obj[i] = [[-h, h, 0], [h, h, 0], [h, -h, 0], [-h, -h, 0]]
         else:
             obj[i, :, :2] = rng.uniform(-0.1, 0.1, (n, 2))
-        R = rodrigues(rng.normal(0, 0.4, 3))
+        R = cv2.Rodrigues(rng.normal(0, 0.4, 3))[0]
         t = np.array([rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1), rng.uniform(0.4, 1.5)])
-        x = obj[i] @ R.T + t
-        img[i] = (x[:, :2] / x[:, 2:]) @ K[:2, :2].T + K[:2, 2] + rng.normal(0, sigma, (npts, 2))
+        img[i] = project(obj[i], R, t, model, d) + rng.normal(0, SIGMA_PX, (npts, 2))
     return obj, img
 
 
@@ -64,75 +99,147 @@ def median_time(f, number, repeats):
 
 
 def fmt(s):
+    if s is None:
+        return "n/a"
     return f"{s * 1e9:8.0f} ns" if s < 1e-6 else f"{s * 1e6:8.2f} us"
+
+
+def ratio(theirs, ours):
+    return "n/a" if ours is None else f"{theirs / ours:.1f}x"
+
+
+def opencv_calls(o, p, model, d, square):
+    """OpenCV's IPPE(_SQUARE) and SQPNP on one problem, as closures (fisheye: undistort first)."""
+    ippe_flag = cv2.SOLVEPNP_IPPE_SQUARE if square else cv2.SOLVEPNP_IPPE
+    if model == "fisheye":
+        eye = np.eye(3)
+
+        def through_fisheye(flag):
+            def call():
+                q = cv2.fisheye.undistortPoints(p.reshape(-1, 1, 2), K, d)
+                return cv2.solvePnPGeneric(o, q, eye, None, flags=flag)
+
+            return call
+
+        return through_fisheye(ippe_flag), through_fisheye(cv2.SOLVEPNP_SQPNP)
+    return (
+        lambda: cv2.solvePnPGeneric(o, p, K, d, flags=ippe_flag),
+        lambda: cv2.solvePnPGeneric(o, p, K, d, flags=cv2.SOLVEPNP_SQPNP),
+    )
+
+
+def planarpose_call(o, p, model, d, square):
+    """planarpose's solve_square / solve on one problem, or None when the model is not bound."""
+    if model == "fisheye":
+        cam = fisheye_camera(d)
+        if cam is None:
+            return None
+        if square:
+            return lambda: planarpose.solve_square(p, SQUARE_SIDE, cam)
+        return lambda: planarpose.solve(o, p, cam)
+    if square:
+        return lambda: planarpose.solve_square(p, SQUARE_SIDE, K, d)
+    return lambda: planarpose.solve(o, p, K, d)
+
+
+def single_calls(rng, models, repeats, quick, results):
+    print("Single calls (time per pose; ratio = OpenCV / planarpose)")
+    for model in models:
+        d = MODELS[model]
+        print(f"\n  lens model: {model}" + ("" if d is None else f" {np.array2string(d, separator=', ')}"))
+        print(f"  {'problem':<14}{'planarpose':>13}{'IPPE(_SQUARE)':>15}{'ratio':>8}{'SQPNP':>13}{'ratio':>8}")
+        for n in (0, 4, 10, 50, 100, 500, 1000):
+            obj, img = scenes(rng, n, 1, model)
+            o, p = obj[0], img[0]
+            number = max(50, int(20000 / max(n, 4))) // (4 if quick else 1)
+            ours_call = planarpose_call(o, p, model, d, n == 0)
+            ippe_call, sqpnp_call = opencv_calls(o, p, model, d, n == 0)
+            ours = None if ours_call is None else median_time(ours_call, number, repeats)
+            ippe = median_time(ippe_call, number, repeats)
+            sqpnp = median_time(sqpnp_call, number, repeats)
+            name = "square marker" if n == 0 else f"n = {n}"
+            print(
+                f"  {name:<14}{fmt(ours):>13}{fmt(ippe):>15}{ratio(ippe, ours):>8}{fmt(sqpnp):>13}{ratio(sqpnp, ours):>8}"
+            )
+            results["single"].append(
+                {
+                    "model": model,
+                    "problem": name,
+                    "planarpose_s": ours,
+                    "opencv_ippe_s": ippe,
+                    "opencv_sqpnp_s": sqpnp,
+                }
+            )
+
+
+def batches(rng, models, quick, results):
+    print("\nBatches (time per pose; planarpose batch call on all cores vs a Python loop of OpenCV calls)")
+    print(f"  {'lens':<8}{'problem':<14}{'M':>8}{'planarpose':>13}{'OpenCV loop':>14}{'ratio':>9}")
+    for model in [m for m in models if m in ("none", "k5")]:
+        d = MODELS[model]
+        for n in (0, 10, 50, 500, 1000):
+            m = (100_000 if n <= 50 else 10_000) // (10 if quick else 1)
+            obj, img = scenes(rng, n, m, model)
+            if n == 0:
+                ours = median_time(lambda: planarpose.solve_square_batch(img, SQUARE_SIDE, K, d), 1, 3)
+                sub = min(m, 20_000 // (4 if quick else 1))
+                o = obj[0]
+                t0 = time.perf_counter()
+                for i in range(sub):
+                    cv2.solvePnPGeneric(o, img[i], K, d, flags=cv2.SOLVEPNP_IPPE_SQUARE)
+                theirs = (time.perf_counter() - t0) / sub
+            else:
+                ours = median_time(lambda: planarpose.solve_batch(obj, img, K, d), 1, 3)
+                sub = min(m, 200_000 // n // (4 if quick else 1))
+                t0 = time.perf_counter()
+                for i in range(sub):
+                    cv2.solvePnPGeneric(obj[i], img[i], K, d, flags=cv2.SOLVEPNP_IPPE)
+                theirs = (time.perf_counter() - t0) / sub
+            ours /= m
+            name = "square marker" if n == 0 else f"n = {n}"
+            print(
+                f"  {model:<8}{name:<14}{m:>8}{fmt(ours):>13}{fmt(theirs):>14}{theirs / ours:>8.1f}x"
+                f"   (OpenCV timed on {sub} items)"
+            )
+            results["batch"].append(
+                {
+                    "model": model,
+                    "problem": name,
+                    "m": m,
+                    "planarpose_s": ours,
+                    "opencv_loop_s": theirs,
+                    "opencv_items": sub,
+                }
+            )
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="fewer repetitions and smaller batches")
     ap.add_argument("--json", help="also write the figures to this JSON file")
+    ap.add_argument("--models", default=",".join(MODELS), help="comma-separated lens models to time")
+    ap.add_argument("--no-batches", action="store_true", help="single calls only")
     args = ap.parse_args()
+    models = args.models.split(",")
+    unknown = [m for m in models if m not in MODELS]
+    if unknown:
+        raise SystemExit(f"unknown lens model(s) {unknown}; choose from {list(MODELS)}")
     rng = np.random.default_rng(12)
     repeats = 5 if args.quick else 9
     results = {
         "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores",
         "opencv": cv2.__version__,
+        "sigma_px": SIGMA_PX,
         "single": [],
         "batch": [],
     }
     print(
-        f"planarpose {planarpose.__version__} vs OpenCV {cv2.__version__} on {results['machine']}; medians of {repeats} blocks\n"
+        f"planarpose {planarpose.__version__} vs OpenCV {cv2.__version__} on {results['machine']}; "
+        f"medians of {repeats} blocks; pixel noise {SIGMA_PX} px\n"
     )
-
-    print("Single calls (time per pose; ratio = OpenCV / planarpose)")
-    print(f"  {'problem':<14}{'planarpose':>13}{'IPPE(_SQUARE)':>15}{'ratio':>8}{'SQPNP':>13}{'ratio':>8}")
-    for n in (0, 4, 10, 50, 500, 1000):
-        obj, img = scenes(rng, n, 1)
-        o, p = obj[0], img[0]
-        number = max(50, int(20000 / max(n, 4))) // (4 if args.quick else 1)
-        if n == 0:
-            ours = median_time(lambda: planarpose.solve_square(p, 0.1, K), number, repeats)
-            ippe = median_time(
-                lambda: cv2.solvePnPGeneric(o, p, K, None, flags=cv2.SOLVEPNP_IPPE_SQUARE), number, repeats
-            )
-        else:
-            ours = median_time(lambda: planarpose.solve(o, p, K), number, repeats)
-            ippe = median_time(lambda: cv2.solvePnPGeneric(o, p, K, None, flags=cv2.SOLVEPNP_IPPE), number, repeats)
-        sqpnp = median_time(lambda: cv2.solvePnPGeneric(o, p, K, None, flags=cv2.SOLVEPNP_SQPNP), number, repeats)
-        name = "square marker" if n == 0 else f"n = {n}"
-        print(f"  {name:<14}{fmt(ours):>13}{fmt(ippe):>15}{ippe / ours:>7.1f}x{fmt(sqpnp):>13}{sqpnp / ours:>7.1f}x")
-        results["single"].append(
-            {"problem": name, "planarpose_s": ours, "opencv_ippe_s": ippe, "opencv_sqpnp_s": sqpnp}
-        )
-
-    print("\nBatches (time per pose; planarpose batch call on all cores vs a Python loop of OpenCV calls)")
-    print(f"  {'problem':<14}{'M':>8}{'planarpose':>13}{'OpenCV loop':>14}{'ratio':>9}")
-    for n in (0, 10, 50, 500, 1000):
-        m = (100_000 if n <= 50 else 10_000) // (10 if args.quick else 1)
-        obj, img = scenes(rng, n, m)
-        if n == 0:
-            ours = median_time(lambda: planarpose.solve_square_batch(img, 0.1, K), 1, 3)
-            sub = min(m, 20_000 // (4 if args.quick else 1))
-            o = obj[0]
-            t0 = time.perf_counter()
-            for i in range(sub):
-                cv2.solvePnPGeneric(o, img[i], K, None, flags=cv2.SOLVEPNP_IPPE_SQUARE)
-            theirs = (time.perf_counter() - t0) / sub
-        else:
-            ours = median_time(lambda: planarpose.solve_batch(obj, img, K), 1, 3)
-            sub = min(m, 200_000 // n // (4 if args.quick else 1))
-            t0 = time.perf_counter()
-            for i in range(sub):
-                cv2.solvePnPGeneric(obj[i], img[i], K, None, flags=cv2.SOLVEPNP_IPPE)
-            theirs = (time.perf_counter() - t0) / sub
-        ours /= m
-        name = "square marker" if n == 0 else f"n = {n}"
-        print(
-            f"  {name:<14}{m:>8}{fmt(ours):>13}{fmt(theirs):>14}{theirs / ours:>8.1f}x   (OpenCV timed on {sub} items)"
-        )
-        results["batch"].append(
-            {"problem": name, "m": m, "planarpose_s": ours, "opencv_loop_s": theirs, "opencv_items": sub}
-        )
+    single_calls(rng, models, repeats, args.quick, results)
+    if not args.no_batches:
+        batches(rng, models, args.quick, results)
     if args.json:
         with open(args.json, "w") as f:
             json.dump(results, f, indent=2)

@@ -2,11 +2,14 @@
 //!
 //! `cargo bench -p planarpose --bench ippe -- --warm-up-time 1 --measurement-time 3`
 //!
-//! * `square`: `solve_square` with a camera (both candidates with their RMS).
+//! * `square`, `square_distorted`: `solve_square` with a camera without distortion and with
+//!   OpenCV 5-coefficient distortion (both candidates with their RMS through the camera).
 //! * `ippe_vj`: Algorithm 1 alone.
 //! * `points/{ho,dlt}/n`: `solve` on n random points in pixels through a camera without
 //!   distortion, n = 4, 10, 50, 500, 1000.
-//! * `points_distorted/{ho,dlt}/10`: the same with OpenCV 5-coefficient distortion.
+//! * `points_distorted/{ho,dlt}/n`: the same with OpenCV 5-coefficient distortion and 0.5 px
+//!   pixel noise, n = 10, 100, 500 (undistortion of every point and scoring of both candidates
+//!   through the distortion model are part of the time).
 
 use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion};
 
@@ -47,24 +50,26 @@ fn project(pose: &Pose, cam: &Camera, p: &[f64; 3]) -> [f64; 2] {
 const SCENES: usize = 64;
 
 fn bench_square(c: &mut Criterion) {
-    let mut rng = SplitMix64::from_name("bench_square");
-    let cam = camera(false);
-    let side = 0.1;
-    let obj = square_object_points(side);
-    let corners: Vec<[[f64; 2]; 4]> = (0..SCENES)
-        .map(|_| {
-            let mut p = pose(&mut rng);
-            p.t *= side;
-            obj.map(|o| project(&p, &cam, &o))
-        })
-        .collect();
-    let mut i = 0;
-    c.bench_function("square", |b| {
-        b.iter(|| {
-            i = (i + 1) % SCENES;
-            solve_square(black_box(&corners[i]), black_box(side), &cam).unwrap()
-        })
-    });
+    for (distorted, name) in [(false, "square"), (true, "square_distorted")] {
+        let mut rng = SplitMix64::from_name(&format!("bench_{name}"));
+        let cam = camera(distorted);
+        let side = 0.1;
+        let obj = square_object_points(side);
+        let corners: Vec<[[f64; 2]; 4]> = (0..SCENES)
+            .map(|_| {
+                let mut p = pose(&mut rng);
+                p.t *= side;
+                obj.map(|o| project(&p, &cam, &o))
+            })
+            .collect();
+        let mut i = 0;
+        c.bench_function(name, |b| {
+            b.iter(|| {
+                i = (i + 1) % SCENES;
+                solve_square(black_box(&corners[i]), black_box(side), &cam).unwrap()
+            })
+        });
+    }
 }
 
 fn bench_ippe_vj(c: &mut Criterion) {
@@ -122,7 +127,7 @@ fn bench_points(c: &mut Criterion) {
     for (distorted, sigma, sizes) in [
         (false, 0.0, &[4usize, 10, 50, 500, 1000][..]),
         (false, 0.5, &[10, 500][..]),
-        (true, 0.0, &[10][..]),
+        (true, 0.5, &[10, 100, 500][..]),
     ] {
         let cam = camera(distorted);
         let group_name = match (distorted, sigma > 0.0) {

@@ -1,39 +1,74 @@
-//! Pinhole intrinsics and OpenCV's lens distortion model (4, 5, 8, 12 or 14 coefficients).
+//! Pinhole intrinsics and the lens models: OpenCV's (4, 5, 8, 12 or 14 coefficients: radial
+//! polynomial or rational, tangential, thin prism, tilted sensor; `cv2.projectPoints`) and
+//! `cv2.fisheye`'s (Kannala & Brandt, "A generic camera model and calibration method for
+//! conventional, wide-angle, and fish-eye lenses", IEEE TPAMI 28(8), 2006, with 4 coefficients:
+//! `θ_d = θ·(1 + k1·θ² + k2·θ⁴ + k3·θ⁶ + k4·θ⁸)`).
 //!
 //! Pixels → normalised coordinates happens here, once, before any solver runs; the solvers work
 //! in undistorted normalised coordinates only.
+//!
+//! Undistortion is Newton's method on the forward model with its analytic Jacobian, started from
+//! the series inverse of the radial function and stopped as soon as the forward model reproduces
+//! the input to rounding (two or three steps for ordinary lenses). Where the model is not one to
+//! one — beyond its fold-over radius, where `r ↦ r·R(r²)` (fisheye: `θ ↦ θ_d(θ)`) stops
+//! increasing or `R` has a pole, or where the Jacobian determinant is not positive — a point is
+//! an error, never a preimage on the wrong sheet. The fold-over radius and every other
+//! per-camera constant are computed once in the constructor, and each coefficient group
+//! (polynomial radial + tangential; rational + thin prism + tilt; fisheye) has its own
+//! monomorphised kernel. Hand-written rather than taken from a crate: none implements OpenCV's
+//! models with their analytic Jacobians, and this is the hot path of every calibrated solve.
 
 use crate::error::{Error, Result};
-use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
+use crate::methods::support::{poly_mul, real_roots};
+use nalgebra::{Matrix2, Matrix2x3, Matrix3, Vector2, Vector3};
+use std::f64::consts::FRAC_PI_2;
 
-/// OpenCV's distortion coefficients, in OpenCV's order:
-/// `k1 k2 p1 p2 [k3 [k4 k5 k6 [s1 s2 s3 s4 [τx τy]]]]`. Missing trailing coefficients are zero.
+/// A lens model and its coefficients.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
+pub enum LensModel {
+    /// No distortion: normalised coordinates are `K⁻¹·pixel`.
+    Pinhole,
+    /// OpenCV's model (`cv2.projectPoints`, `cv2.undistortPoints`), coefficients in OpenCV's
+    /// order `k1 k2 p1 p2 k3 k4 k5 k6 s1 s2 s3 s4 τx τy`, zero-padded.
+    OpenCv([f64; 14]),
+    /// `cv2.fisheye`'s model, `k1 k2 k3 k4`.
+    Fisheye([f64; 4]),
+}
+
+/// Lens distortion: the map from undistorted to distorted normalised coordinates and its
+/// inverse. Built by [`Distortion::from_slice`] (OpenCV's model) or [`Distortion::fisheye`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Distortion {
+    /// OpenCV's 14 coefficients (all zero for the pinhole and fisheye models).
     coeffs: [f64; 14],
-    /// Every coefficient is zero: projection and normalisation skip the model (read per point,
-    /// so it is cached rather than recomputed from the 14 coefficients).
-    zero: bool,
-    /// Precomputed tilt projection (identity unless τx or τy is non-zero).
-    tilt: Matrix3<f64>,
-    tilt_inv: Matrix3<f64>,
-    has_tilt: bool,
+    kernel: Kernel,
+}
+
+/// The specialised evaluator for a coefficient group, with its per-camera constants.
+// Inline rather than boxed: the camera is `Copy` and read per point, and its size is no cost.
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Kernel {
+    None,
+    /// Only `k1 k2 p1 p2 k3` (OpenCV's 4- and 5-coefficient models): no division in the map.
+    Polynomial(Polynomial),
+    /// Any OpenCV coefficients; the tilt when τx or τy is non-zero.
+    Full(Rational, Option<Tilt>),
+    Fisheye(Fisheye),
 }
 
 impl Default for Distortion {
     fn default() -> Self {
         Distortion {
             coeffs: [0.0; 14],
-            zero: true,
-            tilt: Matrix3::identity(),
-            tilt_inv: Matrix3::identity(),
-            has_tilt: false,
+            kernel: Kernel::None,
         }
     }
 }
 
 impl Distortion {
-    /// From an OpenCV coefficient vector of length 0, 4, 5, 8, 12 or 14.
+    /// OpenCV's model from a coefficient vector of length 0, 4, 5, 8, 12 or 14.
     pub fn from_slice(d: &[f64]) -> Result<Self> {
         if !matches!(d.len(), 0 | 4 | 5 | 8 | 12 | 14) {
             return Err(Error::InvalidDistortion { len: d.len() });
@@ -46,155 +81,679 @@ impl Distortion {
         }
         let mut coeffs = [0.0; 14];
         coeffs[..d.len()].copy_from_slice(d);
-        let (tx, ty) = (coeffs[12], coeffs[13]);
-        let has_tilt = tx != 0.0 || ty != 0.0;
-        // The tilt projection costs four trig calls: only build it when it is used.
-        let (tilt, tilt_inv) = if has_tilt {
-            let t = tilt_projection(tx, ty);
-            let ti = t
-                .try_inverse()
-                .ok_or(Error::InvalidDistortion { len: d.len() })?;
-            (t, ti)
+        let kernel = if coeffs.iter().all(|&c| c == 0.0) {
+            Kernel::None
+        } else if coeffs[5..].iter().all(|&c| c == 0.0) {
+            Kernel::Polynomial(Polynomial::new(&coeffs))
         } else {
-            (Matrix3::identity(), Matrix3::identity())
+            let tilt = if coeffs[12] != 0.0 || coeffs[13] != 0.0 {
+                Some(
+                    Tilt::new(coeffs[12], coeffs[13])
+                        .ok_or(Error::InvalidDistortion { len: d.len() })?,
+                )
+            } else {
+                None
+            };
+            Kernel::Full(Rational::new(&coeffs), tilt)
         };
+        Ok(Distortion { coeffs, kernel })
+    }
+
+    /// `cv2.fisheye`'s model with coefficients `k1 k2 k3 k4`. All zero is the equidistant
+    /// projection `θ_d = θ`, not the pinhole.
+    pub fn fisheye(k: [f64; 4]) -> Result<Self> {
+        if let Some(index) = k.iter().position(|x| !x.is_finite()) {
+            return Err(Error::NonFinite {
+                what: "dist_coeffs",
+                index,
+            });
+        }
         Ok(Distortion {
-            coeffs,
-            zero: coeffs.iter().all(|&c| c == 0.0),
-            tilt,
-            tilt_inv,
-            has_tilt,
+            coeffs: [0.0; 14],
+            kernel: Kernel::Fisheye(Fisheye::new(k)),
         })
     }
 
-    /// OpenCV's 14 coefficients, zero-padded.
+    /// The lens model and its coefficients.
+    pub fn model(&self) -> LensModel {
+        match &self.kernel {
+            Kernel::None => LensModel::Pinhole,
+            Kernel::Fisheye(f) => LensModel::Fisheye(f.k),
+            Kernel::Polynomial(_) | Kernel::Full(..) => LensModel::OpenCv(self.coeffs),
+        }
+    }
+
+    /// OpenCV's 14 coefficients, zero-padded (all zero for the pinhole and fisheye models; see
+    /// [`Distortion::model`]).
     pub fn coefficients(&self) -> &[f64; 14] {
         &self.coeffs
     }
 
-    /// True when every coefficient is zero (the fast path: no iteration).
+    /// True for the pinhole model (no distortion): normalisation is `K⁻¹` alone.
     pub fn is_zero(&self) -> bool {
-        self.zero
+        matches!(self.kernel, Kernel::None)
     }
 
-    /// Applies the distortion to an undistorted normalised point `(x, y)`.
-    #[inline]
-    pub fn distort(&self, p: Vector2<f64>) -> Vector2<f64> {
-        let k = &self.coeffs;
-        let (x, y) = (p.x, p.y);
-        let r2 = x * x + y * y;
-        let r4 = r2 * r2;
-        let r6 = r4 * r2;
-        let radial =
-            (1.0 + k[0] * r2 + k[1] * r4 + k[4] * r6) / (1.0 + k[5] * r2 + k[6] * r4 + k[7] * r6);
-        let xd =
-            x * radial + 2.0 * k[2] * x * y + k[3] * (r2 + 2.0 * x * x) + k[8] * r2 + k[9] * r4;
-        let yd =
-            y * radial + k[2] * (r2 + 2.0 * y * y) + 2.0 * k[3] * x * y + k[10] * r2 + k[11] * r4;
-        if self.has_tilt {
-            let v = self.tilt * Vector3::new(xd, yd, 1.0);
-            Vector2::new(v.x / v.z, v.y / v.z)
-        } else {
-            Vector2::new(xd, yd)
-        }
-    }
-
-    /// Inverts [`Distortion::distort`]: fixed-point iteration (OpenCV's scheme) to a rough answer,
-    /// then Newton steps until the forward model reproduces the input to rounding.
-    pub fn undistort(&self, pd: Vector2<f64>, index: usize) -> Result<Vector2<f64>> {
-        let target = if self.has_tilt {
-            let v = self.tilt_inv * Vector3::new(pd.x, pd.y, 1.0);
-            Vector2::new(v.x / v.z, v.y / v.z)
-        } else {
-            pd
-        };
-        let without_tilt = Distortion {
-            has_tilt: false,
-            ..*self
-        };
-        let k = &self.coeffs;
-        let scale = 1.0 + target.norm();
-        let mut p = target;
-        for _ in 0..20 {
-            let (x, y) = (p.x, p.y);
-            let r2 = x * x + y * y;
-            let r4 = r2 * r2;
-            let r6 = r4 * r2;
-            let icdist = (1.0 + k[5] * r2 + k[6] * r4 + k[7] * r6)
-                / (1.0 + k[0] * r2 + k[1] * r4 + k[4] * r6);
-            if !icdist.is_finite() || icdist <= 0.0 {
-                break;
-            }
-            let dx = 2.0 * k[2] * x * y + k[3] * (r2 + 2.0 * x * x) + k[8] * r2 + k[9] * r4;
-            let dy = k[2] * (r2 + 2.0 * y * y) + 2.0 * k[3] * x * y + k[10] * r2 + k[11] * r4;
-            p = Vector2::new((target.x - dx) * icdist, (target.y - dy) * icdist);
-        }
-        if !(p.x.is_finite() && p.y.is_finite()) {
-            p = target;
-        }
-        // Newton on f(p) = distort(p) - target with a central-difference Jacobian.
-        for _ in 0..50 {
-            let f = without_tilt.distort(p) - target;
-            if f.norm() <= 4.0 * f64::EPSILON * scale {
-                return Ok(p);
-            }
-            let h = 1e-6 * (1.0 + p.norm());
-            let jx = (without_tilt.distort(p + Vector2::new(h, 0.0))
-                - without_tilt.distort(p - Vector2::new(h, 0.0)))
-                / (2.0 * h);
-            let jy = (without_tilt.distort(p + Vector2::new(0.0, h))
-                - without_tilt.distort(p - Vector2::new(0.0, h)))
-                / (2.0 * h);
-            let j = Matrix2::from_columns(&[jx, jy]);
-            let step = match j.try_inverse() {
-                Some(ji) => ji * f,
-                None => break,
-            };
-            p -= step;
-            if !(p.x.is_finite() && p.y.is_finite()) {
-                break;
-            }
-            if step.norm() <= f64::EPSILON * (1.0 + p.norm()) {
-                let f = without_tilt.distort(p) - target;
-                if f.norm() <= 1e-12 * scale {
-                    return Ok(p);
+    /// The largest undistorted normalised radius `√(x² + y²)` the model can be inverted at: its
+    /// fold-over radius (infinite when the radial map increases everywhere). OpenCV's model: the
+    /// first positive zero of `d(r·R(r²))/dr` or of R's denominator (tangential, thin-prism and
+    /// tilt terms can fold the map a little earlier, which undistortion detects by the Jacobian
+    /// determinant); fisheye: `tan θ_max` with `θ_max` the first zero of `dθ_d/dθ`, at most π/2.
+    pub fn max_undistorted_radius(&self) -> f64 {
+        match &self.kernel {
+            Kernel::None => f64::INFINITY,
+            Kernel::Polynomial(m) => m.s_limit.sqrt(),
+            Kernel::Full(m, _) => m.s_limit.sqrt(),
+            Kernel::Fisheye(f) => {
+                if f.theta_max < FRAC_PI_2 {
+                    f.theta_max.tan()
+                } else {
+                    f64::INFINITY
                 }
             }
         }
-        let f = without_tilt.distort(p) - target;
-        if p.x.is_finite() && p.y.is_finite() && f.norm() <= 1e-12 * scale {
-            Ok(p)
-        } else {
-            Err(Error::UndistortionFailed { index })
+    }
+
+    /// Applies the distortion to an undistorted normalised point `(x, y)`.
+    #[inline(always)]
+    pub fn distort(&self, p: Vector2<f64>) -> Vector2<f64> {
+        match &self.kernel {
+            Kernel::None => p,
+            Kernel::Polynomial(m) => m.map(p),
+            Kernel::Full(m, None) => m.map(p),
+            Kernel::Full(m, Some(t)) => t.apply(m.map(p)),
+            Kernel::Fisheye(f) => f.map(p),
+        }
+    }
+
+    /// [`Distortion::distort`] and its Jacobian `∂distorted/∂p` (analytic, every coefficient).
+    #[inline]
+    pub fn distort_with_jacobian(&self, p: Vector2<f64>) -> (Vector2<f64>, Matrix2<f64>) {
+        match &self.kernel {
+            Kernel::None => (p, Matrix2::identity()),
+            Kernel::Polynomial(m) => m.map_with_jacobian(p),
+            Kernel::Full(m, None) => m.map_with_jacobian(p),
+            Kernel::Full(m, Some(t)) => {
+                let (q, j) = m.map_with_jacobian(p);
+                let (d, jt) = t.apply_with_jacobian(q);
+                (d, jt * j)
+            }
+            Kernel::Fisheye(f) => f.map_with_jacobian(p),
+        }
+    }
+
+    /// Inverts [`Distortion::distort`] at the distorted normalised point `pd`: the undistorted
+    /// point whose distortion reproduces `pd` to rounding (a few ulps of `1 + |pd|`), or
+    /// [`Error::UndistortionFailed`] naming `index` where the model has no such preimage on its
+    /// one-to-one sheet (beyond the fold-over radius; fisheye: at or beyond 90° off axis).
+    #[inline]
+    pub fn undistort(&self, pd: Vector2<f64>, index: usize) -> Result<Vector2<f64>> {
+        match &self.kernel {
+            Kernel::None => Ok(pd),
+            Kernel::Polynomial(m) => invert(m, pd, index),
+            Kernel::Full(m, None) => invert(m, pd, index),
+            Kernel::Full(m, Some(t)) => match t.undo(pd) {
+                Some(q) => invert(m, q, index),
+                None => Err(Error::UndistortionFailed { index }),
+            },
+            Kernel::Fisheye(f) => f.invert(pd, index),
         }
     }
 }
 
-/// OpenCV's tilted-sensor projection (the τx, τy coefficients).
-fn tilt_projection(tau_x: f64, tau_y: f64) -> Matrix3<f64> {
-    let (sx, cx) = tau_x.sin_cos();
-    let (sy, cy) = tau_y.sin_cos();
-    let rot_x = Matrix3::new(1.0, 0.0, 0.0, 0.0, cx, sx, 0.0, -sx, cx);
-    let rot_y = Matrix3::new(cy, 0.0, -sy, 0.0, 1.0, 0.0, sy, 0.0, cy);
-    let rxy = rot_y * rot_x;
-    let proj_z = Matrix3::new(
-        rxy[(2, 2)],
-        0.0,
-        -rxy[(0, 2)],
-        0.0,
-        rxy[(2, 2)],
-        -rxy[(1, 2)],
-        0.0,
-        0.0,
-        1.0,
-    );
-    proj_z * rxy
+/// An OpenCV distortion map of the plane before the tilt, with what Newton's method needs.
+trait PlaneMap {
+    fn map(&self, p: Vector2<f64>) -> Vector2<f64>;
+    /// `∂map/∂p`. Written to share its subexpressions with [`PlaneMap::map`] at the same point,
+    /// which the optimiser then computes once.
+    fn jacobian(&self, p: Vector2<f64>) -> Matrix2<f64>;
+    /// A first guess of the preimage of `t`: the non-radial terms removed at `t`, then the
+    /// radial function undone by its series inverse.
+    fn start(&self, t: Vector2<f64>) -> Vector2<f64>;
+    /// Squared undistorted radius of the fold-over: preimages lie strictly inside.
+    fn s_limit(&self) -> f64;
+
+    #[inline(always)]
+    fn map_with_jacobian(&self, p: Vector2<f64>) -> (Vector2<f64>, Matrix2<f64>) {
+        (self.map(p), self.jacobian(p))
+    }
 }
 
-/// A calibrated pinhole camera: intrinsic matrix `K` (with optional skew) and lens distortion.
+/// Newton steps allowed. Ordinary lenses converge in 2–3 from the series start; a point within
+/// 10⁻⁶ of the fold-over radius, where the Jacobian is nearly singular, may take a dozen or so.
+const MAX_NEWTON_STEPS: usize = 40;
+
+/// The preimage of `t` under `m` inside its fold-over radius, by Newton's method with the
+/// analytic Jacobian, each step shortened if it would leave the one-to-one disc. Accepted when
+/// the forward model reproduces `t` to 4 ulps of `1 + |t|` (or, where large coefficients make
+/// the model's own evaluation coarser, when the step is at rounding level and the residual
+/// within 16 times that) and the Jacobian determinant is positive.
+#[inline(always)]
+fn invert<M: PlaneMap>(m: &M, t: Vector2<f64>, index: usize) -> Result<Vector2<f64>> {
+    const EPS2: f64 = f64::EPSILON * f64::EPSILON;
+    let fail = Err(Error::UndistortionFailed { index });
+    // Squared tolerances: no square roots and no NaN-aware max in the loop.
+    let tol2 = 16.0 * EPS2 * (1.0 + t.norm_squared());
+    let limit = m.s_limit();
+    let mut p = m.start(t);
+    if !(p.norm_squared() < limit) {
+        // The series start can overshoot a close fold: begin inside the one-to-one disc.
+        p *= 0.9 * (limit / p.norm_squared()).sqrt();
+    }
+    // Determinant of the last Jacobian, taken within one rounding-level step of the answer.
+    let mut det = f64::NAN;
+    for _ in 0..MAX_NEWTON_STEPS {
+        let e = m.map(p) - t;
+        let residual2 = e.norm_squared();
+        if residual2 <= tol2 {
+            if det.is_nan() {
+                // Converged at the start: no Jacobian was needed until now.
+                let j = m.jacobian(p);
+                det = j.m11 * j.m22 - j.m12 * j.m21;
+            }
+            // A preimage where the map folds (det ≤ 0) is not the physical one.
+            return if det > 0.0 { Ok(p) } else { fail };
+        }
+        let j = m.jacobian(p);
+        det = j.m11 * j.m22 - j.m12 * j.m21;
+        // Inside the fold-over radius the radial part has det > 0; only non-radial terms near
+        // the fold can make it vanish or turn negative, and there is no one-to-one preimage.
+        if !(det > 0.0) {
+            return fail;
+        }
+        let inv = 1.0 / det;
+        let mut step = Vector2::new(
+            (j.m22 * e.x - j.m12 * e.y) * inv,
+            (j.m11 * e.y - j.m21 * e.x) * inv,
+        );
+        let mut next = p - step;
+        // Stay strictly inside the fold-over radius, where the map is one to one (a NaN step
+        // fails this test too and ends here).
+        let mut halvings = 0;
+        while !(next.norm_squared() < limit) {
+            halvings += 1;
+            if halvings > 60 {
+                return fail;
+            }
+            step *= 0.5;
+            next = p - step;
+        }
+        if step.norm_squared() <= 4.0 * EPS2 * (1.0 + p.norm_squared()) {
+            // The step is at rounding level: the forward model cannot be evaluated more
+            // exactly than its residual here (large coefficients), which must still be tiny.
+            return if residual2 <= 256.0 * tol2 {
+                Ok(p)
+            } else {
+                fail
+            };
+        }
+        p = next;
+    }
+    fail
+}
+
+/// Points undistorted in lockstep by [`invert_lanes`]: independent dependency chains for the
+/// CPU to overlap (one point's Newton iteration is a long serial chain with a division).
+const LANES: usize = 4;
+/// Newton steps of the lockstep pass: from the series start ordinary lenses reach rounding in
+/// two, so the pass takes them without a test in between (no branch to mispredict).
+const LANE_STEPS: usize = 2;
+
+/// [`invert`] for [`LANES`] targets at once, without branches: [`LANE_STEPS`] Newton steps
+/// from the series start, then the residual test. A lane is settled only if every iterate
+/// stayed inside the fold-over radius with a positive Jacobian determinant and the forward
+/// model reproduces its target to [`invert`]'s tolerance — exactly what [`invert`] accepts;
+/// unsettled lanes are for the caller to redo with [`invert`].
+#[inline(always)]
+fn invert_lanes<M: PlaneMap>(
+    m: &M,
+    t: &[Vector2<f64>; LANES],
+) -> ([Vector2<f64>; LANES], [bool; LANES]) {
+    const EPS2: f64 = f64::EPSILON * f64::EPSILON;
+    let limit = m.s_limit();
+    let mut p = t.map(|ti| m.start(ti));
+    let mut settled = p.map(|pi| pi.norm_squared() < limit);
+    for _ in 0..LANE_STEPS {
+        for l in 0..LANES {
+            let e = m.map(p[l]) - t[l];
+            let j = m.jacobian(p[l]);
+            let det = j.m11 * j.m22 - j.m12 * j.m21;
+            let inv = 1.0 / det;
+            let next = p[l]
+                - Vector2::new(
+                    (j.m22 * e.x - j.m12 * e.y) * inv,
+                    (j.m11 * e.y - j.m21 * e.x) * inv,
+                );
+            settled[l] &= det > 0.0 && next.norm_squared() < limit;
+            p[l] = next;
+        }
+    }
+    for l in 0..LANES {
+        let e = m.map(p[l]) - t[l];
+        settled[l] &= e.norm_squared() <= 16.0 * EPS2 * (1.0 + t[l].norm_squared());
+    }
+    (p, settled)
+}
+
+/// OpenCV's 4- and 5-coefficient model: `R = 1 + k1·s + k2·s² + k3·s³` with `s = x² + y²`,
+/// `x_d = x·R + 2·p1·x·y + p2·(s + 2x²)`, `y_d = y·R + p1·(s + 2y²) + 2·p2·x·y`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Polynomial {
+    k1: f64,
+    k2: f64,
+    k3: f64,
+    p1: f64,
+    p2: f64,
+    s_limit: f64,
+    /// Series inverse of the radial map: `r ≈ r_d·(1 + i1·r_d² + i2·r_d⁴)`.
+    i1: f64,
+    i2: f64,
+}
+
+impl Polynomial {
+    fn new(c: &[f64; 14]) -> Self {
+        let (k1, k2, p1, p2, k3) = (c[0], c[1], c[2], c[3], c[4]);
+        let (i1, i2) = radial_series_inverse(k1, 0.0, k2, 0.0);
+        Polynomial {
+            k1,
+            k2,
+            k3,
+            p1,
+            p2,
+            s_limit: opencv_fold_limit(&[k1, k2, k3], &[0.0, 0.0, 0.0]),
+            i1,
+            i2,
+        }
+    }
+
+    #[inline(always)]
+    fn tangential(&self, x: f64, y: f64, s: f64) -> Vector2<f64> {
+        let xy2 = 2.0 * x * y;
+        Vector2::new(
+            self.p1 * xy2 + self.p2 * (s + 2.0 * x * x),
+            self.p1 * (s + 2.0 * y * y) + self.p2 * xy2,
+        )
+    }
+}
+
+impl PlaneMap for Polynomial {
+    #[inline(always)]
+    fn map(&self, p: Vector2<f64>) -> Vector2<f64> {
+        let (x, y) = (p.x, p.y);
+        let s = x * x + y * y;
+        let radial = 1.0 + s * (self.k1 + s * (self.k2 + s * self.k3));
+        p * radial + self.tangential(x, y, s)
+    }
+
+    #[inline(always)]
+    fn jacobian(&self, p: Vector2<f64>) -> Matrix2<f64> {
+        let (x, y) = (p.x, p.y);
+        let s = x * x + y * y;
+        let radial = 1.0 + s * (self.k1 + s * (self.k2 + s * self.k3));
+        // dR/ds; ∂s/∂x = 2x.
+        let dr = self.k1 + s * (2.0 * self.k2 + 3.0 * self.k3 * s);
+        let (p1, p2) = (self.p1, self.p2);
+        // The tangential terms have a symmetric Jacobian, like the radial ones.
+        let jxy = 2.0 * (x * y * dr + p1 * x + p2 * y);
+        let jxx = radial + 2.0 * x * x * dr + 2.0 * p1 * y + 6.0 * p2 * x;
+        let jyy = radial + 2.0 * y * y * dr + 6.0 * p1 * y + 2.0 * p2 * x;
+        Matrix2::new(jxx, jxy, jxy, jyy)
+    }
+
+    #[inline(always)]
+    fn start(&self, t: Vector2<f64>) -> Vector2<f64> {
+        let u = t - self.tangential(t.x, t.y, t.norm_squared());
+        let s = u.norm_squared();
+        u * (1.0 + s * (self.i1 + s * self.i2))
+    }
+
+    #[inline(always)]
+    fn s_limit(&self) -> f64 {
+        self.s_limit
+    }
+}
+
+/// OpenCV's full model before the tilt: `R = (1 + k1·s + k2·s² + k3·s³) / (1 + k4·s + k5·s² +
+/// k6·s³)`, tangential `p1 p2`, thin prism `x_d += s1·s + s2·s²`, `y_d += s3·s + s4·s²`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Rational {
+    /// `k1 k2 p1 p2 k3 k4 k5 k6 s1 s2 s3 s4` (OpenCV's order).
+    c: [f64; 12],
+    s_limit: f64,
+    i1: f64,
+    i2: f64,
+}
+
+impl Rational {
+    fn new(c: &[f64; 14]) -> Self {
+        let mut k = [0.0; 12];
+        k.copy_from_slice(&c[..12]);
+        let (k1, k2, k3, k4, k5, k6) = (c[0], c[1], c[4], c[5], c[6], c[7]);
+        let (i1, i2) = radial_series_inverse(k1, k4, k2, k5);
+        Rational {
+            c: k,
+            s_limit: opencv_fold_limit(&[k1, k2, k3], &[k4, k5, k6]),
+            i1,
+            i2,
+        }
+    }
+
+    /// Tangential and thin-prism terms at `(x, y)`, `s = x² + y²`.
+    #[inline(always)]
+    fn non_radial(&self, x: f64, y: f64, s: f64) -> Vector2<f64> {
+        let c = &self.c;
+        let xy2 = 2.0 * x * y;
+        Vector2::new(
+            c[2] * xy2 + c[3] * (s + 2.0 * x * x) + s * (c[8] + s * c[9]),
+            c[2] * (s + 2.0 * y * y) + c[3] * xy2 + s * (c[10] + s * c[11]),
+        )
+    }
+}
+
+impl PlaneMap for Rational {
+    #[inline(always)]
+    fn map(&self, p: Vector2<f64>) -> Vector2<f64> {
+        let c = &self.c;
+        let (x, y) = (p.x, p.y);
+        let s = x * x + y * y;
+        let num = 1.0 + s * (c[0] + s * (c[1] + s * c[4]));
+        let den = 1.0 + s * (c[5] + s * (c[6] + s * c[7]));
+        p * (num / den) + self.non_radial(x, y, s)
+    }
+
+    #[inline(always)]
+    fn jacobian(&self, p: Vector2<f64>) -> Matrix2<f64> {
+        let c = &self.c;
+        let (x, y) = (p.x, p.y);
+        let s = x * x + y * y;
+        let num = 1.0 + s * (c[0] + s * (c[1] + s * c[4]));
+        let den = 1.0 + s * (c[5] + s * (c[6] + s * c[7]));
+        let dnum = c[0] + s * (2.0 * c[1] + 3.0 * c[4] * s);
+        let dden = c[5] + s * (2.0 * c[6] + 3.0 * c[7] * s);
+        let radial = num / den;
+        // dR/ds of R = num/den.
+        let dr = (dnum - radial * dden) / den;
+        // d(prism)/ds of each coordinate.
+        let dpx = c[8] + 2.0 * c[9] * s;
+        let dpy = c[10] + 2.0 * c[11] * s;
+        let (p1, p2) = (c[2], c[3]);
+        let sym = 2.0 * (x * y * dr + p1 * x + p2 * y);
+        let jxx = radial + 2.0 * x * x * dr + 2.0 * p1 * y + 6.0 * p2 * x + 2.0 * x * dpx;
+        let jxy = sym + 2.0 * y * dpx;
+        let jyx = sym + 2.0 * x * dpy;
+        let jyy = radial + 2.0 * y * y * dr + 6.0 * p1 * y + 2.0 * p2 * x + 2.0 * y * dpy;
+        Matrix2::new(jxx, jxy, jyx, jyy)
+    }
+
+    #[inline(always)]
+    fn start(&self, t: Vector2<f64>) -> Vector2<f64> {
+        let u = t - self.non_radial(t.x, t.y, t.norm_squared());
+        let s = u.norm_squared();
+        u * (1.0 + s * (self.i1 + s * self.i2))
+    }
+
+    #[inline(always)]
+    fn s_limit(&self) -> f64 {
+        self.s_limit
+    }
+}
+
+/// Coefficients `(i1, i2)` of the series inverse `r = r_d·(1 + i1·r_d² + i2·r_d⁴ + O(r_d⁶))` of
+/// the radial map `r_d = r·(1 + k1·s + k2·s² + …)/(1 + k4·s + k5·s² + …)`, `s = r²`.
+fn radial_series_inverse(k1: f64, k4: f64, k2: f64, k5: f64) -> (f64, f64) {
+    // R(s) = 1 + c1·s + c2·s² + O(s³); r_d = r·R(r²) inverts to r = r_d·(1 − c1·s_d +
+    // (3c1² − c2)·s_d² + …).
+    let c1 = k1 - k4;
+    let c2 = k2 - k5 - k4 * c1;
+    (-c1, 3.0 * c1 * c1 - c2)
+}
+
+/// Squared radius where OpenCV's radial map `r ↦ r·a(s)/b(s)` stops being one to one, with
+/// `s = r²`, `a = 1 + k1·s + k2·s² + k3·s³` and `b = 1 + k4·s + k5·s² + k6·s³`: the first positive
+/// zero of its derivative's numerator `q = (a + 2s·a')·b − 2s·a·b'` or of the denominator `b`;
+/// infinite when neither has one.
+fn opencv_fold_limit(k123: &[f64; 3], k456: &[f64; 3]) -> f64 {
+    let [k1, k2, k3] = *k123;
+    let [k4, k5, k6] = *k456;
+    let a = [1.0, k1, k2, k3];
+    let b = [1.0, k4, k5, k6];
+    let a_term = [1.0, 3.0 * k1, 5.0 * k2, 7.0 * k3];
+    let b_term = [0.0, 2.0 * k4, 4.0 * k5, 6.0 * k6];
+    let (mut q, mut q2) = ([0.0; 7], [0.0; 7]);
+    poly_mul(&a_term, &b, &mut q);
+    poly_mul(&a, &b_term, &mut q2);
+    for (x, y) in q.iter_mut().zip(q2) {
+        *x -= y;
+    }
+    first_positive_root(&q).min(first_positive_root(&b))
+}
+
+/// The smallest positive real root of `p` (lowest coefficient first, `p(0) > 0`), or infinity.
+/// A root of even multiplicity (a touch of zero) counts: the map is not strictly monotonic there.
+fn first_positive_root(p: &[f64]) -> f64 {
+    // Descartes' rule of signs: with p(0) > 0 and no negative coefficient there is no positive
+    // root (the usual pincushion case costs nothing).
+    if p.iter().all(|&c| c >= 0.0) {
+        return f64::INFINITY;
+    }
+    // Near-double roots come out of the companion matrix as complex pairs with an imaginary
+    // part of order √ε: accept those as (touching) roots.
+    real_roots(p, 1e-6)
+        .into_iter()
+        .filter(|&r| r > 0.0)
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// OpenCV's tilted-sensor projection (the τx, τy coefficients) and its inverse.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Tilt {
+    m: Matrix3<f64>,
+    inv: Matrix3<f64>,
+}
+
+impl Tilt {
+    fn new(tau_x: f64, tau_y: f64) -> Option<Self> {
+        let (sx, cx) = tau_x.sin_cos();
+        let (sy, cy) = tau_y.sin_cos();
+        let rot_x = Matrix3::new(1.0, 0.0, 0.0, 0.0, cx, sx, 0.0, -sx, cx);
+        let rot_y = Matrix3::new(cy, 0.0, -sy, 0.0, 1.0, 0.0, sy, 0.0, cy);
+        let rxy = rot_y * rot_x;
+        let proj_z = Matrix3::new(
+            rxy[(2, 2)],
+            0.0,
+            -rxy[(0, 2)],
+            0.0,
+            rxy[(2, 2)],
+            -rxy[(1, 2)],
+            0.0,
+            0.0,
+            1.0,
+        );
+        let m = proj_z * rxy;
+        Some(Tilt {
+            m,
+            inv: m.try_inverse()?,
+        })
+    }
+
+    #[inline(always)]
+    fn apply(&self, q: Vector2<f64>) -> Vector2<f64> {
+        let w = self.m * Vector3::new(q.x, q.y, 1.0);
+        Vector2::new(w.x / w.z, w.y / w.z)
+    }
+
+    #[inline(always)]
+    fn apply_with_jacobian(&self, q: Vector2<f64>) -> (Vector2<f64>, Matrix2<f64>) {
+        let m = &self.m;
+        let w = m * Vector3::new(q.x, q.y, 1.0);
+        let iz = 1.0 / w.z;
+        let (u, v) = (w.x * iz, w.y * iz);
+        let j = Matrix2::new(
+            (m[(0, 0)] - u * m[(2, 0)]) * iz,
+            (m[(0, 1)] - u * m[(2, 1)]) * iz,
+            (m[(1, 0)] - v * m[(2, 0)]) * iz,
+            (m[(1, 1)] - v * m[(2, 1)]) * iz,
+        );
+        (Vector2::new(u, v), j)
+    }
+
+    /// The point whose tilt projection is `pd`, or `None` when it would be behind the sensor.
+    #[inline(always)]
+    fn undo(&self, pd: Vector2<f64>) -> Option<Vector2<f64>> {
+        let v = self.inv * Vector3::new(pd.x, pd.y, 1.0);
+        // apply() of the result divides by 1/v.z: the preimage is valid only for v.z > 0.
+        (v.z > 0.0).then(|| Vector2::new(v.x / v.z, v.y / v.z))
+    }
+}
+
+/// `cv2.fisheye`'s model: `θ = atan(r)`, `θ_d = θ·(1 + k1·θ² + k2·θ⁴ + k3·θ⁶ + k4·θ⁸)`,
+/// distorted point `p·θ_d/r`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Fisheye {
+    k: [f64; 4],
+    /// Largest incidence angle of the one-to-one range: the first zero of `dθ_d/dθ`, at most π/2.
+    theta_max: f64,
+    /// `θ_d(theta_max)`: distorted radii at or beyond it have no preimage.
+    theta_d_max: f64,
+    /// Series inverse `θ ≈ θ_d·(1 + i1·θ_d² + i2·θ_d⁴)`.
+    i1: f64,
+    i2: f64,
+}
+
+/// Below this undistorted radius the fisheye map is the identity to rounding (`θ_d/r = 1 +
+/// O(r²)`), as in OpenCV.
+const FISHEYE_TINY_RADIUS: f64 = 1e-8;
+/// Below this radius the Jacobian's `(dθ_d/dr·r − θ_d)/r³` term is taken from its series.
+const FISHEYE_SERIES_RADIUS: f64 = 1e-3;
+
+impl Fisheye {
+    fn new(k: [f64; 4]) -> Self {
+        let slope = [1.0, 3.0 * k[0], 5.0 * k[1], 7.0 * k[2], 9.0 * k[3]];
+        let u_fold = first_positive_root(&slope);
+        let theta_max = u_fold.sqrt().min(FRAC_PI_2);
+        let (i1, i2) = radial_series_inverse(k[0], 0.0, k[1], 0.0);
+        let mut f = Fisheye {
+            k,
+            theta_max,
+            theta_d_max: 0.0,
+            i1,
+            i2,
+        };
+        f.theta_d_max = f.theta_d(theta_max);
+        f
+    }
+
+    #[inline(always)]
+    fn theta_d(&self, theta: f64) -> f64 {
+        let k = &self.k;
+        let u = theta * theta;
+        theta * (1.0 + u * (k[0] + u * (k[1] + u * (k[2] + u * k[3]))))
+    }
+
+    /// `dθ_d/dθ`.
+    #[inline(always)]
+    fn slope(&self, theta: f64) -> f64 {
+        let k = &self.k;
+        let u = theta * theta;
+        1.0 + u * (3.0 * k[0] + u * (5.0 * k[1] + u * (7.0 * k[2] + u * 9.0 * k[3])))
+    }
+
+    #[inline(always)]
+    fn map(&self, p: Vector2<f64>) -> Vector2<f64> {
+        let r = p.norm();
+        if r < FISHEYE_TINY_RADIUS {
+            return p;
+        }
+        p * (self.theta_d(r.atan()) / r)
+    }
+
+    #[inline(always)]
+    fn map_with_jacobian(&self, p: Vector2<f64>) -> (Vector2<f64>, Matrix2<f64>) {
+        let r2 = p.norm_squared();
+        let r = r2.sqrt();
+        if r < FISHEYE_TINY_RADIUS {
+            return (p, Matrix2::identity());
+        }
+        let theta = r.atan();
+        let td = self.theta_d(theta);
+        // p_d = f(r)·p with f = θ_d/r, so J = f·I + (f'(r)/r)·p·pᵀ.
+        let f = td / r;
+        let g = if r < FISHEYE_SERIES_RADIUS {
+            // θ_d = r + a·r³ + b·r⁵ + O(r⁷) ⇒ f'/r = 2a + 4b·r².
+            let k = &self.k;
+            let a = k[0] - 1.0 / 3.0;
+            let b = 0.2 - k[0] + k[1];
+            2.0 * a + 4.0 * b * r2
+        } else {
+            (self.slope(theta) * r / (1.0 + r2) - td) / (r2 * r)
+        };
+        let j = Matrix2::new(
+            f + g * p.x * p.x,
+            g * p.x * p.y,
+            g * p.x * p.y,
+            f + g * p.y * p.y,
+        );
+        (p * f, j)
+    }
+
+    /// The undistorted point of `pd`: Newton's method on `θ_d(θ) = |pd|` over the monotonic
+    /// range `[0, θ_max)`, safeguarded by bisection, then `r = tan θ`.
+    #[inline(always)]
+    fn invert(&self, pd: Vector2<f64>, index: usize) -> Result<Vector2<f64>> {
+        let fail = Err(Error::UndistortionFailed { index });
+        let target = pd.norm();
+        if target < FISHEYE_TINY_RADIUS {
+            // The forward map is the identity there.
+            return if target.is_finite() { Ok(pd) } else { fail };
+        }
+        if !(target < self.theta_d_max) {
+            return fail;
+        }
+        let tol = 4.0 * f64::EPSILON * (1.0 + target);
+        let (mut lo, mut hi) = (0.0, self.theta_max);
+        // The series inverse as the start, kept inside the bracket.
+        let s = target * target;
+        let mut theta = target * (1.0 + s * (self.i1 + s * self.i2));
+        if !(theta > lo && theta < hi) {
+            theta = 0.5 * (lo + hi);
+        }
+        let mut converged = false;
+        for _ in 0..MAX_NEWTON_STEPS {
+            let e = self.theta_d(theta) - target;
+            if e.abs() <= tol {
+                converged = true;
+                break;
+            }
+            if e > 0.0 {
+                hi = theta;
+            } else {
+                lo = theta;
+            }
+            let mut next = theta - e / self.slope(theta);
+            if !(next > lo && next < hi) {
+                next = 0.5 * (lo + hi);
+            }
+            if (next - theta).abs() <= 2.0 * f64::EPSILON * theta {
+                // Rounding-level step: accept if the residual is still tiny.
+                converged = e.abs() <= 16.0 * tol;
+                break;
+            }
+            theta = next;
+        }
+        if !converged {
+            return fail;
+        }
+        Ok(pd * (theta.tan() / target))
+    }
+}
+
+/// A calibrated camera: intrinsic matrix `K` (with optional skew) and a lens model.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Camera {
-    /// `[[fx, s, cx], [0, fy, cy], [0, 0, 1]]`, in pixels.
+    /// `[[fx, s, cx], [0, fy, cy], [0, 0, 1]]`, in pixels: `pixel = K·[x_d, y_d, 1]` for the
+    /// distorted normalised point `(x_d, y_d)`. For the fisheye model `s = alpha·fx` with
+    /// `cv2.fisheye`'s skew `alpha` (the K that `cv2.fisheye.calibrate` returns holds exactly
+    /// that; `cv2.fisheye.projectPoints` ignores `K[0,1]` and takes `alpha` separately).
     pub k: Matrix3<f64>,
     pub distortion: Distortion,
     k_inv: Matrix3<f64>,
@@ -203,45 +762,7 @@ pub struct Camera {
 impl Camera {
     /// From a 3×3 row-major camera matrix and OpenCV distortion coefficients (may be empty).
     pub fn new(k: Matrix3<f64>, dist: &[f64]) -> Result<Self> {
-        if let Some(index) = k.iter().position(|x| !x.is_finite()) {
-            return Err(Error::NonFinite {
-                what: "camera_matrix",
-                // nalgebra iterates column-major: report the row, as in the row-major input.
-                index: index % 3,
-            });
-        }
-        if k[(1, 0)] != 0.0 || k[(2, 0)] != 0.0 || k[(2, 1)] != 0.0 {
-            return Err(Error::InvalidCameraMatrix(
-                "its bottom-left entries must be zero (upper triangular)",
-            ));
-        }
-        if k[(2, 2)] != 1.0 {
-            return Err(Error::InvalidCameraMatrix("K[2,2] must be 1"));
-        }
-        let (fx, fy) = (k[(0, 0)], k[(1, 1)]);
-        if fx == 0.0 || fy == 0.0 {
-            return Err(Error::InvalidCameraMatrix(
-                "fx and fy must be non-zero (singular matrix)",
-            ));
-        }
-        // Relative conditioning: a focal length 1e-12 of the other is singular in practice.
-        let ratio = (fx / fy).abs();
-        if !(1e-9..=1e9).contains(&ratio) || (k[(0, 1)] / fy).abs() > 1e9 {
-            return Err(Error::InvalidCameraMatrix("it is numerically singular"));
-        }
-        let s = k[(0, 1)];
-        let (cx, cy) = (k[(0, 2)], k[(1, 2)]);
-        let k_inv = Matrix3::new(
-            1.0 / fx,
-            -s / (fx * fy),
-            (s * cy - cx * fy) / (fx * fy),
-            0.0,
-            1.0 / fy,
-            -cy / fy,
-            0.0,
-            0.0,
-            1.0,
-        );
+        let k_inv = intrinsics_inverse(&k)?;
         Ok(Camera {
             k,
             distortion: Distortion::from_slice(dist)?,
@@ -249,29 +770,34 @@ impl Camera {
         })
     }
 
-    /// Pixel → undistorted normalised coordinates.
-    #[inline]
-    pub fn normalize(&self, px: Vector2<f64>, index: usize) -> Result<Vector2<f64>> {
-        let ki = &self.k_inv;
-        let d = Vector2::new(
-            ki[(0, 0)] * px.x + ki[(0, 1)] * px.y + ki[(0, 2)],
-            ki[(1, 1)] * px.y + ki[(1, 2)],
-        );
-        if self.distortion.is_zero() {
-            Ok(d)
-        } else {
-            self.distortion.undistort(d, index)
-        }
+    /// A fisheye camera as `cv2.fisheye` models it: `K` (skew `K[0,1] = alpha·fx`) and
+    /// coefficients `[k1, k2, k3, k4]`.
+    pub fn fisheye(k: Matrix3<f64>, coefficients: [f64; 4]) -> Result<Self> {
+        Self::with_distortion(k, Distortion::fisheye(coefficients)?)
     }
 
-    /// Undistorted normalised coordinates → pixels.
-    #[inline]
-    pub fn denormalize(&self, p: Vector2<f64>) -> Vector2<f64> {
-        let pd = if self.distortion.is_zero() {
-            p
-        } else {
-            self.distortion.distort(p)
-        };
+    /// From a camera matrix and any lens model.
+    pub fn with_distortion(k: Matrix3<f64>, distortion: Distortion) -> Result<Self> {
+        Ok(Camera {
+            k,
+            distortion,
+            k_inv: intrinsics_inverse(&k)?,
+        })
+    }
+
+    /// Pixel → distorted normalised coordinates (`K⁻¹`).
+    #[inline(always)]
+    fn unproject_intrinsics(&self, px: [f64; 2]) -> Vector2<f64> {
+        let ki = &self.k_inv;
+        Vector2::new(
+            ki[(0, 0)] * px[0] + ki[(0, 1)] * px[1] + ki[(0, 2)],
+            ki[(1, 1)] * px[1] + ki[(1, 2)],
+        )
+    }
+
+    /// Distorted normalised coordinates → pixel (`K`).
+    #[inline(always)]
+    fn apply_intrinsics(&self, pd: Vector2<f64>) -> Vector2<f64> {
         let k = &self.k;
         Vector2::new(
             k[(0, 0)] * pd.x + k[(0, 1)] * pd.y + k[(0, 2)],
@@ -279,38 +805,163 @@ impl Camera {
         )
     }
 
-    /// Projects a point in camera coordinates to pixels (z must be non-zero).
+    /// Pixel → undistorted normalised coordinates; [`Error::UndistortionFailed`] (naming
+    /// `index`) where the lens model cannot be inverted.
     #[inline]
-    pub fn project(&self, x: &Vector3<f64>) -> Vector2<f64> {
-        self.denormalize(Vector2::new(x.x / x.z, x.y / x.z))
+    pub fn normalize(&self, px: Vector2<f64>, index: usize) -> Result<Vector2<f64>> {
+        self.distortion
+            .undistort(self.unproject_intrinsics([px.x, px.y]), index)
     }
 
-    /// Normalises every pixel of `pixels` into `out` (cleared first).
+    /// Undistorted normalised coordinates → pixels.
+    #[inline(always)]
+    pub fn denormalize(&self, p: Vector2<f64>) -> Vector2<f64> {
+        self.apply_intrinsics(self.distortion.distort(p))
+    }
+
+    /// [`Camera::denormalize`] and its Jacobian `∂pixel/∂p` (2×2, pixels per normalised unit).
+    #[inline]
+    pub fn denormalize_with_jacobian(&self, p: Vector2<f64>) -> (Vector2<f64>, Matrix2<f64>) {
+        let (pd, jd) = self.distortion.distort_with_jacobian(p);
+        let k = &self.k;
+        let k2 = Matrix2::new(k[(0, 0)], k[(0, 1)], 0.0, k[(1, 1)]);
+        (self.apply_intrinsics(pd), k2 * jd)
+    }
+
+    /// Projects a point in camera coordinates to pixels (z must be non-zero; a point behind the
+    /// camera projects through `(x/z, y/z)` like OpenCV's, so test `z > 0` first).
+    #[inline(always)]
+    pub fn project(&self, x: &Vector3<f64>) -> Vector2<f64> {
+        let iz = 1.0 / x.z;
+        self.denormalize(Vector2::new(x.x * iz, x.y * iz))
+    }
+
+    /// [`Camera::project`] and its Jacobian `∂pixel/∂X` (2×3) with respect to the camera-frame
+    /// point.
+    #[inline]
+    pub fn project_with_jacobian(&self, x: &Vector3<f64>) -> (Vector2<f64>, Matrix2x3<f64>) {
+        let iz = 1.0 / x.z;
+        let p = Vector2::new(x.x * iz, x.y * iz);
+        let (px, j) = self.denormalize_with_jacobian(p);
+        let jpi = Matrix2x3::new(iz, 0.0, -p.x * iz, 0.0, iz, -p.y * iz);
+        (px, j * jpi)
+    }
+
+    /// Normalises every pixel of `pixels` into `out` (cleared first; no allocation beyond its
+    /// one reservation). The lens model is dispatched once, outside the loop.
     pub fn normalize_all(&self, pixels: &[[f64; 2]], out: &mut Vec<Vector2<f64>>) -> Result<()> {
         out.clear();
         out.reserve(pixels.len());
-        // The distortion test once, not per point (it reads 14 coefficients).
-        let undistorted = self.distortion.is_zero();
-        let ki = &self.k_inv;
+        match &self.distortion.kernel {
+            Kernel::None => self.normalize_each(pixels, 0, out, |d, _| Ok(d)),
+            Kernel::Polynomial(m) => self.normalize_lanes(pixels, out, m, Some),
+            Kernel::Full(m, None) => self.normalize_lanes(pixels, out, m, Some),
+            Kernel::Full(m, Some(t)) => self.normalize_lanes(pixels, out, m, |d| t.undo(d)),
+            Kernel::Fisheye(f) => self.normalize_each(pixels, 0, out, |d, i| f.invert(d, i)),
+        }
+    }
+
+    /// Normalises `pixels` (the first being point `first`) one at a time.
+    #[inline(always)]
+    fn normalize_each(
+        &self,
+        pixels: &[[f64; 2]],
+        first: usize,
+        out: &mut Vec<Vector2<f64>>,
+        undistort: impl Fn(Vector2<f64>, usize) -> Result<Vector2<f64>>,
+    ) -> Result<()> {
         for (i, p) in pixels.iter().enumerate() {
             if !(p[0].is_finite() && p[1].is_finite()) {
                 return Err(Error::NonFinite {
                     what: "image_points",
-                    index: i,
+                    index: first + i,
                 });
             }
-            let d = Vector2::new(
-                ki[(0, 0)] * p[0] + ki[(0, 1)] * p[1] + ki[(0, 2)],
-                ki[(1, 1)] * p[1] + ki[(1, 2)],
-            );
-            out.push(if undistorted {
-                d
-            } else {
-                self.distortion.undistort(d, i)?
-            });
+            out.push(undistort(self.unproject_intrinsics(*p), first + i)?);
         }
         Ok(())
     }
+
+    /// Normalises `pixels` through an OpenCV map `m`, [`LANES`] points at a time in lockstep
+    /// ([`invert_lanes`]); `untilt` takes a distorted normalised point to the target of `m`
+    /// (`None`: no preimage). A lane the lockstep pass does not settle, and any chunk with a
+    /// non-finite pixel, goes through the one-point path, so results and errors (the first
+    /// failing index) are those of that path.
+    #[inline(always)]
+    fn normalize_lanes<M: PlaneMap>(
+        &self,
+        pixels: &[[f64; 2]],
+        out: &mut Vec<Vector2<f64>>,
+        m: &M,
+        untilt: impl Fn(Vector2<f64>) -> Option<Vector2<f64>>,
+    ) -> Result<()> {
+        let one = |d: Vector2<f64>, i: usize| match untilt(d) {
+            Some(t) => invert(m, t, i),
+            None => Err(Error::UndistortionFailed { index: i }),
+        };
+        let (chunks, rest) = pixels.as_chunks::<LANES>();
+        for (c, chunk) in chunks.iter().enumerate() {
+            let first = c * LANES;
+            if !chunk.iter().all(|p| p[0].is_finite() && p[1].is_finite()) {
+                self.normalize_each(chunk, first, out, one)?;
+                continue;
+            }
+            let d = chunk.map(|p| self.unproject_intrinsics(p));
+            let t = d.map(&untilt);
+            let (p, settled) = invert_lanes(m, &t.map(|x| x.unwrap_or(d[0])));
+            for l in 0..LANES {
+                out.push(if settled[l] && t[l].is_some() {
+                    p[l]
+                } else {
+                    one(d[l], first + l)?
+                });
+            }
+        }
+        self.normalize_each(rest, chunks.len() * LANES, out, one)
+    }
+}
+
+/// Validates an intrinsic matrix and returns its inverse.
+fn intrinsics_inverse(k: &Matrix3<f64>) -> Result<Matrix3<f64>> {
+    if let Some(index) = k.iter().position(|x| !x.is_finite()) {
+        return Err(Error::NonFinite {
+            what: "camera_matrix",
+            // nalgebra iterates column-major: report the row, as in the row-major input.
+            index: index % 3,
+        });
+    }
+    if k[(1, 0)] != 0.0 || k[(2, 0)] != 0.0 || k[(2, 1)] != 0.0 {
+        return Err(Error::InvalidCameraMatrix(
+            "its bottom-left entries must be zero (upper triangular)",
+        ));
+    }
+    if k[(2, 2)] != 1.0 {
+        return Err(Error::InvalidCameraMatrix("K[2,2] must be 1"));
+    }
+    let (fx, fy) = (k[(0, 0)], k[(1, 1)]);
+    if fx == 0.0 || fy == 0.0 {
+        return Err(Error::InvalidCameraMatrix(
+            "fx and fy must be non-zero (singular matrix)",
+        ));
+    }
+    // Relative conditioning: a focal length 1e-12 of the other is singular in practice.
+    let ratio = (fx / fy).abs();
+    if !(1e-9..=1e9).contains(&ratio) || (k[(0, 1)] / fy).abs() > 1e9 {
+        return Err(Error::InvalidCameraMatrix("it is numerically singular"));
+    }
+    let s = k[(0, 1)];
+    let (cx, cy) = (k[(0, 2)], k[(1, 2)]);
+    Ok(Matrix3::new(
+        1.0 / fx,
+        -s / (fx * fy),
+        (s * cy - cx * fy) / (fx * fy),
+        0.0,
+        1.0 / fy,
+        -cy / fy,
+        0.0,
+        0.0,
+        1.0,
+    ))
 }
 
 #[cfg(test)]
@@ -334,6 +985,43 @@ mod tests {
     }
 
     #[test]
+    fn coefficient_groups_pick_their_kernel() {
+        let kind = |d: &[f64]| match Distortion::from_slice(d).unwrap().kernel {
+            Kernel::None => "none",
+            Kernel::Polynomial(_) => "polynomial",
+            Kernel::Full(_, None) => "full",
+            Kernel::Full(_, Some(_)) => "tilted",
+            Kernel::Fisheye(_) => "fisheye",
+        };
+        assert_eq!(kind(&[]), "none");
+        assert_eq!(kind(&[0.0; 5]), "none");
+        assert_eq!(kind(&[0.1, 0.0, 0.0, 0.0]), "polynomial");
+        assert_eq!(kind(&[0.0, 0.0, 0.0, 0.0, 0.0, 0.1, 0.0, 0.0]), "full");
+        let mut prism = [0.0; 12];
+        prism[11] = 1e-3;
+        assert_eq!(kind(&prism), "full");
+        let mut tilt = [0.0; 14];
+        tilt[13] = 1e-3;
+        assert_eq!(kind(&tilt), "tilted");
+    }
+
+    #[test]
+    fn fold_limit_of_a_cubic_is_its_first_positive_root() {
+        // r·(1 + k1·r²) with k1 < 0 peaks where 1 + 3·k1·r² = 0.
+        let k1 = -0.25;
+        let s = opencv_fold_limit(&[k1, 0.0, 0.0], &[0.0, 0.0, 0.0]);
+        assert!((s - 1.0 / (3.0 * 0.25)).abs() < 1e-14 * s, "{s}");
+        // Pincushion: no fold.
+        assert_eq!(
+            opencv_fold_limit(&[0.2, 0.01, 0.0], &[0.0, 0.0, 0.0]),
+            f64::INFINITY
+        );
+        // A pole of the rational model (b(s) = 1 − s) limits the range even without a fold.
+        let s = opencv_fold_limit(&[0.0, 0.0, 0.0], &[-1.0, 0.0, 0.0]);
+        assert!((s - 1.0).abs() < 1e-14, "{s}");
+    }
+
+    #[test]
     fn bad_camera_matrices_are_rejected() {
         assert!(Camera::new(
             Matrix3::new(0.0, 0.0, 1.0, 0.0, 1.0, 1.0, 0.0, 0.0, 1.0),
@@ -348,6 +1036,13 @@ mod tests {
         assert!(matches!(
             Camera::new(Matrix3::identity(), &[0.1, 0.2, 0.3]),
             Err(Error::InvalidDistortion { len: 3 })
+        ));
+        assert!(matches!(
+            Camera::fisheye(Matrix3::identity(), [0.1, f64::NAN, 0.0, 0.0]),
+            Err(Error::NonFinite {
+                what: "dist_coeffs",
+                index: 1
+            })
         ));
     }
 }

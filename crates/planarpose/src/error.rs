@@ -28,8 +28,8 @@ pub enum Error {
     InvalidCameraMatrix(&'static str),
     /// OpenCV distortion vectors have 4, 5, 8, 12 or 14 coefficients.
     InvalidDistortion { len: usize },
-    /// Iterative undistortion of image point `index` did not converge (it lies outside the region
-    /// where the distortion model is invertible).
+    /// Image point `index` has no undistorted preimage on the lens model's one-to-one range (it
+    /// lies beyond the model's fold-over radius, or, for the fisheye model, 90° or more off axis).
     UndistortionFailed { index: usize },
     /// A method option is out of range or not understood.
     InvalidOption(String),
@@ -75,7 +75,7 @@ impl fmt::Display for Error {
             ),
             Error::UndistortionFailed { index } => write!(
                 f,
-                "image_points[{index}] cannot be undistorted: the distortion model does not converge there"
+                "image_points[{index}] cannot be undistorted: it lies outside the range where the lens model is one to one (beyond its fold-over radius)"
             ),
             Error::InvalidOption(why) => write!(f, "invalid option: {why}"),
             Error::Numerical(why) => write!(f, "numerical failure: {why}"),

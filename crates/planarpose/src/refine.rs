@@ -10,8 +10,7 @@
 //! Costs (all sums of squares):
 //! * [`RefineCost::Reprojection`]: `Σ ‖proj(R·Xᵢ + t) − obsᵢ‖²`, in normalised units for
 //!   [`Observations::Normalized`], in pixels through the full camera for
-//!   [`Observations::Pixels`] (analytic Jacobian through the intrinsics; central differences
-//!   for the distortion model).
+//!   [`Observations::Pixels`] (analytic Jacobian through the intrinsics and the lens model).
 //! * [`RefineCost::SymmetricTransfer`]: the reprojection term plus, for each image point, the
 //!   distance on the plane between the model point and the back-projection of the
 //!   (undistorted, normalised) image point through the plane's homography `H = [r1 r2 t]`,
@@ -107,15 +106,9 @@ pub fn projection_residual(
     Some((r, j))
 }
 
-/// Central-difference Jacobian of the distortion model at the normalised point `p`.
+/// Jacobian of the lens model at the normalised point `p` (analytic: camera.rs).
 fn distortion_jacobian(cam: &Camera, p: &Vector2<f64>) -> nalgebra::Matrix2<f64> {
-    let d = &cam.distortion;
-    let h = 1e-6 * (1.0 + p.norm());
-    let ex = Vector2::new(h, 0.0);
-    let ey = Vector2::new(0.0, h);
-    let cx = (d.distort(p + ex) - d.distort(p - ex)) / (2.0 * h);
-    let cy = (d.distort(p + ey) - d.distort(p - ey)) / (2.0 * h);
-    nalgebra::Matrix2::from_columns(&[cx, cy])
+    cam.distortion.distort_with_jacobian(*p).1
 }
 
 /// Back-projection residual on the plane, `π(H⁻¹·[q, 1]) − u` with `H = [r1 r2 t]` the

@@ -20,7 +20,7 @@ pub mod p3p_regular;
 pub mod rpnp;
 pub mod rpnp_virtual;
 pub mod rpp_sp;
-mod support;
+pub(crate) mod support;
 
 use crate::camera::Camera;
 use crate::error::{Error, Result};
