@@ -579,7 +579,8 @@ impl Tilt {
     #[inline(always)]
     fn apply(&self, q: Vector2<f64>) -> Vector2<f64> {
         let w = self.m * Vector3::new(q.x, q.y, 1.0);
-        Vector2::new(w.x / w.z, w.y / w.z)
+        let iz = 1.0 / w.z;
+        Vector2::new(w.x * iz, w.y * iz)
     }
 
     #[inline(always)]

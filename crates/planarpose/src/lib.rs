@@ -30,7 +30,7 @@ pub mod reprojection;
 pub mod rng;
 pub mod solve;
 
-pub use camera::{Camera, Distortion};
+pub use camera::{Camera, Distortion, LensModel};
 pub use error::{Error, Result};
 pub use homography::HomographyMethod;
 pub use ippe::{ippe, IppeRotations};
