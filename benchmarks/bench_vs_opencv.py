@@ -16,7 +16,8 @@ distortion and with the 5 coefficients.
 
 Scenes: a 20 cm plane at 0.4-1.5 m, pixels projected by OpenCV (cv2.projectPoints or
 cv2.fisheye.projectPoints) with Gaussian noise of 0.5 px, the size of a detector's corner error.
-The machine is shared and noisy: read the ratios, and the medians rather than single runs.
+The machine is shared and noisy: timings are CPU time of the process by default (--clock wall
+for elapsed time); read the ratios, and the medians rather than single runs.
 """
 
 from __future__ import annotations
@@ -88,14 +89,28 @@ def scenes(rng, n, m, model="none"):
     return obj, img
 
 
+#: The clock timings read (set by --clock): CPU time of the process by default, which a shared,
+#: loaded machine inflates far less than wall time (a process waiting for a core is not charged).
+clock = time.process_time
+
+
 def median_time(f, number, repeats):
-    ts = []
+    return median_times([f], number, repeats)[0]
+
+
+def median_times(fs, number, repeats):
+    """Median time per call of each of fs; their blocks alternate, so a change of the machine's
+    load during the run affects all of them alike (None entries are skipped and stay None)."""
+    ts = [[] for _ in fs]
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        for _ in range(number):
-            f()
-        ts.append((time.perf_counter() - t0) / number)
-    return float(np.median(ts))
+        for f, t in zip(fs, ts):
+            if f is None:
+                continue
+            t0 = clock()
+            for _ in range(number):
+                f()
+            t.append((clock() - t0) / number)
+    return [float(np.median(t)) if t else None for t in ts]
 
 
 def fmt(s):
@@ -154,9 +169,7 @@ def single_calls(rng, models, repeats, quick, results):
             number = max(50, int(20000 / max(n, 4))) // (4 if quick else 1)
             ours_call = planarpose_call(o, p, model, d, n == 0)
             ippe_call, sqpnp_call = opencv_calls(o, p, model, d, n == 0)
-            ours = None if ours_call is None else median_time(ours_call, number, repeats)
-            ippe = median_time(ippe_call, number, repeats)
-            sqpnp = median_time(sqpnp_call, number, repeats)
+            ours, ippe, sqpnp = median_times([ours_call, ippe_call, sqpnp_call], number, repeats)
             name = "square marker" if n == 0 else f"n = {n}"
             print(
                 f"  {name:<14}{fmt(ours):>13}{fmt(ippe):>15}{ratio(ippe, ours):>8}{fmt(sqpnp):>13}{ratio(sqpnp, ours):>8}"
@@ -173,7 +186,8 @@ def single_calls(rng, models, repeats, quick, results):
 
 
 def batches(rng, models, quick, results):
-    print("\nBatches (time per pose; planarpose batch call on all cores vs a Python loop of OpenCV calls)")
+    per = "CPU time per pose, summed over cores" if clock is time.process_time else "elapsed time per pose"
+    print(f"\nBatches ({per}; planarpose batch call on all cores vs a Python loop of OpenCV calls)")
     print(f"  {'lens':<8}{'problem':<14}{'M':>8}{'planarpose':>13}{'OpenCV loop':>14}{'ratio':>9}")
     for model in [m for m in models if m in ("none", "k5")]:
         d = MODELS[model]
@@ -184,17 +198,17 @@ def batches(rng, models, quick, results):
                 ours = median_time(lambda: planarpose.solve_square_batch(img, SQUARE_SIDE, K, d), 1, 3)
                 sub = min(m, 20_000 // (4 if quick else 1))
                 o = obj[0]
-                t0 = time.perf_counter()
+                t0 = clock()
                 for i in range(sub):
                     cv2.solvePnPGeneric(o, img[i], K, d, flags=cv2.SOLVEPNP_IPPE_SQUARE)
-                theirs = (time.perf_counter() - t0) / sub
+                theirs = (clock() - t0) / sub
             else:
                 ours = median_time(lambda: planarpose.solve_batch(obj, img, K, d), 1, 3)
                 sub = min(m, 200_000 // n // (4 if quick else 1))
-                t0 = time.perf_counter()
+                t0 = clock()
                 for i in range(sub):
                     cv2.solvePnPGeneric(obj[i], img[i], K, d, flags=cv2.SOLVEPNP_IPPE)
-                theirs = (time.perf_counter() - t0) / sub
+                theirs = (clock() - t0) / sub
             ours /= m
             name = "square marker" if n == 0 else f"n = {n}"
             print(
@@ -219,7 +233,16 @@ def main():
     ap.add_argument("--json", help="also write the figures to this JSON file")
     ap.add_argument("--models", default=",".join(MODELS), help="comma-separated lens models to time")
     ap.add_argument("--no-batches", action="store_true", help="single calls only")
+    ap.add_argument(
+        "--clock",
+        choices=("cpu", "wall"),
+        default="cpu",
+        help="cpu: process CPU time (default; batches then count every core's time, i.e. time per pose per core); "
+        "wall: elapsed time (batches then show the speed-up of all cores, on an otherwise idle machine only)",
+    )
     args = ap.parse_args()
+    global clock
+    clock = time.process_time if args.clock == "cpu" else time.perf_counter
     models = args.models.split(",")
     unknown = [m for m in models if m not in MODELS]
     if unknown:
@@ -230,12 +253,13 @@ def main():
         "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores",
         "opencv": cv2.__version__,
         "sigma_px": SIGMA_PX,
+        "clock": args.clock,
         "single": [],
         "batch": [],
     }
     print(
         f"planarpose {planarpose.__version__} vs OpenCV {cv2.__version__} on {results['machine']}; "
-        f"medians of {repeats} blocks; pixel noise {SIGMA_PX} px\n"
+        f"medians of {repeats} blocks; {args.clock} time; pixel noise {SIGMA_PX} px\n"
     )
     single_calls(rng, models, repeats, args.quick, results)
     if not args.no_batches:

@@ -4,12 +4,17 @@
 //!
 //! `cargo bench -p planarpose --bench camera -- --warm-up-time 1 --measurement-time 3`
 //!
+//! Times are CPU time of the benchmark thread (`support/cpu_time.rs`), robust to a shared machine.
+//!
 //! Criterion reports time per batch of `POINTS` points and, through its throughput setting,
 //! points per second; divide to get ns per point. The points cover a 640 × 480 image of a camera
 //! with f ≈ 800 px (fisheye: f = 285 px, up to 80° off axis), drawn once with a fixed seed.
 //! The undistortion of each is checked against the points it came from by the tests
 //! (`tests/camera*.rs`); here only the time is measured.
 
+#[path = "support/cpu_time.rs"]
+mod cpu_time;
+use cpu_time::ThreadCpuTime;
 use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use nalgebra::{Matrix3, Vector2};
 use planarpose::rng::SplitMix64;
@@ -80,7 +85,7 @@ fn field(cam: &Camera, field: Field, name: &str) -> (Vec<Vector2<f64>>, Vec<[f64
     (q, px)
 }
 
-fn bench_camera(c: &mut Criterion) {
+fn bench_camera(c: &mut Criterion<ThreadCpuTime>) {
     let mut undistort = c.benchmark_group("normalize_all");
     undistort.throughput(Throughput::Elements(POINTS as u64));
     let mut out = Vec::with_capacity(POINTS);
@@ -112,5 +117,9 @@ fn bench_camera(c: &mut Criterion) {
     project.finish();
 }
 
-criterion_group!(benches, bench_camera);
+criterion_group! {
+    name = benches;
+    config = Criterion::default().with_measurement(ThreadCpuTime);
+    targets = bench_camera
+}
 criterion_main!(benches);

@@ -1,6 +1,8 @@
-//! Time per pose of the IPPE core, single thread, noise-free synthetic scenes (seeded).
+//! Time per pose of the IPPE core, single thread, seeded synthetic scenes.
 //!
 //! `cargo bench -p planarpose --bench ippe -- --warm-up-time 1 --measurement-time 3`
+//!
+//! Times are CPU time of the benchmark thread (`support/cpu_time.rs`), robust to a shared machine.
 //!
 //! * `square`, `square_distorted`: `solve_square` with a camera without distortion and with
 //!   OpenCV 5-coefficient distortion (both candidates with their RMS through the camera).
@@ -11,6 +13,9 @@
 //!   pixel noise, n = 10, 100, 500 (undistortion of every point and scoring of both candidates
 //!   through the distortion model are part of the time).
 
+#[path = "support/cpu_time.rs"]
+mod cpu_time;
+use cpu_time::ThreadCpuTime;
 use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion};
 
 // The benchmarks time the same cameras the tests check.
@@ -49,7 +54,7 @@ fn project(pose: &Pose, cam: &Camera, p: &[f64; 3]) -> [f64; 2] {
 /// A set of scenes to cycle through, so that branch prediction does not learn one input.
 const SCENES: usize = 64;
 
-fn bench_square(c: &mut Criterion) {
+fn bench_square(c: &mut Criterion<ThreadCpuTime>) {
     for (distorted, name) in [(false, "square"), (true, "square_distorted")] {
         let mut rng = SplitMix64::from_name(&format!("bench_{name}"));
         let cam = camera(distorted);
@@ -72,7 +77,7 @@ fn bench_square(c: &mut Criterion) {
     }
 }
 
-fn bench_ippe_vj(c: &mut Criterion) {
+fn bench_ippe_vj(c: &mut Criterion<ThreadCpuTime>) {
     let mut rng = SplitMix64::from_name("bench_ippe_vj");
     let inputs: Vec<(Vector2<f64>, Matrix2<f64>)> = (0..SCENES)
         .map(|_| {
@@ -123,7 +128,7 @@ fn scenes_with_noise(name: &str, n: usize, cam: &Camera, sigma: f64) -> Vec<Plan
         .collect()
 }
 
-fn bench_points(c: &mut Criterion) {
+fn bench_points(c: &mut Criterion<ThreadCpuTime>) {
     for (distorted, sigma, sizes) in [
         (false, 0.0, &[4usize, 10, 50, 500, 1000][..]),
         (false, 0.5, &[10, 500][..]),
@@ -171,5 +176,9 @@ fn bench_points(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, bench_square, bench_ippe_vj, bench_points);
+criterion_group! {
+    name = benches;
+    config = Criterion::default().with_measurement(ThreadCpuTime);
+    targets = bench_square, bench_ippe_vj, bench_points
+}
 criterion_main!(benches);

@@ -4,13 +4,20 @@
 //!     cargo build --release -p planarpose --example profile_camera
 //!     valgrind --tool=callgrind target/release/examples/profile_camera undistort k5 100
 //!     valgrind --tool=callgrind target/release/examples/profile_camera distort k14 100
+//!     valgrind --tool=callgrind target/release/examples/profile_camera solve k5 100
 //!
-//! Each repetition runs over the same 1000 points of a 640 × 480 image (fisheye: up to 80° off
-//! axis); instructions per point = total / (1000 · repetitions), less the set-up.
+//! Operations: `undistort` (`Camera::normalize_all`), `distort` (`Camera::denormalize`),
+//! `construct` (`Camera::new` per call, as the Python binding pays it), `solve` (the IPPE
+//! pipeline on 500 points through the camera), `square` (`solve_square` through the camera).
+//! Each `undistort`/`distort` repetition runs over the same 1000 points of a 640 × 480 image
+//! (fisheye: up to 80° off axis); instructions per point = (total − total at 0 repetitions) /
+//! (1000 · repetitions).
 
 use nalgebra::{Matrix3, Vector2};
 use planarpose::rng::SplitMix64;
-use planarpose::Camera;
+use planarpose::{
+    solve, solve_square, square_object_points, Camera, ModelPoints, Pose, SolveOptions,
+};
 use std::hint::black_box;
 
 const POINTS: usize = 1000;
@@ -73,6 +80,53 @@ fn main() {
                 black_box(s);
             }
         }
-        other => panic!("unknown operation {other}: undistort, distort"),
+        "construct" => {
+            // Camera::new per call, as a binding that takes K and dist per call pays it.
+            for _ in 0..reps * POINTS {
+                black_box(Camera::with_distortion(black_box(k), black_box(cam.distortion)).ok());
+                black_box(
+                    Camera::new(black_box(k), black_box(&cam.distortion.coefficients()[..8])).ok(),
+                );
+            }
+        }
+        "solve" | "square" => {
+            // The whole pipeline through this camera: undistortion, homography, IPPE, both
+            // candidates scored in pixels. A plane at 3–4 widths from the camera, 0.5 px noise.
+            let n = if op == "square" { 4 } else { POINTS.min(500) };
+            let side = 0.2;
+            let model: Vec<[f64; 2]> = if op == "square" {
+                square_object_points(side)
+                    .iter()
+                    .map(|p| [p[0], p[1]])
+                    .collect()
+            } else {
+                (0..n)
+                    .map(|_| [rng.range(-0.1, 0.1), rng.range(-0.1, 0.1)])
+                    .collect()
+            };
+            let pose = Pose::new(
+                *nalgebra::Rotation3::from_euler_angles(0.3, -0.2, 0.1).matrix(),
+                nalgebra::Vector3::new(0.05, -0.03, 0.7),
+            );
+            let image: Vec<[f64; 2]> = model
+                .iter()
+                .map(|m| {
+                    let x = cam.project(&pose.transform(&nalgebra::Vector3::new(m[0], m[1], 0.0)));
+                    [x.x + 0.5 * rng.normal(), x.y + 0.5 * rng.normal()]
+                })
+                .collect();
+            let opts = SolveOptions::default();
+            for _ in 0..reps {
+                if op == "square" {
+                    let c = [image[0], image[1], image[2], image[3]];
+                    black_box(solve_square(black_box(&c), side, &cam).ok());
+                } else {
+                    black_box(
+                        solve(ModelPoints::Planar(black_box(&model)), &image, &cam, &opts).ok(),
+                    );
+                }
+            }
+        }
+        other => panic!("unknown operation {other}: undistort, distort, construct, solve, square"),
     }
 }

@@ -19,7 +19,7 @@
 //! models with their analytic Jacobians, and this is the hot path of every calibrated solve.
 
 use crate::error::{Error, Result};
-use crate::methods::support::{poly_mul, real_roots};
+use crate::methods::support::poly_mul;
 use nalgebra::{Matrix2, Matrix2x3, Matrix3, Vector2, Vector3};
 use std::f64::consts::FRAC_PI_2;
 
@@ -157,6 +157,17 @@ impl Distortion {
     /// Applies the distortion to an undistorted normalised point `(x, y)`.
     #[inline(always)]
     pub fn distort(&self, p: Vector2<f64>) -> Vector2<f64> {
+        // The common groups inline into the caller's loop; the heavier ones are a call, so that
+        // callers stay small enough to be inlined themselves.
+        match &self.kernel {
+            Kernel::None => p,
+            Kernel::Polynomial(m) => m.map(p),
+            _ => self.distort_out_of_line(p),
+        }
+    }
+
+    #[inline(never)]
+    fn distort_out_of_line(&self, p: Vector2<f64>) -> Vector2<f64> {
         match &self.kernel {
             Kernel::None => p,
             Kernel::Polynomial(m) => m.map(p),
@@ -294,7 +305,7 @@ fn invert<M: PlaneMap>(m: &M, t: Vector2<f64>, index: usize) -> Result<Vector2<f
 
 /// Points undistorted in lockstep by [`invert_lanes`]: independent dependency chains for the
 /// CPU to overlap (one point's Newton iteration is a long serial chain with a division).
-const LANES: usize = 4;
+const LANES: usize = 8;
 /// Newton steps of the lockstep pass: from the series start ordinary lenses reach rounding in
 /// two, so the pass takes them without a test in between (no branch to mispredict).
 const LANE_STEPS: usize = 2;
@@ -304,6 +315,8 @@ const LANE_STEPS: usize = 2;
 /// stayed inside the fold-over radius with a positive Jacobian determinant and the forward
 /// model reproduces its target to [`invert`]'s tolerance — exactly what [`invert`] accepts;
 /// unsettled lanes are for the caller to redo with [`invert`].
+// Structure of arrays (one array per coordinate, lane-indexed loops over straight-line code)
+// so that the optimiser vectorises across the lanes rather than shuffling within a point.
 #[inline(always)]
 fn invert_lanes<M: PlaneMap>(
     m: &M,
@@ -311,28 +324,36 @@ fn invert_lanes<M: PlaneMap>(
 ) -> ([Vector2<f64>; LANES], [bool; LANES]) {
     const EPS2: f64 = f64::EPSILON * f64::EPSILON;
     let limit = m.s_limit();
-    let mut p = t.map(|ti| m.start(ti));
-    let mut settled = p.map(|pi| pi.norm_squared() < limit);
+    let tx = t.map(|v| v.x);
+    let ty = t.map(|v| v.y);
+    let (mut x, mut y) = ([0.0; LANES], [0.0; LANES]);
+    let mut settled = [true; LANES];
+    for l in 0..LANES {
+        let p = m.start(Vector2::new(tx[l], ty[l]));
+        (x[l], y[l]) = (p.x, p.y);
+        settled[l] = x[l] * x[l] + y[l] * y[l] < limit;
+    }
     for _ in 0..LANE_STEPS {
         for l in 0..LANES {
-            let e = m.map(p[l]) - t[l];
-            let j = m.jacobian(p[l]);
+            let p = Vector2::new(x[l], y[l]);
+            let f = m.map(p);
+            let j = m.jacobian(p);
+            let (ex, ey) = (f.x - tx[l], f.y - ty[l]);
             let det = j.m11 * j.m22 - j.m12 * j.m21;
             let inv = 1.0 / det;
-            let next = p[l]
-                - Vector2::new(
-                    (j.m22 * e.x - j.m12 * e.y) * inv,
-                    (j.m11 * e.y - j.m21 * e.x) * inv,
-                );
-            settled[l] &= det > 0.0 && next.norm_squared() < limit;
-            p[l] = next;
+            let nx = x[l] - (j.m22 * ex - j.m12 * ey) * inv;
+            let ny = y[l] - (j.m11 * ey - j.m21 * ex) * inv;
+            settled[l] &= (det > 0.0) & (nx * nx + ny * ny < limit);
+            (x[l], y[l]) = (nx, ny);
         }
     }
     for l in 0..LANES {
-        let e = m.map(p[l]) - t[l];
-        settled[l] &= e.norm_squared() <= 16.0 * EPS2 * (1.0 + t[l].norm_squared());
+        let f = m.map(Vector2::new(x[l], y[l]));
+        let (ex, ey) = (f.x - tx[l], f.y - ty[l]);
+        let tol2 = 16.0 * EPS2 * (1.0 + tx[l] * tx[l] + ty[l] * ty[l]);
+        settled[l] &= ex * ex + ey * ey <= tol2;
     }
-    (p, settled)
+    (std::array::from_fn(|l| Vector2::new(x[l], y[l])), settled)
 }
 
 /// OpenCV's 4- and 5-coefficient model: `R = 1 + k1·s + k2·s² + k3·s³` with `s = x² + y²`,
@@ -528,20 +549,156 @@ fn opencv_fold_limit(k123: &[f64; 3], k456: &[f64; 3]) -> f64 {
     first_positive_root(&q).min(first_positive_root(&b))
 }
 
-/// The smallest positive real root of `p` (lowest coefficient first, `p(0) > 0`), or infinity.
-/// A root of even multiplicity (a touch of zero) counts: the map is not strictly monotonic there.
+/// Beyond this squared radius (r = 10⁶, 0.00006° short of 90° off axis) the fold-over search
+/// stops: a model whose first fold might lie further out is taken to fold there.
+const S_SEARCH_CAP: f64 = 1e12;
+
+/// The smallest positive real root of `p` (lowest coefficient first, `p(0) > 0`, degree ≤
+/// [`MAX_DEGREE`]), or infinity when it has none.
 fn first_positive_root(p: &[f64]) -> f64 {
     // Descartes' rule of signs: with p(0) > 0 and no negative coefficient there is no positive
     // root (the usual pincushion case costs nothing).
     if p.iter().all(|&c| c >= 0.0) {
         return f64::INFINITY;
     }
-    // Near-double roots come out of the companion matrix as complex pairs with an imaginary
-    // part of order √ε: accept those as (touching) roots.
-    real_roots(p, 1e-6)
-        .into_iter()
-        .filter(|&r| r > 0.0)
-        .fold(f64::INFINITY, f64::min)
+    let d = degree(p);
+    // Cauchy's bound: every root has modulus below 1 + max |p_i / p_d|.
+    let cauchy = 1.0 + p[..d].iter().fold(0.0f64, |m, c| m.max((c / p[d]).abs()));
+    let hi = cauchy.min(S_SEARCH_CAP);
+    let mut roots = [0.0; MAX_DEGREE];
+    if roots_between(p, 0.0, hi, &mut roots) > 0 {
+        roots[0]
+    } else if hi < cauchy {
+        hi
+    } else {
+        f64::INFINITY
+    }
+}
+
+/// Largest degree [`roots_between`] handles: the rational model's fold polynomial has degree 6.
+const MAX_DEGREE: usize = 6;
+
+/// Degree of `p` once exact zeros at the top are dropped.
+fn degree(p: &[f64]) -> usize {
+    p.iter().rposition(|&c| c != 0.0).unwrap_or(0)
+}
+
+/// `p(x)` by Horner's rule (lowest coefficient first).
+#[inline]
+fn horner(p: &[f64], x: f64) -> f64 {
+    p.iter().rev().fold(0.0, |acc, &c| acc * x + c)
+}
+
+/// The real roots of `p` (lowest coefficient first, degree ≤ [`MAX_DEGREE`]) in the open
+/// interval `(lo, hi)`, ascending, into `out`; returns how many. Each root is isolated between
+/// consecutive roots of `p'` (found the same way), where `p` is monotonic, and refined there by
+/// the Illinois method; a root at a critical point (a touch of zero) counts once.
+///
+/// Allocation-free and a few hundred flops, unlike the companion-matrix eigenvalues of
+/// `methods::support::real_roots`, because it runs in every camera constructor and Python
+/// builds a camera per call.
+fn roots_between(p: &[f64], lo: f64, hi: f64, out: &mut [f64; MAX_DEGREE]) -> usize {
+    let d = degree(p);
+    let p = &p[..=d];
+    match d {
+        0 => 0,
+        1 => {
+            let r = -p[0] / p[1];
+            out[0] = r;
+            usize::from(r > lo && r < hi)
+        }
+        2 => {
+            let (c, b, a) = (p[0], p[1], p[2]);
+            let disc = b * b - 4.0 * a * c;
+            if disc < 0.0 {
+                return 0;
+            }
+            // No cancellation between −b and ±√disc.
+            let q = -0.5 * (b + disc.sqrt().copysign(b));
+            let (mut r0, mut r1) = (q / a, if q != 0.0 { c / q } else { q / a });
+            if r0 > r1 {
+                std::mem::swap(&mut r0, &mut r1);
+            }
+            let mut n = 0;
+            for r in [r0, r1] {
+                if r > lo && r < hi && (n == 0 || r != out[0]) {
+                    out[n] = r;
+                    n += 1;
+                }
+            }
+            n
+        }
+        _ => {
+            let mut dp = [0.0; MAX_DEGREE];
+            for i in 1..=d {
+                dp[i - 1] = i as f64 * p[i];
+            }
+            let mut critical = [0.0; MAX_DEGREE];
+            let nc = roots_between(&dp[..d], lo, hi, &mut critical);
+            let mut n = 0;
+            let (mut a, mut fa) = (lo, horner(p, lo));
+            // The ends of the monotonic pieces: the critical points, then `hi`.
+            let ends = critical[..nc]
+                .iter()
+                .map(|&c| (c, true))
+                .chain([(hi, false)]);
+            for (b, is_critical) in ends {
+                let fb = horner(p, b);
+                if is_critical && fb == 0.0 {
+                    out[n] = b;
+                    n += 1;
+                } else if fa != 0.0 && fb != 0.0 && (fa < 0.0) != (fb < 0.0) {
+                    out[n] = illinois(p, a, b, fa, fb);
+                    n += 1;
+                }
+                (a, fa) = (b, fb);
+            }
+            n
+        }
+    }
+}
+
+/// The root of `p` in `(a, b)`, where `p` is monotonic and `p(a)`, `p(b)` have opposite signs:
+/// regula falsi with the Illinois modification (superlinear), to the resolution of doubles.
+fn illinois(p: &[f64], mut a: f64, mut b: f64, mut fa: f64, mut fb: f64) -> f64 {
+    let mut last_kept = 0i8;
+    for _ in 0..200 {
+        let mut c = if b > 16.0 * a.abs().max(1.0) {
+            // A bracket over orders of magnitude (Cauchy's bound can be huge): halve it in
+            // the logarithm first, where regula falsi would crawl.
+            (a.abs().max(1.0) * b).sqrt()
+        } else {
+            (a * fb - b * fa) / (fb - fa)
+        };
+        if !(c > a && c < b) {
+            c = 0.5 * (a + b);
+        }
+        if c <= a || c >= b {
+            // No double lies strictly between a and b.
+            return c;
+        }
+        let fc = horner(p, c);
+        if fc == 0.0 {
+            return c;
+        }
+        if (fc < 0.0) == (fb < 0.0) {
+            (b, fb) = (c, fc);
+            if last_kept == -1 {
+                fa *= 0.5;
+            }
+            last_kept = -1;
+        } else {
+            (a, fa) = (c, fc);
+            if last_kept == 1 {
+                fb *= 0.5;
+            }
+            last_kept = 1;
+        }
+        if b - a <= 4.0 * f64::EPSILON * b.abs() {
+            break;
+        }
+    }
+    0.5 * (a + b)
 }
 
 /// OpenCV's tilted-sensor projection (the τx, τy coefficients) and its inverse.
@@ -629,9 +786,14 @@ const FISHEYE_SERIES_RADIUS: f64 = 1e-3;
 
 impl Fisheye {
     fn new(k: [f64; 4]) -> Self {
+        // dθ_d/dθ as a polynomial in u = θ², searched up to u = (π/2)².
         let slope = [1.0, 3.0 * k[0], 5.0 * k[1], 7.0 * k[2], 9.0 * k[3]];
-        let u_fold = first_positive_root(&slope);
-        let theta_max = u_fold.sqrt().min(FRAC_PI_2);
+        let mut roots = [0.0; MAX_DEGREE];
+        let theta_max = if roots_between(&slope, 0.0, FRAC_PI_2 * FRAC_PI_2, &mut roots) > 0 {
+            roots[0].sqrt()
+        } else {
+            FRAC_PI_2
+        };
         let (i1, i2) = radial_series_inverse(k[0], 0.0, k[1], 0.0);
         let mut f = Fisheye {
             k,
@@ -748,6 +910,14 @@ impl Fisheye {
     }
 }
 
+/// A computation over the points of a camera that wants its projection specialised to the lens
+/// model (see [`Camera::with_projection`]).
+pub trait WithProjection {
+    type Output;
+    /// Runs with `project`, the camera's [`Camera::project`] for its lens model.
+    fn run<P: Fn(&Vector3<f64>) -> Vector2<f64>>(self, project: P) -> Self::Output;
+}
+
 /// A calibrated camera: intrinsic matrix `K` (with optional skew) and a lens model.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Camera {
@@ -837,6 +1007,27 @@ impl Camera {
         self.denormalize(Vector2::new(x.x * iz, x.y * iz))
     }
 
+    /// Runs `w` with this camera's projection monomorphised for its lens model: the model is
+    /// dispatched once here rather than once per point, and the projection inlines into the
+    /// caller's loop with its constants hoisted (what scoring many points needs).
+    #[inline(always)]
+    pub fn with_projection<W: WithProjection>(&self, w: W) -> W::Output {
+        #[inline(always)]
+        fn dehomogenise(x: &Vector3<f64>) -> Vector2<f64> {
+            let iz = 1.0 / x.z;
+            Vector2::new(x.x * iz, x.y * iz)
+        }
+        match &self.distortion.kernel {
+            Kernel::None => w.run(|x| self.apply_intrinsics(dehomogenise(x))),
+            Kernel::Polynomial(m) => w.run(|x| self.apply_intrinsics(m.map(dehomogenise(x)))),
+            Kernel::Full(m, None) => w.run(|x| self.apply_intrinsics(m.map(dehomogenise(x)))),
+            Kernel::Full(m, Some(t)) => {
+                w.run(|x| self.apply_intrinsics(t.apply(m.map(dehomogenise(x)))))
+            }
+            Kernel::Fisheye(f) => w.run(|x| self.apply_intrinsics(f.map(dehomogenise(x)))),
+        }
+    }
+
     /// [`Camera::project`] and its Jacobian `∂pixel/∂X` (2×3) with respect to the camera-frame
     /// point.
     #[inline]
@@ -853,6 +1044,35 @@ impl Camera {
     pub fn normalize_all(&self, pixels: &[[f64; 2]], out: &mut Vec<Vector2<f64>>) -> Result<()> {
         out.clear();
         out.reserve(pixels.len());
+        #[cfg(target_arch = "x86_64")]
+        if matches!(
+            self.distortion.kernel,
+            Kernel::Polynomial(_) | Kernel::Full(..)
+        ) && std::is_x86_feature_detected!("avx2")
+        {
+            // SAFETY: the CPU has AVX2 (detected just above, cached by std).
+            return unsafe { self.normalize_all_avx2(pixels, out) };
+        }
+        self.normalize_all_with(pixels, out)
+    }
+
+    /// [`Camera::normalize_all`] compiled for AVX2: the lockstep lanes of [`invert_lanes`] fill
+    /// one 4-wide register and three-operand instructions drop SSE2's register copies, about a
+    /// third of the instructions. Without FMA contraction (Rust never fuses `a·b + c` on its
+    /// own) the arithmetic, and so every result, is bit for bit that of the portable build.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn normalize_all_avx2(
+        &self,
+        pixels: &[[f64; 2]],
+        out: &mut Vec<Vector2<f64>>,
+    ) -> Result<()> {
+        self.normalize_all_with(pixels, out)
+    }
+
+    /// The body of [`Camera::normalize_all`]: the lens model dispatched once, outside the loop.
+    #[inline(always)]
+    fn normalize_all_with(&self, pixels: &[[f64; 2]], out: &mut Vec<Vector2<f64>>) -> Result<()> {
         match &self.distortion.kernel {
             Kernel::None => self.normalize_each(pixels, 0, out, |d, _| Ok(d)),
             Kernel::Polynomial(m) => self.normalize_lanes(pixels, out, m, Some),
@@ -1020,6 +1240,45 @@ mod tests {
         // A pole of the rational model (b(s) = 1 − s) limits the range even without a fold.
         let s = opencv_fold_limit(&[0.0, 0.0, 0.0], &[-1.0, 0.0, 0.0]);
         assert!((s - 1.0).abs() < 1e-14, "{s}");
+    }
+
+    #[test]
+    fn roots_between_finds_every_real_root_in_the_interval() {
+        let from_roots = |r: &[f64]| {
+            let mut p = vec![1.0];
+            for &x in r {
+                let mut q = vec![0.0; p.len() + 1];
+                poly_mul(&p, &[-x, 1.0], &mut q);
+                p = q;
+            }
+            p
+        };
+        let mut out = [0.0; MAX_DEGREE];
+        let six = [0.5, 1.0, 2.0, 3.0, 4.0, 5.5];
+        let n = roots_between(&from_roots(&six), 0.0, 10.0, &mut out);
+        assert_eq!(n, 6);
+        for (r, e) in out.iter().zip(six) {
+            assert!((r - e).abs() < 1e-12, "{out:?}");
+        }
+        // Only those inside the open interval.
+        assert_eq!(roots_between(&from_roots(&six), 1.5, 4.5, &mut out), 3);
+        assert!((out[0] - 2.0).abs() < 1e-12 && (out[2] - 4.0).abs() < 1e-12);
+        // A double root (a touch of zero at a critical point) counts once.
+        assert_eq!(
+            roots_between(&from_roots(&[1.0, 1.0, 2.0]), 0.0, 3.0, &mut out),
+            2
+        );
+        assert_eq!(out[..2], [1.0, 2.0]);
+        // None: 1 + s² + s⁴; and a leading zero coefficient lowers the degree.
+        assert_eq!(
+            roots_between(&[1.0, 0.0, 1.0, 0.0, 1.0], 0.0, 10.0, &mut out),
+            0
+        );
+        assert_eq!(
+            roots_between(&[-1.0, 2.0, 0.0, 0.0], 0.0, 10.0, &mut out),
+            1
+        );
+        assert_eq!(out[0], 0.5);
     }
 
     #[test]

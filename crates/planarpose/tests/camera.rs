@@ -429,3 +429,32 @@ fn exact_pose_recovery_through_fisheye_projections() {
         );
     }
 }
+
+#[test]
+fn the_specialised_projection_is_the_projection() {
+    // Camera::with_projection hands out the lens model's projection for a caller's loop: it
+    // must give exactly Camera::project.
+    struct Collect<'a>(&'a [Vector3<f64>]);
+    impl planarpose::camera::WithProjection for Collect<'_> {
+        type Output = Vec<Vector2<f64>>;
+        fn run<P: Fn(&Vector3<f64>) -> Vector2<f64>>(self, project: P) -> Self::Output {
+            self.0.iter().map(project).collect()
+        }
+    }
+    let mut rng = rng("the_specialised_projection_is_the_projection");
+    let points: Vec<Vector3<f64>> = (0..100)
+        .map(|_| {
+            let p = point_in_disc(&mut rng, 0.7);
+            Vector3::new(p.x, p.y, 1.0) * rng.range(0.5, 5.0)
+        })
+        .collect();
+    let mut models = lenses();
+    models.push(("pinhole", Distortion::default()));
+    for (name, d) in models {
+        let cam = Camera::with_distortion(k(), d).unwrap();
+        let specialised = cam.with_projection(Collect(&points));
+        for (x, px) in points.iter().zip(&specialised) {
+            assert_eq!(*px, cam.project(x), "{name} at {x:?}");
+        }
+    }
+}
