@@ -83,7 +83,6 @@ fn main() {
         "construct" => {
             // Camera::new per call, as a binding that takes K and dist per call pays it.
             for _ in 0..reps * POINTS {
-                black_box(Camera::with_distortion(black_box(k), black_box(cam.distortion)).ok());
                 black_box(
                     Camera::new(black_box(k), black_box(&cam.distortion.coefficients()[..8])).ok(),
                 );

@@ -9,7 +9,10 @@
 //!
 //! Undistortion is Newton's method on the forward model with its analytic Jacobian, started from
 //! the series inverse of the radial function and stopped as soon as the forward model reproduces
-//! the input to rounding (two or three steps for ordinary lenses). Where the model is not one to
+//! the input to rounding (two steps and the check for ordinary lenses). `normalize_all` runs it
+//! on 8 points in lockstep, branch-free and in structure-of-arrays form so that it vectorises
+//! (an AVX2 copy is chosen at run time; its results are bit for bit the portable ones), and
+//! hands any point that lockstep pass does not settle to the one-point path. Where the model is not one to
 //! one — beyond its fold-over radius, where `r ↦ r·R(r²)` (fisheye: `θ ↦ θ_d(θ)`) stops
 //! increasing or `R` has a pole, or where the Jacobian determinant is not positive — a point is
 //! an error, never a preimage on the wrong sheet. The fold-over radius and every other
@@ -306,6 +309,9 @@ fn invert<M: PlaneMap>(m: &M, t: Vector2<f64>, index: usize) -> Result<Vector2<f
 /// Points undistorted in lockstep by [`invert_lanes`]: independent dependency chains for the
 /// CPU to overlap (one point's Newton iteration is a long serial chain with a division).
 const LANES: usize = 8;
+/// From this many leftover points on, a padded lockstep pass costs less than the one-point
+/// path for each (about 800 AVX2 instructions for the pass against 300–400 a point).
+const LANES_WORTH_PADDING: usize = 3;
 /// Newton steps of the lockstep pass: from the series start ordinary lenses reach rounding in
 /// two, so the pass takes them without a test in between (no branch to mispredict).
 const LANE_STEPS: usize = 2;
@@ -598,6 +604,13 @@ fn horner(p: &[f64], x: f64) -> f64 {
 /// `methods::support::real_roots`, because it runs in every camera constructor and Python
 /// builds a camera per call.
 fn roots_between(p: &[f64], lo: f64, hi: f64, out: &mut [f64; MAX_DEGREE]) -> usize {
+    roots_to(p, lo, hi, 4.0 * f64::EPSILON, out)
+}
+
+/// [`roots_between`] refined to the relative resolution `tol`. The derivatives' roots only
+/// bracket the monotonic pieces, where a position error δ changes the value at the piece's end
+/// by O(δ²): they are refined to 1e-10 only, which saves half the work.
+fn roots_to(p: &[f64], lo: f64, hi: f64, tol: f64, out: &mut [f64; MAX_DEGREE]) -> usize {
     let d = degree(p);
     let p = &p[..=d];
     match d {
@@ -634,7 +647,7 @@ fn roots_between(p: &[f64], lo: f64, hi: f64, out: &mut [f64; MAX_DEGREE]) -> us
                 dp[i - 1] = i as f64 * p[i];
             }
             let mut critical = [0.0; MAX_DEGREE];
-            let nc = roots_between(&dp[..d], lo, hi, &mut critical);
+            let nc = roots_to(&dp[..d], lo, hi, 1e-10, &mut critical);
             let mut n = 0;
             let (mut a, mut fa) = (lo, horner(p, lo));
             // The ends of the monotonic pieces: the critical points, then `hi`.
@@ -648,7 +661,7 @@ fn roots_between(p: &[f64], lo: f64, hi: f64, out: &mut [f64; MAX_DEGREE]) -> us
                     out[n] = b;
                     n += 1;
                 } else if fa != 0.0 && fb != 0.0 && (fa < 0.0) != (fb < 0.0) {
-                    out[n] = illinois(p, a, b, fa, fb);
+                    out[n] = illinois(p, a, b, fa, fb, tol);
                     n += 1;
                 }
                 (a, fa) = (b, fb);
@@ -659,8 +672,8 @@ fn roots_between(p: &[f64], lo: f64, hi: f64, out: &mut [f64; MAX_DEGREE]) -> us
 }
 
 /// The root of `p` in `(a, b)`, where `p` is monotonic and `p(a)`, `p(b)` have opposite signs:
-/// regula falsi with the Illinois modification (superlinear), to the resolution of doubles.
-fn illinois(p: &[f64], mut a: f64, mut b: f64, mut fa: f64, mut fb: f64) -> f64 {
+/// regula falsi with the Illinois modification (superlinear), to the relative resolution `tol`.
+fn illinois(p: &[f64], mut a: f64, mut b: f64, mut fa: f64, mut fb: f64, tol: f64) -> f64 {
     let mut last_kept = 0i8;
     for _ in 0..200 {
         let mut c = if b > 16.0 * a.abs().max(1.0) {
@@ -694,7 +707,7 @@ fn illinois(p: &[f64], mut a: f64, mut b: f64, mut fa: f64, mut fb: f64) -> f64 
             }
             last_kept = 1;
         }
-        if b - a <= 4.0 * f64::EPSILON * b.abs() {
+        if b - a <= tol * b.abs() {
             break;
         }
     }
@@ -1044,6 +1057,28 @@ impl Camera {
     pub fn normalize_all(&self, pixels: &[[f64; 2]], out: &mut Vec<Vector2<f64>>) -> Result<()> {
         out.clear();
         out.reserve(pixels.len());
+        self.normalize_to(pixels, &mut |q| out.push(q))
+    }
+
+    /// [`Camera::normalize_all`] for a fixed number of points, on the stack (a marker's
+    /// corners: `solve_square` needs no heap).
+    pub fn normalize_array<const N: usize>(
+        &self,
+        pixels: &[[f64; 2]; N],
+    ) -> Result<[Vector2<f64>; N]> {
+        let mut out = [Vector2::zeros(); N];
+        let mut written = 0;
+        self.normalize_to(pixels, &mut |q| {
+            out[written] = q;
+            written += 1;
+        })?;
+        Ok(out)
+    }
+
+    /// Normalises `pixels` in order, handing each result to `emit`; the AVX2 build where the CPU
+    /// has it and the lens model is OpenCV's.
+    #[inline(always)]
+    fn normalize_to(&self, pixels: &[[f64; 2]], emit: &mut impl FnMut(Vector2<f64>)) -> Result<()> {
         #[cfg(target_arch = "x86_64")]
         if matches!(
             self.distortion.kernel,
@@ -1051,34 +1086,38 @@ impl Camera {
         ) && std::is_x86_feature_detected!("avx2")
         {
             // SAFETY: the CPU has AVX2 (detected just above, cached by std).
-            return unsafe { self.normalize_all_avx2(pixels, out) };
+            return unsafe { self.normalize_avx2(pixels, emit) };
         }
-        self.normalize_all_with(pixels, out)
+        self.normalize_with(pixels, emit)
     }
 
-    /// [`Camera::normalize_all`] compiled for AVX2: the lockstep lanes of [`invert_lanes`] fill
-    /// one 4-wide register and three-operand instructions drop SSE2's register copies, about a
-    /// third of the instructions. Without FMA contraction (Rust never fuses `a·b + c` on its
-    /// own) the arithmetic, and so every result, is bit for bit that of the portable build.
+    /// [`Camera::normalize_to`] compiled for AVX2: the lockstep lanes of [`invert_lanes`] fill
+    /// 4-wide registers and three-operand instructions drop SSE2's register copies, about half
+    /// the instructions. Without FMA contraction (Rust never fuses `a·b + c` on its own) the
+    /// arithmetic, and so every result, is bit for bit that of the portable build.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn normalize_all_avx2(
+    unsafe fn normalize_avx2(
         &self,
         pixels: &[[f64; 2]],
-        out: &mut Vec<Vector2<f64>>,
+        emit: &mut impl FnMut(Vector2<f64>),
     ) -> Result<()> {
-        self.normalize_all_with(pixels, out)
+        self.normalize_with(pixels, emit)
     }
 
-    /// The body of [`Camera::normalize_all`]: the lens model dispatched once, outside the loop.
+    /// The body of [`Camera::normalize_to`]: the lens model dispatched once, outside the loop.
     #[inline(always)]
-    fn normalize_all_with(&self, pixels: &[[f64; 2]], out: &mut Vec<Vector2<f64>>) -> Result<()> {
+    fn normalize_with(
+        &self,
+        pixels: &[[f64; 2]],
+        emit: &mut impl FnMut(Vector2<f64>),
+    ) -> Result<()> {
         match &self.distortion.kernel {
-            Kernel::None => self.normalize_each(pixels, 0, out, |d, _| Ok(d)),
-            Kernel::Polynomial(m) => self.normalize_lanes(pixels, out, m, Some),
-            Kernel::Full(m, None) => self.normalize_lanes(pixels, out, m, Some),
-            Kernel::Full(m, Some(t)) => self.normalize_lanes(pixels, out, m, |d| t.undo(d)),
-            Kernel::Fisheye(f) => self.normalize_each(pixels, 0, out, |d, i| f.invert(d, i)),
+            Kernel::None => self.normalize_each(pixels, 0, emit, |d, _| Ok(d)),
+            Kernel::Polynomial(m) => self.normalize_lanes(pixels, emit, m, Some),
+            Kernel::Full(m, None) => self.normalize_lanes(pixels, emit, m, Some),
+            Kernel::Full(m, Some(t)) => self.normalize_lanes(pixels, emit, m, |d| t.undo(d)),
+            Kernel::Fisheye(f) => self.normalize_each(pixels, 0, emit, |d, i| f.invert(d, i)),
         }
     }
 
@@ -1088,7 +1127,7 @@ impl Camera {
         &self,
         pixels: &[[f64; 2]],
         first: usize,
-        out: &mut Vec<Vector2<f64>>,
+        emit: &mut impl FnMut(Vector2<f64>),
         undistort: impl Fn(Vector2<f64>, usize) -> Result<Vector2<f64>>,
     ) -> Result<()> {
         for (i, p) in pixels.iter().enumerate() {
@@ -1098,47 +1137,81 @@ impl Camera {
                     index: first + i,
                 });
             }
-            out.push(undistort(self.unproject_intrinsics(*p), first + i)?);
+            emit(undistort(self.unproject_intrinsics(*p), first + i)?);
         }
         Ok(())
     }
 
     /// Normalises `pixels` through an OpenCV map `m`, [`LANES`] points at a time in lockstep
     /// ([`invert_lanes`]); `untilt` takes a distorted normalised point to the target of `m`
-    /// (`None`: no preimage). A lane the lockstep pass does not settle, and any chunk with a
-    /// non-finite pixel, goes through the one-point path, so results and errors (the first
-    /// failing index) are those of that path.
+    /// (`None`: no preimage). A remainder of [`LANES_WORTH_PADDING`] points or more is padded
+    /// to a full pass (cheaper than one point at a time). A lane the lockstep pass does not
+    /// settle, and any chunk with a non-finite pixel, goes through the one-point path, so
+    /// results and errors (the first failing index) are those of that path.
     #[inline(always)]
     fn normalize_lanes<M: PlaneMap>(
         &self,
         pixels: &[[f64; 2]],
-        out: &mut Vec<Vector2<f64>>,
+        emit: &mut impl FnMut(Vector2<f64>),
         m: &M,
         untilt: impl Fn(Vector2<f64>) -> Option<Vector2<f64>>,
     ) -> Result<()> {
-        let one = |d: Vector2<f64>, i: usize| match untilt(d) {
-            Some(t) => invert(m, t, i),
-            None => Err(Error::UndistortionFailed { index: i }),
-        };
         let (chunks, rest) = pixels.as_chunks::<LANES>();
         for (c, chunk) in chunks.iter().enumerate() {
-            let first = c * LANES;
-            if !chunk.iter().all(|p| p[0].is_finite() && p[1].is_finite()) {
-                self.normalize_each(chunk, first, out, one)?;
-                continue;
-            }
-            let d = chunk.map(|p| self.unproject_intrinsics(p));
-            let t = d.map(&untilt);
-            let (p, settled) = invert_lanes(m, &t.map(|x| x.unwrap_or(d[0])));
-            for l in 0..LANES {
-                out.push(if settled[l] && t[l].is_some() {
-                    p[l]
-                } else {
-                    one(d[l], first + l)?
-                });
-            }
+            self.lockstep_chunk(chunk, LANES, c * LANES, emit, m, &untilt)?;
         }
-        self.normalize_each(rest, chunks.len() * LANES, out, one)
+        let first = chunks.len() * LANES;
+        if rest.len() >= LANES_WORTH_PADDING {
+            let mut padded = [rest[rest.len() - 1]; LANES];
+            padded[..rest.len()].copy_from_slice(rest);
+            self.lockstep_chunk(&padded, rest.len(), first, emit, m, &untilt)
+        } else {
+            self.normalize_each(rest, first, emit, |d, i| invert_untilted(m, &untilt, d, i))
+        }
+    }
+
+    /// One chunk of [`Camera::normalize_lanes`]: its first `count` points are real (the rest
+    /// padding), the first being point `first`. A method, not a closure: a closure called
+    /// twice is compiled out of line, and out of line it would lose the caller's AVX2.
+    #[inline(always)]
+    fn lockstep_chunk<M: PlaneMap>(
+        &self,
+        chunk: &[[f64; 2]; LANES],
+        count: usize,
+        first: usize,
+        emit: &mut impl FnMut(Vector2<f64>),
+        m: &M,
+        untilt: &impl Fn(Vector2<f64>) -> Option<Vector2<f64>>,
+    ) -> Result<()> {
+        let one = |d: Vector2<f64>, i: usize| invert_untilted(m, untilt, d, i);
+        if !chunk.iter().all(|p| p[0].is_finite() && p[1].is_finite()) {
+            return self.normalize_each(&chunk[..count], first, emit, one);
+        }
+        let d = chunk.map(|p| self.unproject_intrinsics(p));
+        let t = d.map(untilt);
+        let (p, settled) = invert_lanes(m, &t.map(|x| x.unwrap_or(d[0])));
+        for l in 0..count {
+            emit(if settled[l] && t[l].is_some() {
+                p[l]
+            } else {
+                one(d[l], first + l)?
+            });
+        }
+        Ok(())
+    }
+}
+
+/// [`invert`] after `untilt` (the tilt's inverse, or nothing), for the one-point path.
+#[inline(always)]
+fn invert_untilted<M: PlaneMap>(
+    m: &M,
+    untilt: &impl Fn(Vector2<f64>) -> Option<Vector2<f64>>,
+    d: Vector2<f64>,
+    index: usize,
+) -> Result<Vector2<f64>> {
+    match untilt(d) {
+        Some(t) => invert(m, t, index),
+        None => Err(Error::UndistortionFailed { index }),
     }
 }
 
@@ -1201,6 +1274,30 @@ mod tests {
                 let p = Vector2::new(x, y);
                 let back = d.undistort(d.distort(p), 0).unwrap();
                 assert!((back - p).norm() < 1e-13, "len {len} p {p:?} back {back:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_avx2_build_gives_the_portable_results_bit_for_bit() {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") {
+            let k = Matrix3::new(800.0, 1.5, 320.0, 0.0, 780.0, 240.0, 0.0, 0.0, 1.0);
+            let full = [
+                0.35, -0.12, 6e-4, -9e-4, 0.02, 0.62, -0.08, 0.04, 1e-3, -2e-4, 8e-4, 1e-4, 0.01,
+                -0.008,
+            ];
+            let mut rng = crate::rng::SplitMix64::from_name("avx2_bit_for_bit");
+            let px: Vec<[f64; 2]> = (0..203)
+                .map(|_| [rng.range(0.0, 640.0), rng.range(0.0, 480.0)])
+                .collect();
+            for d in [&[-0.21, 0.05, 8e-4, -6e-4, 0.012][..], &full[..8], &full] {
+                let cam = Camera::new(k, d).unwrap();
+                let (mut portable, mut avx2) = (Vec::new(), Vec::new());
+                cam.normalize_with(&px, &mut |q| portable.push(q)).unwrap();
+                // SAFETY: AVX2 was detected above.
+                unsafe { cam.normalize_avx2(&px, &mut |q| avx2.push(q)) }.unwrap();
+                assert_eq!(portable, avx2, "{d:?}");
             }
         }
     }

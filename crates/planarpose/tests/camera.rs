@@ -293,7 +293,7 @@ fn batch_and_one_point_paths_agree_and_report_the_first_failure() {
     let mut rng = rng("batch_and_one_point_paths_agree_and_report_the_first_failure");
     for (name, d) in lenses().into_iter().chain(strong_lenses()) {
         let cam = Camera::with_distortion(k(), d).unwrap();
-        // 4·k + 3 points, so the lockstep chunks and the remainder both run.
+        // 8·k + 3 points, so the lockstep chunks and the padded remainder both run.
         let px: Vec<[f64; 2]> = (0..203)
             .map(|_| [rng.range(-100.0, 740.0), rng.range(-100.0, 580.0)])
             .collect();
@@ -303,6 +303,19 @@ fn batch_and_one_point_paths_agree_and_report_the_first_failure() {
             (0..px.len()).find(|&i| cam.normalize(Vector2::new(px[i][0], px[i][1]), i).is_err());
         match (all, first_failure) {
             (Ok(()), None) => {
+                // The fixed-size path (a marker's corners) gives the same points.
+                let four: [[f64; 2]; 4] = [px[0], px[1], px[2], px[3]];
+                assert_eq!(
+                    cam.normalize_array(&four).unwrap()[..],
+                    batch[..4],
+                    "{name}"
+                );
+                let nine: [[f64; 2]; 9] = std::array::from_fn(|i| px[i]);
+                assert_eq!(
+                    cam.normalize_array(&nine).unwrap()[..],
+                    batch[..9],
+                    "{name}"
+                );
                 for (i, p) in px.iter().enumerate() {
                     let one = cam.normalize(Vector2::new(p[0], p[1]), i).unwrap();
                     assert!(
@@ -328,6 +341,11 @@ fn batch_and_one_point_paths_agree_and_report_the_first_failure() {
     assert_eq!(
         cam.normalize_all(&px, &mut out),
         Err(Error::UndistortionFailed { index: 6 })
+    );
+    let corners: [[f64; 2]; 4] = [px[3], px[4], px[5], px[6]];
+    assert_eq!(
+        cam.normalize_array(&corners),
+        Err(Error::UndistortionFailed { index: 3 })
     );
     px[2] = [0.0, f64::INFINITY];
     assert_eq!(
