@@ -145,8 +145,8 @@ impl Distortion {
     pub fn max_undistorted_radius(&self) -> f64 {
         match &self.kernel {
             Kernel::None => f64::INFINITY,
-            Kernel::Polynomial(m) => m.s_limit.sqrt(),
-            Kernel::Full(m, _) => m.s_limit.sqrt(),
+            Kernel::Polynomial(m) => m.radial.s_limit.sqrt(),
+            Kernel::Full(m, _) => m.radial.s_limit.sqrt(),
             Kernel::Fisheye(f) => {
                 if f.theta_max < FRAC_PI_2 {
                     f.theta_max.tan()
@@ -200,8 +200,18 @@ impl Distortion {
     /// point whose distortion reproduces `pd` to rounding (a few ulps of `1 + |pd|`), or
     /// [`Error::UndistortionFailed`] naming `index` where the model has no such preimage on its
     /// one-to-one sheet (beyond the fold-over radius; fisheye: at or beyond 90° off axis).
-    #[inline]
+    #[inline(always)]
     pub fn undistort(&self, pd: Vector2<f64>, index: usize) -> Result<Vector2<f64>> {
+        // The pinhole inline; the iterations out of line, so that a caller's loop (a marker's
+        // four corners) stays small and the pinhole path costs nothing.
+        match &self.kernel {
+            Kernel::None => Ok(pd),
+            _ => self.undistort_out_of_line(pd, index),
+        }
+    }
+
+    #[inline(never)]
+    fn undistort_out_of_line(&self, pd: Vector2<f64>, index: usize) -> Result<Vector2<f64>> {
         match &self.kernel {
             Kernel::None => Ok(pd),
             Kernel::Polynomial(m) => invert(m, pd, index),
@@ -221,11 +231,26 @@ trait PlaneMap {
     /// `∂map/∂p`. Written to share its subexpressions with [`PlaneMap::map`] at the same point,
     /// which the optimiser then computes once.
     fn jacobian(&self, p: Vector2<f64>) -> Matrix2<f64>;
+    /// The tangential (and thin-prism) terms at `(x, y)`, `s = x² + y²`.
+    fn non_radial(&self, x: f64, y: f64, s: f64) -> Vector2<f64>;
+    /// The radial function's per-camera constants.
+    fn radial(&self) -> &RadialInverse;
+
     /// A first guess of the preimage of `t`: the non-radial terms removed at `t`, then the
     /// radial function undone by its series inverse.
-    fn start(&self, t: Vector2<f64>) -> Vector2<f64>;
+    #[inline(always)]
+    fn start(&self, t: Vector2<f64>) -> Vector2<f64> {
+        let u = t - self.non_radial(t.x, t.y, t.norm_squared());
+        let s = u.norm_squared();
+        let r = self.radial();
+        u * (1.0 + s * (r.i1 + s * r.i2))
+    }
+
     /// Squared undistorted radius of the fold-over: preimages lie strictly inside.
-    fn s_limit(&self) -> f64;
+    #[inline(always)]
+    fn s_limit(&self) -> f64 {
+        self.radial().s_limit
+    }
 
     #[inline(always)]
     fn map_with_jacobian(&self, p: Vector2<f64>) -> (Vector2<f64>, Matrix2<f64>) {
@@ -371,25 +396,41 @@ struct Polynomial {
     k3: f64,
     p1: f64,
     p2: f64,
+    radial: RadialInverse,
+}
+
+/// What inverting an OpenCV radial function needs, computed once per camera.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct RadialInverse {
+    /// Squared undistorted radius of the fold-over (infinite when there is none).
     s_limit: f64,
     /// Series inverse of the radial map: `r ≈ r_d·(1 + i1·r_d² + i2·r_d⁴)`.
     i1: f64,
     i2: f64,
 }
 
+impl RadialInverse {
+    /// For `R = (1 + k1·s + k2·s² + k3·s³) / (1 + k4·s + k5·s² + k6·s³)`.
+    fn new(k123: [f64; 3], k456: [f64; 3]) -> Self {
+        let (i1, i2) = radial_series_inverse(k123[0], k456[0], k123[1], k456[1]);
+        RadialInverse {
+            s_limit: opencv_fold_limit(&k123, &k456),
+            i1,
+            i2,
+        }
+    }
+}
+
 impl Polynomial {
     fn new(c: &[f64; 14]) -> Self {
         let (k1, k2, p1, p2, k3) = (c[0], c[1], c[2], c[3], c[4]);
-        let (i1, i2) = radial_series_inverse(k1, 0.0, k2, 0.0);
         Polynomial {
             k1,
             k2,
             k3,
             p1,
             p2,
-            s_limit: opencv_fold_limit(&[k1, k2, k3], &[0.0, 0.0, 0.0]),
-            i1,
-            i2,
+            radial: RadialInverse::new([k1, k2, k3], [0.0; 3]),
         }
     }
 
@@ -404,6 +445,11 @@ impl Polynomial {
 }
 
 impl PlaneMap for Polynomial {
+    #[inline(always)]
+    fn non_radial(&self, x: f64, y: f64, s: f64) -> Vector2<f64> {
+        self.tangential(x, y, s)
+    }
+
     #[inline(always)]
     fn map(&self, p: Vector2<f64>) -> Vector2<f64> {
         let (x, y) = (p.x, p.y);
@@ -428,15 +474,8 @@ impl PlaneMap for Polynomial {
     }
 
     #[inline(always)]
-    fn start(&self, t: Vector2<f64>) -> Vector2<f64> {
-        let u = t - self.tangential(t.x, t.y, t.norm_squared());
-        let s = u.norm_squared();
-        u * (1.0 + s * (self.i1 + s * self.i2))
-    }
-
-    #[inline(always)]
-    fn s_limit(&self) -> f64 {
-        self.s_limit
+    fn radial(&self) -> &RadialInverse {
+        &self.radial
     }
 }
 
@@ -446,28 +485,21 @@ impl PlaneMap for Polynomial {
 struct Rational {
     /// `k1 k2 p1 p2 k3 k4 k5 k6 s1 s2 s3 s4` (OpenCV's order).
     c: [f64; 12],
-    s_limit: f64,
-    i1: f64,
-    i2: f64,
+    radial: RadialInverse,
 }
 
 impl Rational {
     fn new(c: &[f64; 14]) -> Self {
         let mut k = [0.0; 12];
         k.copy_from_slice(&c[..12]);
-        let (k1, k2, k3, k4, k5, k6) = (c[0], c[1], c[4], c[5], c[6], c[7]);
-        let (i1, i2) = radial_series_inverse(k1, k4, k2, k5);
         Rational {
             c: k,
-            s_limit: opencv_fold_limit(&[k1, k2, k3], &[k4, k5, k6]),
-            i1,
-            i2,
+            radial: RadialInverse::new([c[0], c[1], c[4]], [c[5], c[6], c[7]]),
         }
     }
 
-    /// Tangential and thin-prism terms at `(x, y)`, `s = x² + y²`.
     #[inline(always)]
-    fn non_radial(&self, x: f64, y: f64, s: f64) -> Vector2<f64> {
+    fn tangential_and_prism(&self, x: f64, y: f64, s: f64) -> Vector2<f64> {
         let c = &self.c;
         let xy2 = 2.0 * x * y;
         Vector2::new(
@@ -479,13 +511,18 @@ impl Rational {
 
 impl PlaneMap for Rational {
     #[inline(always)]
+    fn non_radial(&self, x: f64, y: f64, s: f64) -> Vector2<f64> {
+        self.tangential_and_prism(x, y, s)
+    }
+
+    #[inline(always)]
     fn map(&self, p: Vector2<f64>) -> Vector2<f64> {
         let c = &self.c;
         let (x, y) = (p.x, p.y);
         let s = x * x + y * y;
         let num = 1.0 + s * (c[0] + s * (c[1] + s * c[4]));
         let den = 1.0 + s * (c[5] + s * (c[6] + s * c[7]));
-        p * (num / den) + self.non_radial(x, y, s)
+        p * (num / den) + self.tangential_and_prism(x, y, s)
     }
 
     #[inline(always)]
@@ -513,15 +550,8 @@ impl PlaneMap for Rational {
     }
 
     #[inline(always)]
-    fn start(&self, t: Vector2<f64>) -> Vector2<f64> {
-        let u = t - self.non_radial(t.x, t.y, t.norm_squared());
-        let s = u.norm_squared();
-        u * (1.0 + s * (self.i1 + s * self.i2))
-    }
-
-    #[inline(always)]
-    fn s_limit(&self) -> f64 {
-        self.s_limit
+    fn radial(&self) -> &RadialInverse {
+        &self.radial
     }
 }
 
