@@ -56,7 +56,7 @@ def fisheye_camera(d):
         return None
     try:
         return camera_type(K, d, model="fisheye")
-    except TypeError:
+    except (TypeError, ValueError):
         return None
 
 
