@@ -8,8 +8,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-#: ../shared/data relative to the repository root (CI lays shared/ beside its clone).
-DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+#: ../shared/data relative to the repository root (CI lays shared/ beside its clone), else
+#: /work/shared/data (a git worktree sits deeper than a clone).
+DATA = next(
+    (
+        p
+        for p in (Path(__file__).resolve().parents[1].parent / "shared" / "data", Path("/work/shared/data"))
+        if p.is_dir()
+    ),
+    Path(__file__).resolve().parents[1].parent / "shared" / "data",
+)
 
 K = np.array([[800.0, 0.0, 320.0], [0.0, 800.0, 240.0], [0.0, 0.0, 1.0]])
 
