@@ -9,10 +9,10 @@ import cv2
 import numpy as np
 import pytest
 
+from conftest import DATA
 from planarpose.apps.chessboard import chessboard_pose, object_points, pose_from_corners, subpattern_errors
 from planarpose.apps.geometry import pose_error, rodrigues
 
-DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
 OPENCV = DATA / "opencv_samples_chessboard"
 ZHANG = DATA / "zhang_calibration"
 LEFT = [f"left{i:02d}.jpg" for i in (1, 2, 3, 4, 5, 6, 7, 8, 9, 11, 12, 13, 14)]
@@ -44,13 +44,13 @@ def test_opencv_left_views_agree_with_published_extrinsics():
     rot, tr = [], []
     for name, e in zip(LEFT, ext):
         rec = chessboard_pose(cv2.imread(str(OPENCV / name)), (K, D), "9x6", square, source=name)
-        err = pose_error(rec.candidates[0].R, rec.candidates[0].tvec, rodrigues(e[:3]), e[3:])
+        err = pose_error(rec.candidates[0].R, rec.candidates[0].t, rodrigues(e[:3]), e[3:])
         rot.append(err["rotation_deg"])
         tr.append(err["translation_pct"])
         assert rec.candidates[0].rms < 0.5, name
         assert rec.ambiguity > 5, name  # a 54-corner board is never ambiguous
         if rec.refined is not None:
-            ref = pose_error(rec.refined.R, rec.refined.tvec, rodrigues(e[:3]), e[3:])
+            ref = pose_error(rec.refined.R, rec.refined.t, rodrigues(e[:3]), e[3:])
             assert ref["rotation_deg"] < 0.75 and ref["translation_pct"] < 0.5, name
     print(
         f"\nOpenCV left views: rotation max {max(rot):.3f} deg, median {np.median(rot):.3f} deg; "
@@ -89,12 +89,12 @@ def test_zhang_views_agree_with_published_extrinsics():
     for i, (R, t) in enumerate(views):
         img = np.loadtxt(ZHANG / f"data{i + 1}.txt").reshape(-1, 2)
         cands, refined = pose_from_corners(img, model, (K, D))
-        e = pose_error(cands[0].R, cands[0].tvec, R, t)
+        e = pose_error(cands[0].R, cands[0].t, R, t)
         rot.append(e["rotation_deg"])
         tr.append(e["translation_pct"])
         assert cands[0].rms < 0.6  # the published fit leaves 0.21-0.54 px
         if refined is not None:
-            er = pose_error(refined.R, refined.tvec, R, t)
+            er = pose_error(refined.R, refined.t, R, t)
             assert er["rotation_deg"] < 0.2 and er["translation_pct"] < 0.06
     print(f"\nZhang views: rotation max {max(rot):.3f} deg, translation max {max(tr):.4f} %")
     assert max(rot) < 0.2

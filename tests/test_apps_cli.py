@@ -4,7 +4,6 @@ tracking, the demo pipeline and the template pose on a real photo."""
 
 from __future__ import annotations
 
-import argparse
 import io
 import json
 from pathlib import Path
@@ -13,22 +12,20 @@ import cv2
 import numpy as np
 import pytest
 
-from planarpose.apps import cli
+from conftest import DATA
 from planarpose.apps.boards import BoardSpec
-from planarpose.apps.io import InputError, load_image
 from planarpose.apps.markers import MarkerDetector
+from planarpose.apps.media import InputError, load_image
 from planarpose.apps.render import board_scene, look_at_pose, render
+from planarpose.cli import main
 
-DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
 ARUCO = DATA / "opencv_contrib_aruco"
 K = np.array([[700.0, 0, 319.5], [0, 700.0, 239.5], [0, 0, 1]])
 
 
 def run(argv) -> int:
-    parser = argparse.ArgumentParser(prog="planarpose")
-    cli.register(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(argv)
-    return args.func(args)
+    """The real entry point, in process: usage errors come back as exit code 2 and one line."""
+    return main([str(a) for a in argv])
 
 
 @pytest.fixture
@@ -77,9 +74,9 @@ def test_bad_inputs_are_reported_and_the_run_goes_on(scene_files, capsys):
     assert "missing.png: file not found" in err
     assert "1 succeeded, 4 failed" in err
     # The good image was fully processed despite the failures.
-    rec = json.loads((out / "a_good.json").read_text())
+    rec = json.loads((out / "a_good.png.json").read_text())
     assert [m["id"] for m in rec["markers"]] == [0, 1]
-    assert (out / "a_good.png").is_file()
+    assert (out / "a_good.png.png").is_file()
     assert len((out / "records.jsonl").read_text().splitlines()) == 1
     assert len((out / "markers.csv").read_text().splitlines()) == 3  # header + 2 markers
 
@@ -94,7 +91,7 @@ def test_all_good_exits_zero_and_json_goes_to_stdout(scene_files, capsys):
     doc = json.loads(captured.out)
     assert doc["source"].endswith("a_good.png") and doc["frame"] is None
     c = doc["markers"][0]["candidates"]
-    assert len(c) == 2 and {"rvec", "tvec", "R", "rms", "in_front"} <= set(c[0])
+    assert len(c) == 2 and {"rvec", "t", "R", "rms", "in_front"} <= set(c[0])
     assert c[0]["rms"] <= c[1]["rms"]
     assert "ambiguity" in doc["markers"][0]
 
@@ -162,7 +159,11 @@ def test_track_command_streams_json_lines(scene_files, capsys):
     assert all(r["source"].endswith("clip.avi") and len(r["markers"]) == 1 for r in recs)
     m = recs[5]["markers"][0]
     assert {"chosen", "ambiguous", "pose", "candidates"} <= set(m)
-    assert (out / "track.csv").is_file() and (out / "clip_tracked.avi").is_file()
+    assert (
+        (out / "track.csv").is_file()
+        and (out / "clip.avi.tracked.avi").is_file()
+        and (out / "clip.avi.jsonl").is_file()
+    )
     # An image given to track is an error for that input only.
     assert (
         run(
@@ -210,8 +211,8 @@ def test_template_pose_agrees_with_the_markers_printed_on_it():
     for m in det.poses(*det.detect(photo)):
         k = list(t_ids).index(m.id)
         Rbm, tbm = rigid_fit(square_object_points(1.0), matcher.to_object(t_corners[k]))
-        R_ref, t_ref = rec.pose.R @ Rbm, rec.pose.R @ tbm + rec.pose.tvec
-        e = pose_error(m.candidates[0].R, m.candidates[0].tvec, R_ref, t_ref)
+        R_ref, t_ref = rec.pose.R @ Rbm, rec.pose.R @ tbm + rec.pose.t
+        e = pose_error(m.candidates[0].R, m.candidates[0].t, R_ref, t_ref)
         worst_r, worst_t = max(worst_r, e["rotation_deg"]), max(worst_t, e["translation_pct"])
     print(f"\ntemplate vs markers: rotation max {worst_r:.2f} deg, translation max {worst_t:.2f} %")
     assert worst_r < 4.0 and worst_t < 4.0

@@ -12,12 +12,12 @@ import numpy as np
 import pytest
 
 import planarpose
+from conftest import DATA
 from planarpose.apps import BoardSpec, MarkerDetector, detect_markers, get_dictionary, parse_board, to_jsonable
 from planarpose.apps.boards import dictionary_names
 from planarpose.apps.geometry import Camera, pose_error, rotation_angle_deg
 from planarpose.apps.render import board_scene, corner_truth, look_at_pose, marker_truth, render
 
-DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
 ARUCO = DATA / "opencv_contrib_aruco"
 APRIL = DATA / "apriltag_nasa_swarmathon"
 CHARUCO_IMAGES = ["img_00.jpg", "img_01.jpg", "img_02.jpg", "img_03.jpg", "chocclusion_original.jpg"]
@@ -125,12 +125,12 @@ def test_synthetic_board_poses_match_ground_truth():
         assert np.sqrt(np.mean(np.sum((m.corners - corners[m.id]) ** 2, 1))) < 0.5
         near = min(rotation_angle_deg(c.R, truth[m.id][0]) for c in m.candidates)
         assert near < 3.0
-    e = pose_error(rec.board.pose.R, rec.board.pose.tvec, R, t)
+    e = pose_error(rec.board.pose.R, rec.board.pose.t, R, t)
     assert e["rotation_deg"] < 0.5 and e["translation_pct"] < 1.5
-    # Records are plain data: JSON round trip keeps candidates, rvec/tvec/R/rms/in_front.
+    # Records are plain data: JSON round trip keeps candidates, R/t/rvec/rms/in_front.
     data = json.loads(json.dumps(to_jsonable(rec)))
     c0 = data["markers"][0]["candidates"][0]
-    assert set(c0) == {"rvec", "tvec", "R", "rms", "in_front"}
+    assert set(c0) == {"rvec", "t", "R", "rms", "in_front"}
     assert data["board"]["kind"] == "grid" and len(data["markers"]) == 6
 
 

@@ -54,7 +54,7 @@ def test_tracker_never_flips_where_best_rms_does():
 
 
 def cand(R, rms, t=(0.0, 0.0, 1.0)):
-    return CandidateRecord(rvec=np.zeros(3), tvec=np.array(t, float), R=R, rms=rms, in_front=True)
+    return CandidateRecord(rvec=np.zeros(3), t=np.array(t, float), R=R, rms=rms, in_front=True)
 
 
 def mirror_pair(angle_deg):

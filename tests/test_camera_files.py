@@ -6,6 +6,9 @@ entry refused with a PlanarPoseError that names it."""
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -234,7 +237,7 @@ def test_inline_cameras_with_skew_and_fisheye():
         ("fisheye:800,800,320,240,0.1", "fisheye distortion takes 4"),
         ("800,800,320", "expected fx,fy,cx,cy"),
         ("cam.yml", "camera file not found: cam.yml"),
-        ("800,800,1_0,240", "'1_0' is not a number"),
+        ("800,800,1_0,240", "'1_0': digit separators"),
     ],
 )
 def test_inline_cameras_must_be_finite_and_positive(spec, message):
@@ -294,7 +297,7 @@ def test_inline_cameras_must_be_finite_and_positive(spec, message):
         ("<opencv_storage><camera_matrix>", "invalid XML"),
         # COLMAP.
         ("1 PINHOLE 640 480 800 800 320\n", "PINHOLE takes 4 parameters"),
-        ("1 PINHOLE 640 480 800 800 320 2_40\n", "'2_40' is not a number"),
+        ("1 PINHOLE 640 480 800 800 320 2_40\n", "'2_40': digit separators"),
         ("1 BROWN 640 480 800 800 320 240\n", "unknown COLMAP model 'BROWN'"),
         ("1 PINHOLE 640 480 800 800 320 240\n1 PINHOLE 640 480 800 800 320 240\n", "camera 1 appears twice"),
     ],
@@ -359,6 +362,33 @@ def test_shared_data_calibration_files_still_parse():
     K3, d3 = load_camera(DATA / "opencv_samples_chessboard" / "intrinsics.yml", camera="2")
     assert K2[0, 2] == 3.3568643204394891e02 and K3[0, 2] == 3.3455744527912015e02
     assert d2[0] == 2.9589439552724328e-01 and d3[0] == -1.6916358306948096e-01
+
+
+def test_pure_numpy_parts_import_without_opencv(tmp_path):
+    """With cv2 unimportable: camera files read, the Tracker runs, and an OpenCV command says in
+    one line what to install."""
+    script = textwrap.dedent(
+        f"""
+        import sys
+        sys.modules["cv2"] = None  # import cv2 now raises ImportError
+        import numpy as np
+        from planarpose.camera_io import read_camera_file
+        from planarpose.apps.tracking import Tracker
+        from planarpose.apps.geometry import CandidateRecord
+        from planarpose.apps.outputs import dumps
+        cam = read_camera_file({str(CAMERAS / "kalibr_camchain.yaml")!r})
+        c = CandidateRecord(np.eye(3), np.array([0, 0, 1.0]), np.zeros(3), 0.1, True)
+        tp = Tracker().update_candidates(7, 0, [c, c])
+        print(cam.name, tp.id, tp.choice, dumps({{"a": float("inf")}}))
+        assert "cv2" not in sys.modules or sys.modules["cv2"] is None
+        from planarpose.cli import main
+        sys.exit(main(["markers", "x.png", "--camera", "800,800,320,240", "--marker-length", "1"]))
+        """
+    )
+    r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert r.stdout.strip() == 'cam0 7 0 {"a": null, "non_finite": {"/a": "inf"}}', r.stderr
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert r.stderr.count("\n") == 1 and "needs OpenCV" in r.stderr and "pip install 'planarpose[cv]'" in r.stderr
 
 
 def test_json_fixture_round_trip_matches_the_yaml():

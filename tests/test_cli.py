@@ -74,8 +74,8 @@ def test_solve_reads_every_camera_format_and_prints_json(scene, capsys, name, te
     assert rc == 0
     doc = json.loads(capsys.readouterr().out)
     best = doc["candidates"][0]
-    assert np.allclose(best["tvec"], t, rtol=1e-9) and np.allclose(best["R"], R, atol=1e-9)
-    assert best["rms_px"] < 1e-9 and best["in_front"] and doc["ambiguity"] > 1
+    assert np.allclose(best["t"], t, rtol=1e-9) and np.allclose(best["R"], R, atol=1e-9)
+    assert best["rms"] < 1e-9 and best["in_front"] and doc["ambiguity"] > 1
 
 
 def test_solve_text_output_and_square(scene, capsys, rng):
@@ -112,7 +112,8 @@ def test_inline_camera(scene, capsys):
         (["--camera", "{cam}", "--image", "nope.csv"], "image file not found"),
         (["--camera", "{bad}"], "no camera matrix found"),
         (["--camera", "{cam}", "--image", "{garbage}"], "not a number"),
-        (["--camera", "{cam}", "--image", "{img}", "--square", "-1"], "4 image corners"),
+        (["--camera", "{cam}", "--image", "{img}", "--square", "-1"], "argument --square: must be > 0"),
+        (["--camera", "{cam}", "--image", "{img}", "--square", "0.1"], "4 image corners"),
         (["--camera", "{cam}", "--image", "{img}"], "give --object"),
         (["--camera", "{cam}", "--image", "{img}", "--object", "{img}", "--homography", "xyz"], "unknown homography"),
     ],
@@ -132,9 +133,18 @@ def test_bad_files_and_values_give_one_clear_message_and_exit_2(scene, capsys, a
 
 
 def test_every_command_has_help():
-    for cmd in ([], ["solve"], ["demo"]):
+    for cmd in ([], ["solve"], ["demo"], ["markers"], ["chessboard"], ["template"], ["track"]):
         r = subprocess.run([sys.executable, "-m", "planarpose.cli", *cmd, "--help"], capture_output=True, text=True)
-        assert r.returncode == 0 and "usage:" in r.stdout
+        assert r.returncode == 0 and "usage:" in r.stdout, cmd
+
+
+def test_application_help_works_without_opencv():
+    """The applications' options are documented even where OpenCV is missing."""
+    script = (
+        "import sys; sys.modules['cv2'] = None; from planarpose.cli import main; sys.exit(main(['track', '--help']))"
+    )
+    r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
+    assert r.returncode == 0 and "--sigma-px" in r.stdout and "--skip-existing" in r.stdout, r.stderr
 
 
 def test_demo_runs_and_reports_accuracy_and_timing(capsys, tmp_path):

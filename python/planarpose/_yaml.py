@@ -25,6 +25,7 @@ documents are refused with a message naming the line. Errors are :class:`YamlErr
 
 from __future__ import annotations
 
+import math
 import re
 from typing import Any, Dict, List, Optional, Tuple
 
@@ -33,7 +34,9 @@ ALLOWED_TAGS = frozenset({"!!opencv-matrix", "!!opencv-nd-matrix"})
 MAX_DEPTH = 64
 
 _INT = re.compile(r"[-+]?[0-9]+\Z")
-_FLOAT = re.compile(r"[-+]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][-+]?[0-9]+)?\Z")
+#: A decimal number as calibration files and people write it: no digit separators (``1_0``), no
+#: hexadecimal, no words.
+DECIMAL = re.compile(r"[-+]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][-+]?[0-9]+)?\Z")
 _SPECIAL_FLOATS = {
     ".inf": float("inf"),
     "+.inf": float("inf"),
@@ -60,12 +63,30 @@ def resolve_plain(text: str) -> Any:
         return False
     if _INT.match(text):
         return int(text)
-    if _FLOAT.match(text):
+    if DECIMAL.match(text):
         return float(text)
     special = _SPECIAL_FLOATS.get(text.lower())
     if special is not None:
         return special
     return text
+
+
+def parse_decimal(text: str) -> float:
+    """A finite float from strictly numeric text; ValueError saying what is wrong otherwise
+    (a quoted number, digit separators, NaN or infinity, or not a number)."""
+    s = text.strip()
+    if not DECIMAL.match(s):
+        if s[:1] in "\"'" and s[-1:] == s[:1] and DECIMAL.match(s[1:-1].strip()):
+            raise ValueError(f"{text!r} is a quoted number; write it without quotes")
+        if "_" in s and DECIMAL.match(s.replace("_", "")):
+            raise ValueError(f"{text!r}: digit separators (_) are not accepted")
+        if s.lower().lstrip("+-.") in ("nan", "inf", "infinity"):
+            raise ValueError(f"{text!r} is not a finite number")
+        raise ValueError(f"{text!r} is not a number")
+    value = float(s)
+    if not math.isfinite(value):
+        raise ValueError(f"{text!r} is too large for a float (not a finite number)")
+    return value
 
 
 class _Line:
@@ -189,7 +210,7 @@ class _FlowParser:
 
     def parse_sequence(self, depth: int) -> list:
         self.i += 1
-        out = []
+        out: List[Any] = []
         while True:
             self.skip_space()
             if self.i >= len(self.s):

@@ -45,7 +45,7 @@ import numpy as np
 
 from . import _files
 from ._api import PlanarPoseError
-from ._yaml import YamlError, load_yaml, resolve_plain
+from ._yaml import YamlError, load_yaml, parse_decimal, resolve_plain
 
 #: Names of the intrinsic matrix and of the distortion vector in OpenCV-style files, first
 #: match wins.
@@ -70,7 +70,6 @@ FORMATS_TRIED = "OpenCV YAML/XML/JSON, ROS camera_info, Kalibr camchain, COLMAP 
 _STRUCTURED_LIMIT = 2 << 20
 
 _DISTORTION_LIKE = re.compile(r"distort|^dist(?:_|coef|$)")
-_NUMBER = re.compile(r"[-+]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][-+]?[0-9]+)?\Z")
 
 
 @dataclass(frozen=True)
@@ -300,6 +299,7 @@ def _kalibr_camera(cam: dict, name: str) -> CameraFile:
 
 
 def _opencv_camera(doc: dict, syntax: str, camera: Optional[str]) -> CameraFile:
+    d_key: Optional[str]
     if camera is not None:
         k_key, d_key = f"M{camera}", f"D{camera}"
         if k_key not in doc:
@@ -311,11 +311,12 @@ def _opencv_camera(doc: dict, syntax: str, camera: Optional[str]) -> CameraFile:
                 )
             raise PlanarPoseError(f"camera={camera!r}: no matrix {k_key} in this file (it holds {', '.join(stereo)})")
     else:
-        k_key = next((k for k in MATRIX_KEYS if k in doc), None)
-        if k_key is None:
+        found = next((k for k in MATRIX_KEYS if k in doc), None)
+        if found is None:
             raise PlanarPoseError(
                 f"no camera matrix found (looked for {', '.join(MATRIX_KEYS)}); tried {FORMATS_TRIED}"
             )
+        k_key = found
         d_key = next((k for k in DIST_KEYS if k in doc), None)
     K = _matrix(doc[k_key], k_key)
     if K.size != 9:
@@ -513,13 +514,10 @@ def _number(v: Any, what: str) -> float:
     elif isinstance(v, float):
         f = v
     elif isinstance(v, str):
-        s = v.strip()
-        if not _NUMBER.match(s):
-            special = {".inf": math.inf, "-.inf": -math.inf, ".nan": math.nan, "nan": math.nan, "inf": math.inf}
-            if s.lower() in special:
-                raise PlanarPoseError(f"{what}: {s} is not a finite number")
-            raise PlanarPoseError(f"{what}: {v!r} is not a number")
-        f = float(s)
+        try:
+            f = parse_decimal(v)
+        except ValueError as e:
+            raise PlanarPoseError(f"{what}: {e}") from None
     else:
         raise PlanarPoseError(f"{what}: expected a number, got a {_kind(v)}")
     if not math.isfinite(f):

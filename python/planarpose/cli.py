@@ -3,94 +3,216 @@
     planarpose solve --camera CAM --object OBJ.csv --image IMG.csv [--square SIDE] [--json]
     planarpose demo
     planarpose reproduce ...      (the paper's experiments; needs matplotlib)
-    planarpose markers | chessboard | template | track ...   (need opencv: planarpose[cv])
+    planarpose markers | chessboard | template | track ...   (need OpenCV: planarpose[cv])
 
-Every command has --help. Bad files or values give one clear message and a non-zero exit.
+Every command has --help. Whatever the input, the command never shows a traceback: a usage
+error (a bad file, value or option) prints one line ``planarpose COMMAND: error: ...`` and exits
+with status 2; output cut short by the reader (``| head``) ends quietly with status 141.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
-import json
+import math
+import os
+import re
 import sys
-from pathlib import Path
-from typing import List, Optional
+from typing import List, NoReturn, Optional, Sequence
 
 import numpy as np
 
+from . import _files
 from ._api import PlanarPoseError, solve, solve_square
-from .camera_io import load_camera
+from ._yaml import parse_decimal
+from .camera_io import read_camera_file
+
+EXIT_USAGE = 2
+EXIT_BROKEN_PIPE = 128 + 13  # what a shell reports for a command killed by SIGPIPE
 
 
 class CliError(Exception):
     """A user-facing error: printed as one line, exit code 2."""
 
 
-def _read_points(path: str, what: str, dims) -> np.ndarray:
-    p = Path(path)
-    if not p.exists():
-        raise CliError(f"{what} file not found: {path}")
+# ---------------------------------------------------------------------------------------------
+# Values
+# ---------------------------------------------------------------------------------------------
+
+
+def parse_number(text: str) -> float:
+    """A finite float from strictly numeric text (see :func:`planarpose._yaml.parse_decimal`)."""
+    return parse_decimal(text)
+
+
+def _number_arg(text: str) -> float:
     try:
-        text = p.read_text()
-    except (OSError, UnicodeDecodeError) as e:
-        raise CliError(f"cannot read {what} file {path}: {e}") from None
+        return parse_number(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
+def positive_float(text: str) -> float:
+    """argparse type: a finite number > 0."""
+    v = _number_arg(text)
+    if not v > 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
+    return v
+
+
+def nonnegative_float(text: str) -> float:
+    """argparse type: a finite number >= 0."""
+    v = _number_arg(text)
+    if not v >= 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text}")
+    return v
+
+
+def fraction(text: str) -> float:
+    """argparse type: a number in (0, 1]."""
+    v = _number_arg(text)
+    if not 0 < v <= 1:
+        raise argparse.ArgumentTypeError(f"must be in (0, 1], got {text}")
+    return v
+
+
+def _int_arg(text: str) -> int:
+    s = text.strip()
+    if not re.fullmatch(r"[-+]?[0-9]{1,18}", s):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number")
+    return int(s)
+
+
+def positive_int(text: str) -> int:
+    """argparse type: a whole number >= 1."""
+    v = _int_arg(text)
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {text}")
+    return v
+
+
+def nonnegative_int(text: str) -> int:
+    """argparse type: a whole number >= 0."""
+    v = _int_arg(text)
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text}")
+    return v
+
+
+def worker_count(text: str) -> int:
+    """argparse type: 1 … 256 worker threads."""
+    v = _int_arg(text)
+    if not 1 <= v <= 256:
+        raise argparse.ArgumentTypeError(f"must be between 1 and 256, got {text}")
+    return v
+
+
+def seed_value(text: str) -> int:
+    """argparse type: a seed, 0 … 2**63 - 1."""
+    v = _int_arg(text)
+    if not 0 <= v < 2**63:
+        raise argparse.ArgumentTypeError(f"must be between 0 and 2**63 - 1, got {text}")
+    return v
+
+
+# ---------------------------------------------------------------------------------------------
+# Point files
+# ---------------------------------------------------------------------------------------------
+
+
+def read_points(path: str, what: str, dims: Sequence[int]) -> np.ndarray:
+    """(N, d) points of a CSV/whitespace file: one point per row, ``d`` in ``dims``; ``#``
+    comments; one optional header line first. A UTF-8 byte-order mark is ignored; quoted
+    numbers, digit separators (``1_0``), NaN and infinity are refused naming the line."""
+    shown = _files.display_path(path)
+    try:
+        text = _files.read_text_file(path, f"{what} file", _files.POINTS_FILE_LIMIT)
+    except PlanarPoseError as e:
+        raise CliError(str(e)) from None
     rows = []
+    seen_content = False
     for lineno, line in enumerate(text.splitlines(), 1):
         line = line.split("#", 1)[0].strip()
         if not line:
             continue
-        fields = [f for f in line.replace(";", ",").replace("\t", ",").replace(" ", ",").split(",") if f]
-        try:
-            vals = [float(f) for f in fields]
-        except ValueError:
-            if not rows:  # a header line
+        fields = [f for f in re.split(r"[,;\t ]+", line) if f]
+        values = []
+        problem = None
+        for f in fields:
+            try:
+                values.append(parse_number(f))
+            except ValueError as e:
+                problem = str(e)
+                break
+        if problem is not None:
+            if not seen_content and all(_is_header_word(f) for f in fields):
+                seen_content = True  # a header line: column names
                 continue
-            raise CliError(f"{path}:{lineno}: not a number in {line!r}") from None
-        if len(vals) not in dims:
-            raise CliError(f"{path}:{lineno}: expected {' or '.join(map(str, dims))} values per row, got {len(vals)}")
-        rows.append(vals)
+            raise CliError(f"{shown}:{lineno}: {problem}")
+        seen_content = True
+        if len(values) not in dims:
+            raise CliError(
+                f"{shown}:{lineno}: expected {' or '.join(map(str, dims))} values per row, got {len(values)}"
+            )
+        rows.append(values)
     if not rows:
-        raise CliError(f"{what} file {path} has no points")
+        raise CliError(f"{what} file {shown} has no points")
     if len({len(r) for r in rows}) != 1:
-        raise CliError(f"{what} file {path}: every row must have the same number of values")
+        raise CliError(f"{what} file {shown}: every row must have the same number of values")
     return np.array(rows, dtype=np.float64)
 
 
-def _candidate_record(c) -> dict:
-    return {"rvec": c.rvec.tolist(), "tvec": c.t.tolist(), "R": c.R.tolist(), "rms_px": c.rms, "in_front": c.in_front}
+def _is_header_word(field: str) -> bool:
+    """A column name: starts with a letter and holds no digit-like number in disguise."""
+    word = field.strip("\"'")
+    return bool(re.fullmatch(r"[A-Za-z][A-Za-z0-9_ .()/-]*", word)) and word.lower() not in ("nan", "inf", "infinity")
+
+
+# ---------------------------------------------------------------------------------------------
+# Commands
+# ---------------------------------------------------------------------------------------------
 
 
 def cmd_solve(args) -> int:
-    K, dist = load_camera(args.camera)
-    img = _read_points(args.image, "image", (2,))
+    K, dist = read_camera_file(args.camera, camera=args.camera_name).opencv()
+    img = read_points(args.image, "image", (2,))
     if args.square is not None:
         if img.shape[0] != 4:
-            raise CliError(f"--square needs exactly 4 image corners, {args.image} has {img.shape[0]}")
+            raise CliError(
+                f"--square needs exactly 4 image corners, {_files.display_path(args.image)} has {img.shape[0]}"
+            )
         sol = solve_square(img, args.square, K, dist)
     else:
         if args.object is None:
             raise CliError("give --object OBJ.csv (or --square SIDE for a square marker)")
-        obj = _read_points(args.object, "object", (2, 3))
+        obj = read_points(args.object, "object", (2, 3))
         sol = solve(obj, img, K, dist, homography=args.homography)
     if args.json:
-        json.dump({"candidates": [_candidate_record(c) for c in sol], "ambiguity": sol.ambiguity}, sys.stdout, indent=2)
-        sys.stdout.write("\n")
+        from .apps.outputs import dumps
+
+        sys.stdout.write(dumps(sol.to_dict(), indent=2) + "\n")
+        sys.stdout.flush()
         return 0
-    print(f"ambiguity (rms2 / rms1): {sol.ambiguity:.6g}")
+    ambiguity = "unbounded (the best candidate fits exactly)" if math.isinf(sol.ambiguity) else f"{sol.ambiguity:.6g}"
+    print(f"ambiguity (rms2 / rms1): {ambiguity}")
     for i, c in enumerate(sol, 1):
         label = "best" if i == 1 else "alternative"
         print(f"candidate {i} ({label}):")
         print(f"  rvec     {np.array2string(c.rvec, precision=9, separator=', ')}")
-        print(f"  tvec     {np.array2string(c.t, precision=9, separator=', ')}")
+        print(f"  t        {np.array2string(c.t, precision=9, separator=', ')}")
         print(f"  RMS      {c.rms:.6g} px")
         print(f"  in front {c.in_front}")
+    sys.stdout.flush()
     return 0
 
 
 def cmd_demo(args) -> int:
     from .demo import run
 
+    if args.out:
+        out = args.out
+        if os.path.exists(os.fsencode(out)) and not os.path.isdir(os.fsencode(out)):
+            raise CliError(f"--out {_files.display_path(out)} is a file, not a folder")
     return run(trials=args.trials, seed=args.seed, out=args.out, timing=not args.no_timing)
 
 
@@ -111,8 +233,17 @@ def _missing(reason: str, extra: str) -> int:
     raise CliError(f"this command needs optional dependencies ({reason}): pip install 'planarpose[{extra}]'")
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """An ArgumentParser whose usage errors are one line (``prog: error: message``), exit 2."""
+
+    def error(self, message: str) -> NoReturn:
+        hint = f" (see {self.prog} --help)"
+        sys.stderr.write(f"{self.prog}: error: {_printable(message)}{hint}\n")
+        sys.exit(EXIT_USAGE)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="planarpose",
         description="Exact, fast planar pose estimation (IPPE, Collins & Bartoli, IJCV 2014).",
     )
@@ -121,20 +252,25 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser(
         "solve",
         help="pose of a planar target from point correspondences",
-        description="Prints both IPPE candidates (rvec, tvec, RMS in pixels, in front) and the ambiguity.",
+        description="Prints both IPPE candidates (rvec, t, RMS in pixels, in front) and the ambiguity. "
+        "--json prints the same fields as planarpose.Solution.to_dict(): candidates (R, t, rvec, rms in "
+        "pixels, in_front) and ambiguity (null when unbounded, listed in non_finite).",
     )
     p.add_argument(
-        "--camera", required=True, help="OpenCV calibration file (YAML/XML), JSON, or inline fx,fy,cx,cy[,dist...]"
+        "--camera",
+        required=True,
+        help="calibration file (OpenCV YAML/XML/JSON, ROS, Kalibr, COLMAP) or inline fx,fy,cx,cy[,skew=S][,k1,...]",
     )
+    p.add_argument("--camera-name", default=None, help="which camera of a Kalibr camchain (cam1) or COLMAP file (ID)")
     p.add_argument("--object", help="CSV of object points, one 'x,y[,z]' per row (coplanar, any units)")
     p.add_argument("--image", required=True, help="CSV of image points in pixels, one 'u,v' per row")
     p.add_argument(
         "--square",
-        type=float,
+        type=positive_float,
         metavar="SIDE",
         help="square marker of this side: IMG holds its 4 corners in OpenCV's order",
     )
-    p.add_argument("--homography", default="ho", help="homography estimator: ho (default) or dlt")
+    p.add_argument("--homography", default="ho", help="homography estimator: ho (default), dlt, taubin, mlgn, stgn")
     p.add_argument("--json", action="store_true", help="print one JSON document instead of text")
     p.set_defaults(func=cmd_solve)
 
@@ -144,8 +280,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="Seeded synthetic scenes (AR marker near and far, checkerboard, keypoint matches): accuracy "
         "against ground truth for both homography methods, and timing against OpenCV when installed.",
     )
-    p.add_argument("--trials", type=int, default=500, help="scenes per configuration (default 500)")
-    p.add_argument("--seed", type=int, default=2014, help="random seed (default 2014)")
+    p.add_argument("--trials", type=positive_int, default=500, help="scenes per configuration (default 500)")
+    p.add_argument("--seed", type=seed_value, default=2014, help="random seed (default 2014)")
     p.add_argument(
         "--out", default="planarpose_demo", help="folder for the annotated pipeline image (default planarpose_demo)"
     )
@@ -157,21 +293,66 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _printable(message: str) -> str:
+    """One line of printable text (undecodable file-name bytes as ``\\xNN``)."""
+    text = " ".join(str(message).split())
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        text = text.encode("utf-8", "surrogateescape").decode("utf-8", "backslashreplace")
+    return text
+
+
+def _quiet_stdout() -> None:
+    """After a broken pipe: point standard output at /dev/null so the interpreter's final flush
+    does not raise again."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):
+        pass
+
+
 def main(argv: Optional[List[str]] = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as e:  # --help, or a usage error already printed on one line
+        return e.code if isinstance(e.code, int) else EXIT_USAGE
     if not getattr(args, "func", None):
         parser.print_help(sys.stderr)
-        return 2
+        return EXIT_USAGE
+    prog = f"planarpose {args.command}"
     try:
         return int(args.func(args) or 0)
-    except (CliError, PlanarPoseError) as e:
-        print(f"planarpose {args.command}: error: {e}", file=sys.stderr)
-        return 2
+    except BrokenPipeError:
+        _quiet_stdout()
+        return EXIT_BROKEN_PIPE
     except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
+        print(f"{prog}: interrupted", file=sys.stderr)
         return 130
+    except (CliError, PlanarPoseError) as e:
+        message = str(e)
+    except MemoryError:
+        message = "out of memory"
+    except OSError as e:
+        where = f" ({_files.display_path(e.filename)})" if getattr(e, "filename", None) else ""
+        message = f"{e.strerror or e}{where}"
+    except Exception as e:  # one line even for a bug, with what to report
+        message = f"internal error {type(e).__name__}: {e} (please report it)"
+        if os.environ.get("PLANARPOSE_TRACEBACK"):
+            raise
+    try:
+        sys.stderr.write(f"{prog}: error: {_printable(message)}\n")
+        sys.stderr.flush()
+    except (OSError, ValueError):
+        pass
+    return EXIT_USAGE
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # Run the imported module's main, not this __main__ copy: the applications raise the
+    # planarpose.cli.CliError class, which a second copy of this module would not catch.
+    from planarpose.cli import main as _main
+
+    sys.exit(_main())

@@ -1,54 +1,74 @@
 """Applications of planar pose estimation over real images and video (the paper's §5).
 
-OpenCV (cv2) does detection only (markers, checkerboard corners, SIFT matches); every pose comes
-from planarpose. Each command line tool has a Python function returning plain data that serialises
-to the same JSON (:func:`planarpose.apps.io.to_jsonable`):
+OpenCV (cv2, the ``planarpose[cv]`` extra) does detection only (markers, checkerboard corners,
+SIFT matches); every pose comes from planarpose. Each command line tool has a Python function
+returning plain data that serialises to the same JSON (:func:`planarpose.apps.outputs.json_record`):
 
 * markers: :func:`detect_markers`, :func:`analyse_markers`, :class:`MarkerDetector` (§5.3)
 * chessboard: :func:`chessboard_pose`, :func:`subpattern_errors` (§5.2)
 * template: :func:`template_pose`, :class:`TemplateMatcher`, :func:`window_errors` (§5.1)
 * video: :class:`Tracker` (branch selection without flips), :func:`track_video`
 * :mod:`planarpose.apps.demo_pipeline`: the whole pipeline on a rendered board with ground truth
+
+Modules: ``media`` (image and video files), ``outputs`` (JSON, CSV, output names), ``parallel``
+(ordered thread-pool map), ``validation`` (checks of user values), ``geometry``, ``tracking``,
+``protocol``, ``draw``, ``render``, and one per application.
+
+Names are imported on first use, so the parts that need only numpy (:class:`Tracker`,
+:mod:`~planarpose.apps.outputs`, :mod:`~planarpose.apps.validation`) work without OpenCV.
 """
 
-from .boards import BoardSpec, dictionary_names, get_dictionary, parse_board
-from .chessboard import ChessboardRecord, chessboard_pose, subpattern_errors
-from .geometry import Camera, CandidateRecord, as_camera, pose_error, rotation_angle_deg
-from .io import InputError, load_image, to_jsonable
-from .markers import BoardRecord, MarkerDetector, MarkerImageRecord, MarkerRecord, analyse_markers, detect_markers
-from .template import TemplateMatcher, TemplateRecord, template_pose, window_errors
-from .tracking import TrackedPose, Tracker, TrackerConfig
-from .video import FrameRecord, track_video
+from __future__ import annotations
 
-__all__ = [
-    "BoardRecord",
-    "BoardSpec",
-    "Camera",
-    "CandidateRecord",
-    "ChessboardRecord",
-    "FrameRecord",
-    "InputError",
-    "MarkerDetector",
-    "MarkerImageRecord",
-    "MarkerRecord",
-    "TemplateMatcher",
-    "TemplateRecord",
-    "TrackedPose",
-    "Tracker",
-    "TrackerConfig",
-    "analyse_markers",
-    "as_camera",
-    "chessboard_pose",
-    "detect_markers",
-    "dictionary_names",
-    "get_dictionary",
-    "load_image",
-    "parse_board",
-    "pose_error",
-    "rotation_angle_deg",
-    "subpattern_errors",
-    "template_pose",
-    "to_jsonable",
-    "track_video",
-    "window_errors",
-]
+import importlib
+from typing import Any
+
+#: Public name -> the submodule defining it.
+_EXPORTS = {
+    "BoardRecord": "markers",
+    "BoardSpec": "boards",
+    "Camera": "geometry",
+    "CandidateRecord": "geometry",
+    "ChessboardRecord": "chessboard",
+    "FrameRecord": "video",
+    "InputError": "media",
+    "MarkerDetector": "markers",
+    "MarkerImageRecord": "markers",
+    "MarkerRecord": "markers",
+    "TemplateMatcher": "template",
+    "TemplateRecord": "template",
+    "TrackedPose": "tracking",
+    "Tracker": "tracking",
+    "TrackerConfig": "tracking",
+    "analyse_markers": "markers",
+    "as_camera": "geometry",
+    "chessboard_pose": "chessboard",
+    "detect_markers": "markers",
+    "dictionary_names": "boards",
+    "get_dictionary": "boards",
+    "json_record": "outputs",
+    "load_image": "media",
+    "parse_board": "boards",
+    "pose_error": "geometry",
+    "rotation_angle_deg": "geometry",
+    "subpattern_errors": "chessboard",
+    "template_pose": "template",
+    "to_jsonable": "outputs",
+    "track_video": "video",
+    "window_errors": "template",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'planarpose.apps' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_EXPORTS))

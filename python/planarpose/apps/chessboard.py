@@ -11,6 +11,7 @@ corners; every m×m sub-grid of corners (m = 2 … min(cols, rows); m = 2 is one
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from typing import Any, Sequence
 
@@ -19,29 +20,35 @@ import numpy as np
 
 import planarpose
 
-from .geometry import Camera, CandidateRecord, ambiguity_of, as_camera, candidates_of, solve_refined
-from .io import InputError, check_image, to_gray
-from .protocol import PAPER_METHODS, available_methods, score_methods
+from .geometry import Camera, CandidateRecord, ambiguity_of, as_camera, candidates_of
+from .media import InputError, check_image, to_gray
+from .outputs import REFINED_POSE_COLUMNS, refined_pose_cells
+from .protocol import PAPER_METHODS, check_methods, score_methods
+from .validation import integer, positive_finite
+
+#: Inner corners along one side of a pattern, at most (bounds the allocation of object points).
+MAX_PATTERN_SIDE = 1000
 
 
-def parse_pattern(s: Any) -> tuple[int, int]:
-    """``"9x6"`` or (9, 6) → (cols, rows) of inner corners."""
-    if isinstance(s, str):
-        try:
-            a, b = s.lower().split("x")
-            cols, rows = int(a), int(b)
-        except ValueError:
-            raise planarpose.PlanarPoseError(f"pattern must look like 9x6, not {s!r}") from None
+def parse_pattern(pattern: Any) -> tuple[int, int]:
+    """``"9x6"`` or (9, 6) → (cols, rows) of inner corners, each 2 … 1000."""
+    if isinstance(pattern, str):
+        m = re.fullmatch(r"\s*([0-9]{1,7})\s*[xX]\s*([0-9]{1,7})\s*", pattern)
+        if m is None:
+            raise planarpose.PlanarPoseError(f"pattern must look like 9x6 (inner corners COLSxROWS), not {pattern!r}")
+        values = (int(m.group(1)), int(m.group(2)))
+    elif isinstance(pattern, (tuple, list)) and len(pattern) == 2:
+        values = tuple(pattern)
     else:
-        cols, rows = int(s[0]), int(s[1])
-    if cols < 2 or rows < 2:
-        raise planarpose.PlanarPoseError("a pattern needs at least 2x2 inner corners")
+        raise planarpose.PlanarPoseError(f"pattern must be 'COLSxROWS' or (cols, rows), not {pattern!r}")
+    cols, rows = (integer(v, f"pattern {name}", 2, MAX_PATTERN_SIDE) for v, name in zip(values, ("columns", "rows")))
     return cols, rows
 
 
 def object_points(pattern, square: float) -> np.ndarray:
     """(cols·rows, 3) board coordinates in OpenCV's corner order."""
     cols, rows = parse_pattern(pattern)
+    square = positive_finite(square, "square size")
     j, i = np.meshgrid(np.arange(cols), np.arange(rows))
     return np.c_[j.ravel() * square, i.ravel() * square, np.zeros(cols * rows)].astype(float)
 
@@ -81,25 +88,22 @@ class ChessboardRecord:
     def pose(self) -> CandidateRecord:
         return self.refined or self.candidates[0]
 
-    def csv_rows(self) -> list[dict]:
-        p = self.pose
-        return [
-            {
-                "source": self.source,
-                "frame": self.frame,
-                "n": len(self.corners),
-                "rvec": p.rvec,
-                "tvec": p.tvec,
-                "rms": p.rms,
-                "ippe_rvec": self.candidates[0].rvec,
-                "ippe_tvec": self.candidates[0].tvec,
-                "ippe_rms": self.candidates[0].rms,
-                "ambiguity": self.ambiguity,
-            }
-        ]
+
+#: Columns of the chessboard CSV, one row per image in input order: the final (refined) pose,
+#: the IPPE+HO pose it started from, RMS errors in pixels.
+CSV_FIELDS = ["source", "frame", "n"] + REFINED_POSE_COLUMNS
 
 
-CSV_FIELDS = ["source", "frame", "n", "rvec", "tvec", "rms", "ippe_rvec", "ippe_tvec", "ippe_rms", "ambiguity"]
+def csv_rows(record: dict) -> list[dict]:
+    """The CSV row of a chessboard record in its JSON form."""
+    return [
+        {
+            "source": record["source"],
+            "frame": record["frame"],
+            "n": len(record["corners"]),
+            **refined_pose_cells(record),
+        }
+    ]
 
 
 def pose_from_corners(
@@ -110,8 +114,7 @@ def pose_from_corners(
     sol = planarpose.solve(obj, corners, cam.K, cam.dist, homography=homography)
     refined = None
     if refine:
-        r = solve_refined(obj, corners, cam.K, cam.dist)
-        refined = None if r is None else CandidateRecord.from_candidate(r.best)
+        refined = CandidateRecord.from_candidate(planarpose.solve(obj, corners, cam.K, cam.dist, refine=True).best)
     return candidates_of(sol), refined
 
 
@@ -164,16 +167,17 @@ def subpattern_errors(
     cols, rows = parse_pattern(pattern)
     obj = object_points((cols, rows), square)
     corners = np.asarray(corners, float).reshape(-1, 2)
+    if len(corners) != cols * rows:
+        raise planarpose.PlanarPoseError(f"a {cols}x{rows} pattern has {cols * rows} corners, got {len(corners)}")
     if gold is None:
         cands, refined = pose_from_corners(corners, obj, cam, refine=True)
         gold = refined or cands[0]
-    methods = available_methods(methods)
-    sizes = list(sizes) if sizes else list(range(2, min(cols, rows) + 1))
+    methods = check_methods(methods)
+    largest = min(cols, rows)
+    sizes = [integer(m, "sub-pattern size", 2, largest) for m in sizes] if sizes else list(range(2, largest + 1))
     grid = np.arange(cols * rows).reshape(rows, cols)
     out = []
     for m in sizes:
-        if m < 2 or m > min(cols, rows):
-            continue
         for i0 in range(rows - m + 1):
             for j0 in range(cols - m + 1):
                 idx = grid[i0 : i0 + m, j0 : j0 + m].ravel()

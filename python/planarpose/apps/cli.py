@@ -1,45 +1,71 @@
 """Command-line front ends of the applications: ``markers``, ``chessboard``, ``template``,
 ``track``. :func:`register` adds them to the main ``planarpose`` parser; every handler returns
-the exit code: 0 when every item succeeded, 1 when any input failed (or nothing was processed),
-2 on a usage error (bad camera file, board, dictionary, option)."""
+the exit code: 0 when every item succeeded, 1 when any input failed (or nothing was processed).
+A usage error (bad camera file, board, dictionary, option, output folder) raises
+:class:`planarpose.cli.CliError` or :class:`planarpose.PlanarPoseError`, which the main entry
+point prints as one line with exit code 2.
+
+This module imports without OpenCV (so ``--help`` works everywhere); each command checks for it
+when it runs and says in one line how to install it.
+"""
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import json
+import os
 import sys
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Iterable, Sequence
 
 import planarpose
 
-from .io import (
-    InputError,
+from .._files import display_path, is_regular_file
+from ..cli import (
+    CliError,
+    fraction,
+    nonnegative_float,
+    nonnegative_int,
+    positive_float,
+    positive_int,
+    worker_count,
+)
+from .outputs import (
+    RECORDS_NAME,
+    OutputError,
+    OutputPlan,
     OutputSink,
     Reporter,
-    default_workers,
-    expand_inputs,
-    item_stem,
-    iter_video,
-    load_image,
-    ordered_parallel,
-    run_parallel,
-    video_frame_count,
+    csv_cell,
+    json_record,
+    write_text_atomic,
 )
+from .parallel import default_workers, ordered_map
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 
 _COMMON_EPILOG = """
-inputs: image files, folders (their images and videos, not recursive) or videos. Folders are
-processed in parallel over cores. Camera files: OpenCV calibration YAML/XML (camera_matrix,
-distortion_coefficients) or JSON.
+inputs: image files, folders (their images and videos, not recursive) or videos. Items are
+processed in parallel over cores; results come out in input order. Camera files: OpenCV
+YAML/XML/JSON, ROS camera_info, Kalibr camchain (--camera-name cam1), COLMAP cameras.txt
+(--camera-name ID), or inline fx,fy,cx,cy[,skew=S][,k1,...].
 
-outputs: with --out DIR, for every finished item at once: DIR/<name>.json, an annotated
-DIR/<name>.png, a line in DIR/records.jsonl and rows in the CSV, so an interrupted run keeps what
-it finished. With --json, the records go to standard output (one JSON document; one record per
-line for videos); messages and the progress bar go to standard error.
+outputs: with --out DIR, for every finished item at once: DIR/<name>.json and an annotated
+DIR/<name>.png, where <name> is the input's path below the deepest folder holding all inputs,
+extension kept (a/x.png -> DIR/a/x.png.json), so outputs never collide; plus a line in
+DIR/records.jsonl and rows in the CSV (one column per value, input order). Videos give
+DIR/<name>.jsonl (one record per frame). --out may not be an input folder, and no input file is
+ever written over. --skip-existing resumes a run: inputs whose outputs are complete are not
+processed again (their records are replayed into records.jsonl, the CSV and standard output).
+--no-images skips the annotated images. With --json, the records go to standard output (one
+JSON document; one record per line for videos); messages and the progress bar go to standard
+error. JSON never holds NaN or infinity: such a value is null and listed in the record's
+"non_finite" object (JSON Pointer -> "inf", "-inf" or "nan").
 
 exit status: 0 all items succeeded, 1 some input failed (unreadable, empty, no target), 2 usage
-error.
+error (one line on standard error).
 """
 
 
@@ -60,7 +86,7 @@ def register(subparsers) -> None:
 boards: a JSON/YAML file (type: grid|charuco, size: [x, y], marker_length, separation |
 square_length, dictionary, first_id | legacy) or OpenCV's parameters as a string:
 grid:5x7:0.04:0.01[:first_id] (markers, marker length, separation) or
-charuco:5x7:0.04:0.02[:legacy] (squares, square length, marker length).
+charuco:5x7:0.04:0.02[:legacy] (squares, square length, marker length). At most 1000 a side.
 
 example:
   planarpose markers photos/ --camera cam.yml --dictionary DICT_APRILTAG_36h11 --marker-length 0.16 --out out/
@@ -76,7 +102,7 @@ example:
     )
     p.add_argument(
         "--marker-length",
-        type=float,
+        type=positive_float,
         default=None,
         help="side of the markers' black square, in the unit wanted for translations "
         "(required unless --board gives it)",
@@ -91,7 +117,7 @@ example:
     )
     p.add_argument(
         "--ambiguous-below",
-        type=float,
+        type=positive_float,
         default=1.5,
         help="draw both candidates when rms2/rms1 is below this (default: %(default)s)",
     )
@@ -114,10 +140,10 @@ example:
   planarpose chessboard left*.jpg --camera left_intrinsics.yml --pattern 9x6 --square 25 --out out/ --subpatterns
 """,
     )
-    p.add_argument("inputs", nargs="+", metavar="IMAGE", help="image, folder or video")
+    p.add_argument("inputs", nargs="+", metavar="IMAGE", help="image or folder")
     _camera_args(p)
-    p.add_argument("--pattern", default="9x6", help="inner corners, COLSxROWS (default: %(default)s)")
-    p.add_argument("--square", type=float, default=25.0, help="square size (default: %(default)s)")
+    p.add_argument("--pattern", default="9x6", help="inner corners, COLSxROWS, 2..1000 each (default: %(default)s)")
+    p.add_argument("--square", type=positive_float, default=25.0, help="square size (default: %(default)s)")
     p.add_argument("--subpatterns", action="store_true", help="run the §5.2 sub-pattern protocol")
     p.add_argument("--sizes", default=None, help="sub-pattern sizes m, comma-separated (default: 2..min(cols, rows))")
     _methods_arg(p)
@@ -141,24 +167,28 @@ example:
 """,
     )
     p.add_argument("template", help="template image (fronto-parallel view of the planar surface)")
-    p.add_argument("inputs", nargs="+", metavar="IMAGE", help="image, folder or video")
+    p.add_argument("inputs", nargs="+", metavar="IMAGE", help="image or folder")
     _camera_args(p)
     p.add_argument(
         "--template-size",
         nargs=2,
-        type=float,
+        type=positive_float,
         required=True,
         metavar=("W", "H"),
         help="physical width and height of the template image",
     )
-    p.add_argument("--ratio", type=float, default=0.75, help="Lowe's ratio threshold (default: %(default)s)")
+    p.add_argument(
+        "--ratio", type=fraction, default=0.75, help="Lowe's ratio threshold, in (0, 1] (default: %(default)s)"
+    )
     p.add_argument(
         "--ransac-threshold",
-        type=float,
+        type=positive_float,
         default=5.0,
         help="RANSAC inlier threshold, pixels (default: %(default)s, as in the paper)",
     )
-    p.add_argument("--min-inliers", type=int, default=12, help="fewer inliers = not found (default: %(default)s)")
+    p.add_argument(
+        "--min-inliers", type=positive_int, default=12, help="fewer inliers = not found, >= 4 (default: %(default)s)"
+    )
     p.add_argument("--windows", action="store_true", help="run the §5.1 circular-window protocol")
     p.add_argument(
         "--radii",
@@ -167,7 +197,10 @@ example:
         "scaled to the template width)",
     )
     p.add_argument(
-        "--max-centres", type=int, default=200, help="window centres per image (seeded sample; default: %(default)s)"
+        "--max-centres",
+        type=positive_int,
+        default=200,
+        help="window centres per image (seeded sample; default: %(default)s)",
     )
     _methods_arg(p)
     _output_args(p)
@@ -189,19 +222,25 @@ example:
     p.add_argument("inputs", nargs="+", metavar="VIDEO", help="video file(s)")
     _camera_args(p)
     p.add_argument("--dictionary", default="DICT_6X6_250", help="OpenCV dictionary (default: %(default)s)")
-    p.add_argument("--marker-length", type=float, required=True, help="marker side length")
+    p.add_argument("--marker-length", type=positive_float, required=True, help="marker side length")
     p.add_argument("--corner-refinement", default="subpix", choices=["subpix", "contour", "apriltag", "none"])
     p.add_argument(
-        "--sigma-px", type=float, default=0.5, help="corner noise for the RMS likelihood, px (default: %(default)s)"
+        "--sigma-px",
+        type=positive_float,
+        default=0.5,
+        help="corner noise for the RMS likelihood, px, > 0 (default: %(default)s)",
     )
     p.add_argument(
         "--sigma-deg",
-        type=float,
+        type=positive_float,
         default=4.0,
-        help="rotation deviation from the prediction per frame, deg (default: %(default)s)",
+        help="rotation deviation from the prediction per frame, deg, > 0 (default: %(default)s)",
     )
     p.add_argument(
-        "--margin", type=float, default=3.0, help="log-odds needed to decide a branch (default: %(default)s)"
+        "--margin",
+        type=nonnegative_float,
+        default=3.0,
+        help="log-odds needed to decide a branch (default: %(default)s)",
     )
     p.add_argument(
         "--no-hold", action="store_true", help="when undecided, take the higher score instead of holding the branch"
@@ -209,323 +248,498 @@ example:
     p.add_argument(
         "--no-velocity", action="store_true", help="predict with the previous pose instead of constant velocity"
     )
-    p.add_argument("--max-gap", type=int, default=10, help="frames a marker may be missing before its track restarts")
-    p.add_argument("--step", type=int, default=1, help="process every STEP-th frame")
-    p.add_argument("--max-frames", type=int, default=None, help="stop after this many processed frames")
+    p.add_argument(
+        "--max-gap", type=nonnegative_int, default=10, help="frames a marker may be missing before its track restarts"
+    )
+    p.add_argument("--step", type=positive_int, default=1, help="process every STEP-th frame")
+    p.add_argument("--max-frames", type=positive_int, default=None, help="stop after this many processed frames")
     p.add_argument("--no-video", action="store_true", help="with --out, do not write the annotated video")
     _output_args(p)
     p.set_defaults(func=cmd_track)
 
 
 def _camera_args(p):
-    p.add_argument("--camera", required=True, help="camera calibration file (OpenCV YAML/XML or JSON)")
+    p.add_argument(
+        "--camera",
+        required=True,
+        help="calibration file (OpenCV YAML/XML/JSON, ROS, Kalibr, COLMAP) or inline fx,fy,cx,cy[,skew=S][,k1,...]",
+    )
+    p.add_argument(
+        "--camera-name",
+        default=None,
+        help="which camera of a multi-camera file: Kalibr cam0 (default), cam1...; a COLMAP CAMERA_ID",
+    )
 
 
 def _methods_arg(p):
     p.add_argument(
         "--methods",
         default="ippe,hd_zhang,epnp,rpnp,rpp_sp,geomref",
-        help="compared methods (those this build lacks are skipped; default: %(default)s)",
+        help="compared methods, names of planarpose.methods() (default: %(default)s)",
     )
 
 
 def _output_args(p):
-    p.add_argument("--out", type=Path, default=None, help="output folder")
+    p.add_argument("--out", default=None, help="output folder (created; may not be an input folder)")
     p.add_argument("--json", action="store_true", help="write the records to standard output")
-    p.add_argument("--workers", type=int, default=None, help=f"parallel workers (default: cores = {default_workers()})")
+    p.add_argument("--no-images", action="store_true", help="with --out, no annotated images")
+    p.add_argument(
+        "--skip-existing",
+        action="store_true",
+        help="with --out, skip inputs whose outputs are complete (resume an interrupted run)",
+    )
+    p.add_argument(
+        "--workers",
+        type=worker_count,
+        default=None,
+        help=f"parallel workers, 1..256 (default: cores = {default_workers()})",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--quiet", action="store_true", help="errors only on standard error")
 
 
 # ---------------------------------------------------------------------------------------------
+# Shared steps
+# ---------------------------------------------------------------------------------------------
 
 
-def _load_camera(args, rep: Reporter):
-    from .geometry import as_camera
-
+def require_opencv(command: str) -> None:
+    """CliError in one line when OpenCV (the ``[cv]`` extra) is missing."""
     try:
-        return as_camera(args.camera)
-    except (OSError, ValueError, KeyError) as e:  # PlanarPoseError is a ValueError
-        rep.error(f"camera file {args.camera}: {e}")
-        return None
+        import cv2
+
+        cv2.aruco  # noqa: B018 - the applications need the aruco module (OpenCV >= 4.7)
+    except (ImportError, AttributeError) as e:
+        raise CliError(
+            f"planarpose {command} needs OpenCV >= 4.7 ({e}): pip install 'planarpose[cv]' "
+            "(or use your own opencv-python / opencv-contrib-python)"
+        ) from None
+
+
+def _camera(args):
+    from planarpose.camera_io import read_camera_file
+
+    from .geometry import Camera
+
+    K, dist = read_camera_file(args.camera, camera=args.camera_name).opencv()
+    return Camera(K, dist)
 
 
 def _progress(args):
     return False if args.no_progress else None
 
 
-def _process_images(
-    images,
-    func: Callable[[Path], Any],
-    draw: Callable[[Any, Path], Any] | None,
-    sink: OutputSink,
-    rep: Reporter,
-    args,
-    desc: str,
-) -> list:
-    """Runs ``func`` over images in parallel; writes each finished record; returns the records."""
-    done = []
-    for path, rec, err in run_parallel(func, images, workers=args.workers, desc=desc, show_progress=_progress(args)):
-        if err is not None:
-            _report(rep, path, err)
-            continue
-        image = None
-        if draw is not None and sink.out_dir is not None:
+def _file_inputs(*values: Any) -> list:
+    """The command-line values that name files (the plan never writes over them)."""
+    return [v for v in values if isinstance(v, (str, os.PathLike)) and is_regular_file(v)]
+
+
+class _Run:
+    """One command run: its reporter, inputs, output plan and sink."""
+
+    def __init__(self, args, command: str, *, videos_ok: bool, protected: Sequence[Any], reserved: Sequence[str]):
+        from .media import expand_inputs
+
+        self.args = args
+        self.command = command
+        self.rep = Reporter(f"planarpose {command}", quiet=args.quiet)
+        if args.skip_existing and args.out is None:
+            raise CliError("--skip-existing needs --out (the folder holding the earlier outputs)")
+        inputs = expand_inputs(args.inputs)
+        for message in inputs.problems:
+            self.rep.error(message)
+        self.images = inputs.images
+        self.videos = inputs.videos
+        if not videos_ok:
+            for v in self.videos:
+                self.rep.error(f"{display_path(v)}: videos are not supported by {command}; extract frames first")
+            self.videos = []
+        try:
+            self.plan = OutputPlan(
+                args.out,
+                self.images + self.videos,
+                folders=inputs.folders,
+                protected=protected,
+                reserved=[RECORDS_NAME, *reserved],
+            )
+        except OutputError as e:
+            raise CliError(str(e)) from None
+        self.images_wanted = args.out is not None and not args.no_images
+
+    def sink(self, *, lines: bool, csv_name: str, csv_fields, csv_rows) -> OutputSink:
+        n_items = len(self.images) + len(self.videos)
+        return OutputSink(
+            self.plan.out_dir,
+            json_stream=sys.stdout if self.args.json else None,
+            lines=lines,
+            single=(n_items == 1 and not lines),
+            csv_name=csv_name,
+            csv_fields=csv_fields,
+            csv_rows=csv_rows,
+        )
+
+    def claim(self, items: Iterable[Path], suffixes: Sequence[str]) -> dict[Path, _ItemOutputs]:
+        """Output paths of every item, claimed in input order (so a name clash always fails the
+        same, later item); an item that cannot have its outputs is reported and dropped."""
+        from .media import InputError
+
+        claimed = {}
+        for item in items:
+            if self.plan.out_dir is None:
+                claimed[item] = _ItemOutputs("", {})
+                continue
             try:
-                image = draw(rec, path)
-            except Exception as e:
-                rep.warning(f"{path}: could not draw the annotated image: {e}")
-        sink.write(rec, stem=item_stem(path), rows=rec.csv_rows(), image=image)
-        rep.ok()
-        done.append(rec)
-    return done
+                stem = self.plan.stem(item)
+                claimed[item] = _ItemOutputs(stem, {s: self.plan.path(stem, s, display_path(item)) for s in suffixes})
+            except InputError as e:
+                self.rep.error(str(e))
+        return claimed
+
+    def stored_records(self, item: Path, outputs: _ItemOutputs, record_suffix: str) -> list[dict] | None:
+        """With --skip-existing: the records an earlier run wrote for ``item`` (a JSON file, or
+        JSON Lines for videos) when all its outputs are there and name this input; else None."""
+        if not self.args.skip_existing or not outputs.files:
+            return None
+        if any(not p.is_file() for p in outputs.files.values()):
+            return None
+        try:
+            text = outputs.files[record_suffix].read_text(encoding="utf-8")
+            if record_suffix == ".jsonl":
+                records = [json.loads(line) for line in text.splitlines() if line.strip()]
+            else:
+                records = [json.loads(text)]
+        except (OSError, ValueError):
+            return None  # unreadable: an interrupted write; process the input again
+        source = display_path(item)
+        if not records or any(not isinstance(r, dict) or r.get("source") != source for r in records):
+            return None
+        return records
+
+
+@dataclass
+class _ItemOutputs:
+    """An input's output name (``stem``) and its claimed files by suffix (none without --out)."""
+
+    stem: str
+    files: dict
 
 
 def _report(rep: Reporter, path, err: BaseException) -> None:
+    from .media import InputError
+
+    shown = display_path(path)
     if isinstance(err, InputError):
         rep.error(str(err))
     elif isinstance(err, planarpose.PlanarPoseError):
-        rep.error(f"{path}: pose estimation failed: {err}")
+        rep.error(f"{shown}: pose estimation failed: {err}")
+    elif isinstance(err, MemoryError):
+        rep.error(f"{shown}: out of memory")
+    elif isinstance(err, OSError):
+        rep.error(f"{shown}: {err.strerror or err}")
     else:
-        rep.error(f"{path}: {type(err).__name__}: {err}")
+        rep.error(f"{shown}: internal error {type(err).__name__}: {err}")
 
 
-def _sink(args, *, csv_fields, n_items: int, lines: bool, csv_name: str) -> OutputSink:
-    return OutputSink(
-        args.out,
-        json_stream=sys.stdout if args.json else None,
-        lines=lines,
-        single=(n_items == 1 and not lines),
-        csv_fields=csv_fields,
-        csv_name=csv_name,
-    )
+def _write_record(path: Path, data: dict) -> None:
+    write_text_atomic(path, json.dumps(data, indent=2, allow_nan=False) + "\n")
 
 
-def _inputs(args, rep: Reporter):
-    images, videos, problems = expand_inputs(args.inputs)
-    for msg in problems:
-        rep.error(msg)
-    return images, videos
+def _image_items(
+    run: _Run,
+    sink: OutputSink,
+    analyse: Callable[[Any, str], Any],
+    draw: Callable[[Any, Any], Any] | None,
+    desc: str,
+) -> list[dict]:
+    """Runs ``analyse(image, source)`` over the image items in parallel, writes each item's
+    outputs (the JSON record last: it marks the item complete), emits the records in input
+    order; returns them."""
+    from .media import load_image, write_image
 
-
-def _methods(args) -> list[str]:
-    from .protocol import available_methods
-
-    wanted = [m.strip() for m in args.methods.split(",") if m.strip()]
-    return available_methods(wanted)
-
-
-# ---------------------------------------------------------------------------------------------
-
-
-def cmd_markers(args) -> int:
-    from .draw import draw_marker_record
-    from .markers import CSV_FIELDS, MarkerDetector
-
-    rep = Reporter("planarpose markers", quiet=args.quiet)
-    cam = _load_camera(args, rep)
-    if cam is None:
-        return EXIT_USAGE
-    try:
-        det = MarkerDetector(
-            cam,
-            args.dictionary,
-            args.marker_length,
-            args.board,
-            refine=args.refine,
-            corner_refinement=args.corner_refinement,
-        )
-    except (planarpose.PlanarPoseError, OSError) as e:
-        rep.error(str(e))
-        return EXIT_USAGE
-    images, videos = _inputs(args, rep)
-
-    def draw(rec, _path):
-        return draw_marker_record(_image_cache.pop(rec.source, None), rec, cam, ambiguous_below=args.ambiguous_below)
-
-    _image_cache: dict = {}
+    suffixes = [".json"] + ([".png"] if run.images_wanted and draw is not None else [])
+    paths = run.claim(run.images, suffixes)
+    items = [p for p in run.images if p in paths]
 
     def work(path: Path):
-        img = load_image(path)
-        rec = det.analyse(img, str(path))
-        if args.out is not None:
-            _image_cache[rec.source] = img
-        return rec
+        files = paths[path].files
+        stored = run.stored_records(path, paths[path], ".json")
+        if stored is not None:
+            return True, stored[0]
+        image = load_image(path)
+        rec = analyse(image, display_path(path))
+        data = json_record(rec)
+        if files:
+            if ".png" in files:
+                write_image(files[".png"], draw(rec, image))
+            _write_record(files[".json"], data)  # last: its presence marks the item complete
+        return False, data
 
-    with _sink(
-        args, csv_fields=CSV_FIELDS, n_items=len(images) + len(videos), lines=bool(videos), csv_name="markers.csv"
-    ) as sink:
-        _process_images(images, work, draw, sink, rep, args, "markers")
-        for v in videos:
-            _markers_video(v, det, cam, sink, rep, args)
-    _summary(rep)
-    return rep.exit_code
-
-
-def _markers_video(path: Path, det, cam, sink: OutputSink, rep: Reporter, args) -> None:
-    from .draw import draw_marker_record
-
-    def work(item):
-        idx, img = item
-        return det.analyse(img, str(path), idx)
-
-    found = 0
-    try:
-        for (idx, img), rec, err in ordered_parallel(
-            work,
-            iter_video(path),
-            workers=args.workers,
-            total=video_frame_count(path),
-            desc=path.name,
-            show_progress=_progress(args),
-        ):
-            if err is not None:
-                if isinstance(err, InputError):
-                    rep.warning(str(err))
-                    continue
-                raise err
-            found += 1
-            image = draw_marker_record(img, rec, cam) if args.out is not None else None
-            sink.write(rec, stem=item_stem(path, idx), rows=rec.csv_rows(), image=image)
-    except InputError as e:
-        rep.error(str(e))
-        return
-    if found == 0:
-        rep.error(f"{path}: no markers of {det.dictionary_name} found in any frame")
-    else:
-        rep.ok()
+    done = []
+    for path, result, err in ordered_map(
+        work, items, workers=run.args.workers, total=len(items), desc=desc, show_progress=_progress(run.args)
+    ):
+        if err is not None:
+            _report(run.rep, path, err)
+            continue
+        replayed, data = result
+        sink.emit(data)
+        run.rep.skipped += replayed
+        run.rep.ok()
+        done.append(data)
+    return done
 
 
-def cmd_chessboard(args) -> int:
-    from .chessboard import CSV_FIELDS, chessboard_pose, object_points, parse_pattern, subpattern_errors
-    from .draw import draw_reprojection
-    from .protocol import cumulative_plots, summarise
+class _PartialLines:
+    """A JSON Lines file written under a temporary name and renamed into place by
+    :meth:`commit`, so a video's record file exists only when the video is complete."""
 
-    rep = Reporter("planarpose chessboard", quiet=args.quiet)
-    cam = _load_camera(args, rep)
-    if cam is None:
-        return EXIT_USAGE
-    try:
-        pattern = parse_pattern(args.pattern)
-        sizes = [int(v) for v in args.sizes.split(",")] if args.sizes else None
-    except (planarpose.PlanarPoseError, ValueError) as e:
-        rep.error(str(e))
-        return EXIT_USAGE
-    methods = _methods(args) if args.subpatterns else []
-    if args.subpatterns and not methods:
-        rep.error("none of the --methods is available in this planarpose build")
-        return EXIT_USAGE
-    images, videos = _inputs(args, rep)
-    for v in videos:
-        rep.error(f"{v}: videos are not supported by chessboard; extract frames first")
-    obj = object_points(pattern, args.square)
-    cache: dict = {}
+    def __init__(self, path: Path | None):
+        self.path = path
+        self._temp = None if path is None else path.with_name(f".{path.name}.{os.getpid()}.partial")
+        self._file = None if path is None else open(self._temp, "w", encoding="utf-8")  # noqa: SIM115
 
-    def work(path: Path):
-        img = load_image(path)
-        rec = chessboard_pose(img, cam, pattern, args.square, source=str(path))
-        if args.subpatterns:
-            rec.subpatterns = subpattern_errors(
-                rec.corners, pattern, args.square, cam, methods=methods, sizes=sizes, gold=rec.pose, source=str(path)
-            )
-        if args.out is not None:
-            cache[rec.source] = img
-        return rec
+    def write(self, data: dict) -> None:
+        if self._file is not None:
+            self._file.write(json.dumps(data, allow_nan=False) + "\n")
 
-    def draw(rec, _path):
-        img = cache.pop(rec.source)
-        p = rec.pose
-        return draw_reprojection(
-            img,
-            cam,
-            obj,
-            rec.corners,
-            p.R,
-            p.tvec,
-            axis_length=3 * args.square,
-            lines=[f"{Path(rec.source).name}: rms {p.rms:.3f} px, ambiguity {rec.ambiguity:.1f}"],
-        )
+    def commit(self) -> None:
+        if self._file is not None:
+            self._file.close()
+            self._file = None
+            os.replace(self._temp, self.path)
 
-    with _sink(args, csv_fields=CSV_FIELDS, n_items=len(images), lines=False, csv_name="chessboard.csv") as sink:
-        recs = _process_images(images, work, draw, sink, rep, args, "chessboard")
-    if args.subpatterns and recs:
-        rows = [r for rec in recs for r in rec.subpatterns]
-        _protocol_outputs(
-            args,
-            rep,
-            rows,
-            "m",
-            "sub-pattern m",
-            "§5.2 checkerboard sub-patterns",
-            "subpatterns",
-            cumulative_plots,
-            summarise,
-        )
-    _summary(rep)
-    return rep.exit_code
+    def abort(self) -> None:
+        if self._file is not None:
+            self._file.close()
+            self._file = None
+            with contextlib.suppress(OSError):
+                os.unlink(self._temp)
 
 
-def _protocol_outputs(args, rep, rows, key, label, title, stem, plot, summarise) -> None:
+def _replay(run: _Run, sink: OutputSink, records: list[dict]) -> None:
+    for data in records:
+        sink.emit(data)
+    run.rep.skipped += 1
+    run.rep.ok()
+
+
+def _protocol_outputs(run: _Run, records: list[dict], stem: str, key: str, label: str, title: str) -> None:
+    """The paper's protocol over every record's ``stem`` rows (sub-patterns or windows): the
+    summary on standard error; with --out, ``stem.csv``, ``stem_summary.csv`` and the plots."""
     import csv
+    import io
 
+    from .protocol import summarise
+
+    rows = [r for rec in records for r in rec.get(stem, [])]
+    if not rows:
+        return
     table = summarise(rows, key)
     for t in table:
-        rep.info(
+        run.rep.info(
             f"{key}={t[key]:g} {t['method']:>8}: rotation mean {t['rotation_mean_deg']:.3f}° "
             f"median {t['rotation_median_deg']:.3f}°, translation mean {t['translation_mean_pct']:.3f}% "
             f"median {t['translation_median_pct']:.3f}% ({t['samples']} samples)"
         )
-    if args.out is None:
+    out = run.plan.out_dir
+    if out is None:
         return
-    with open(args.out / f"{stem}.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0].keys()))
-        w.writeheader()
-        w.writerows(rows)
-    with open(args.out / f"{stem}_summary.csv", "w", newline="") as f:
-        if table:
-            w = csv.DictWriter(f, fieldnames=list(table[0].keys()))
-            w.writeheader()
-            w.writerows(table)
-    path = plot(rows, key, args.out / f"{stem}.png", group_label=label, title=title)
+    for name, content in ((f"{stem}.csv", rows), (f"{stem}_summary.csv", table)):
+        buffer = io.StringIO()
+        if content:
+            writer = csv.DictWriter(buffer, fieldnames=list(content[0].keys()), lineterminator="\n")
+            writer.writeheader()
+            writer.writerows({k: csv_cell(v) for k, v in r.items()} for r in content)
+        write_text_atomic(out / name, buffer.getvalue())
+    try:
+        from .protocol import cumulative_plots
+
+        path = cumulative_plots(rows, key, out / f"{stem}.png", group_label=label, title=title)
+    except ImportError as e:
+        run.rep.warning(f"plots skipped: {e} (pip install matplotlib)")
+        return
     if path:
-        rep.info(f"wrote {path}")
+        run.rep.info(f"wrote {display_path(path)}")
+
+
+def _number_list(text: str, what: str, convert: Callable[[str], Any]) -> list:
+    try:
+        values = [convert(v.strip()) for v in text.split(",") if v.strip()]
+    except argparse.ArgumentTypeError as e:
+        raise CliError(f"{what}: {e}") from None
+    if not values:
+        raise CliError(f"{what}: give at least one value")
+    return values
+
+
+# ---------------------------------------------------------------------------------------------
+# Commands
+# ---------------------------------------------------------------------------------------------
+
+
+def cmd_markers(args) -> int:
+    require_opencv("markers")
+    from .markers import CSV_FIELDS, MarkerDetector, csv_rows
+
+    if args.marker_length is None and args.board is None:
+        raise CliError(
+            "--marker-length is required (the side of a marker's black square, in the unit wanted for "
+            "translations), unless --board gives it"
+        )
+    cam = _camera(args)
+    det = MarkerDetector(
+        cam,
+        args.dictionary,
+        args.marker_length,
+        args.board,
+        refine=args.refine,
+        corner_refinement=args.corner_refinement,
+    )
+    run = _Run(
+        args,
+        "markers",
+        videos_ok=True,
+        protected=_file_inputs(args.camera, args.board, args.dictionary),
+        reserved=["markers.csv"],
+    )
+    from .draw import draw_marker_record
+
+    def draw(rec, image):
+        return draw_marker_record(image, rec, cam, ambiguous_below=args.ambiguous_below)
+
+    with run.sink(lines=bool(run.videos), csv_name="markers.csv", csv_fields=CSV_FIELDS, csv_rows=csv_rows) as sink:
+        _image_items(run, sink, det.analyse, draw, "markers")
+        video_paths = run.claim(run.videos, [".jsonl"])
+        for v in run.videos:
+            if v in video_paths:
+                _markers_video(run, sink, v, video_paths[v], det, draw)
+    run.rep.summary()
+    return run.rep.exit_code
+
+
+def _markers_video(run: _Run, sink: OutputSink, path: Path, outputs: _ItemOutputs, det, draw) -> None:
+    from .media import InputError, iter_video, video_frame_count, write_image
+
+    shown = display_path(path)
+    stored = run.stored_records(path, outputs, ".jsonl")
+    if stored is not None:
+        _replay(run, sink, stored)
+        return
+
+    def work(item):
+        index, image = item
+        rec = det.analyse(image, shown, index)
+        if run.images_wanted:
+            write_image(run.plan.path(outputs.stem, f".frame{index:06d}.png", shown), draw(rec, image))
+        return json_record(rec)
+
+    lines = _PartialLines(outputs.files.get(".jsonl"))
+    found = 0
+    try:
+        for (index, _image), data, err in ordered_map(
+            work,
+            iter_video(path),
+            workers=run.args.workers,
+            total=video_frame_count(path),
+            desc=path.name,
+            show_progress=_progress(run.args),
+        ):
+            if err is not None:
+                if isinstance(err, (InputError, planarpose.PlanarPoseError)):
+                    run.rep.warning(str(err) if isinstance(err, InputError) else f"{shown} frame {index}: {err}")
+                    continue
+                raise err
+            found += 1
+            lines.write(data)
+            sink.emit(data)
+    except InputError as e:
+        lines.abort()
+        run.rep.error(str(e))
+        return
+    except BaseException:
+        lines.abort()
+        raise
+    if found == 0:
+        lines.abort()
+        run.rep.error(f"{shown}: no markers of {det.dictionary_name} found in any frame")
+        return
+    lines.commit()
+    run.rep.ok()
+
+
+def cmd_chessboard(args) -> int:
+    require_opencv("chessboard")
+    from .chessboard import CSV_FIELDS, chessboard_pose, csv_rows, object_points, parse_pattern, subpattern_errors
+    from .draw import draw_reprojection
+    from .protocol import check_methods
+
+    pattern = parse_pattern(args.pattern)
+    sizes = _number_list(args.sizes, "--sizes", positive_int) if args.sizes else None
+    largest = min(pattern)
+    if sizes and any(not 2 <= m <= largest for m in sizes):
+        raise CliError(f"--sizes: sub-pattern sizes must be between 2 and {largest} for a {args.pattern} pattern")
+    methods = check_methods(args.methods.split(",")) if args.subpatterns else []
+    cam = _camera(args)
+    obj = object_points(pattern, args.square)
+    reserved = ["chessboard.csv", "subpatterns.csv", "subpatterns_summary.csv", "subpatterns.png"]
+    run = _Run(args, "chessboard", videos_ok=False, protected=_file_inputs(args.camera), reserved=reserved)
+
+    def analyse(image, source):
+        rec = chessboard_pose(image, cam, pattern, args.square, source=source)
+        if args.subpatterns:
+            rec.subpatterns = subpattern_errors(
+                rec.corners, pattern, args.square, cam, methods=methods, sizes=sizes, gold=rec.pose, source=source
+            )
+        return rec
+
+    def draw(rec, image):
+        p = rec.pose
+        return draw_reprojection(
+            image,
+            cam,
+            obj,
+            rec.corners,
+            p.R,
+            p.t,
+            axis_length=3 * args.square,
+            lines=[f"{Path(rec.source).name}: rms {p.rms:.3f} px, ambiguity {rec.ambiguity:.1f}"],
+        )
+
+    with run.sink(lines=False, csv_name="chessboard.csv", csv_fields=CSV_FIELDS, csv_rows=csv_rows) as sink:
+        records = _image_items(run, sink, analyse, draw, "chessboard")
+    if args.subpatterns:
+        _protocol_outputs(run, records, "subpatterns", "m", "sub-pattern m", "§5.2 checkerboard sub-patterns")
+    run.rep.summary()
+    return run.rep.exit_code
 
 
 def cmd_template(args) -> int:
+    require_opencv("template")
     from .draw import draw_reprojection
-    from .protocol import cumulative_plots, summarise
-    from .template import CSV_FIELDS, TemplateMatcher, default_radii, window_errors
+    from .media import InputError, load_image
+    from .protocol import check_methods
+    from .template import CSV_FIELDS, TemplateMatcher, csv_rows, default_radii, window_errors
 
-    rep = Reporter("planarpose template", quiet=args.quiet)
-    cam = _load_camera(args, rep)
-    if cam is None:
-        return EXIT_USAGE
+    cam = _camera(args)
     try:
-        tpl = load_image(args.template)
+        template_image = load_image(args.template)
         matcher = TemplateMatcher(
-            tpl,
+            template_image,
             args.template_size,
             cam,
             ratio=args.ratio,
             ransac_threshold=args.ransac_threshold,
             min_inliers=args.min_inliers,
         )
-        radii = [float(v) for v in args.radii.split(",")] if args.radii else default_radii(args.template_size)
     except InputError as e:
-        rep.error(f"template: {e}")
-        return EXIT_USAGE
-    except (planarpose.PlanarPoseError, ValueError) as e:
-        rep.error(str(e))
-        return EXIT_USAGE
-    methods = _methods(args) if args.windows else []
-    images, videos = _inputs(args, rep)
-    for v in videos:
-        rep.error(f"{v}: videos are not supported by template; extract frames first")
-    cache: dict = {}
+        raise CliError(f"template: {e}") from None
+    radii = _number_list(args.radii, "--radii", positive_float) if args.radii else default_radii(args.template_size)
+    methods = check_methods(args.methods.split(",")) if args.windows else []
+    reserved = ["template.csv", "windows.csv", "windows_summary.csv", "windows.png"]
+    run = _Run(args, "template", videos_ok=False, protected=_file_inputs(args.camera, args.template), reserved=reserved)
 
-    def work(path: Path):
-        img = load_image(path)
-        rec = matcher.pose(img, str(path))
+    def analyse(image, source):
+        rec = matcher.pose(image, source)
         if args.windows:
             rec.windows = window_errors(
                 rec.object_points,
@@ -535,123 +749,118 @@ def cmd_template(args) -> int:
                 methods=methods,
                 gold=rec.pose,
                 max_centres=args.max_centres,
-                source=str(path),
+                source=source,
             )
-        if args.out is not None:
-            cache[rec.source] = img
         return rec
 
-    def draw(rec, _path):
+    def draw(rec, image):
         p = rec.pose
         return draw_reprojection(
-            cache.pop(rec.source),
+            image,
             cam,
             rec.object_points,
             rec.image_points,
             p.R,
-            p.tvec,
+            p.t,
             axis_length=0.3 * min(args.template_size),
             outline=matcher.outline(),
             lines=[f"{rec.n_inliers}/{rec.n_matches} inliers, rms {p.rms:.2f} px"],
         )
 
-    with _sink(args, csv_fields=CSV_FIELDS, n_items=len(images), lines=False, csv_name="template.csv") as sink:
-        recs = _process_images(images, work, draw, sink, rep, args, "template")
-    if args.windows and recs:
-        rows = [r for rec in recs for r in rec.windows]
-        if rows:
-            _protocol_outputs(
-                args, rep, rows, "r", "radius r", "§5.1 circular windows", "windows", cumulative_plots, summarise
-            )
-    _summary(rep)
-    return rep.exit_code
+    with run.sink(lines=False, csv_name="template.csv", csv_fields=CSV_FIELDS, csv_rows=csv_rows) as sink:
+        records = _image_items(run, sink, analyse, draw, "template")
+    if args.windows:
+        _protocol_outputs(run, records, "windows", "r", "radius r", "§5.1 circular windows")
+    run.rep.summary()
+    return run.rep.exit_code
 
 
 def cmd_track(args) -> int:
-    import cv2
-
+    require_opencv("track")
     from .markers import MarkerDetector
+    from .media import InputError, VideoOutput, iter_video, video_frame_count
     from .tracking import Tracker, TrackerConfig
-    from .video import CSV_FIELDS, draw_frame, track_frames
+    from .video import CSV_FIELDS, csv_rows, draw_frame, track_frames
 
-    rep = Reporter("planarpose track", quiet=args.quiet)
-    cam = _load_camera(args, rep)
-    if cam is None:
-        return EXIT_USAGE
-    try:
-        det = MarkerDetector(cam, args.dictionary, args.marker_length, corner_refinement=args.corner_refinement)
-        config = TrackerConfig(
-            sigma_px=args.sigma_px,
-            sigma_deg=args.sigma_deg,
-            margin=args.margin,
-            hold=not args.no_hold,
-            velocity=not args.no_velocity,
-            max_gap=args.max_gap,
-        )
-    except planarpose.PlanarPoseError as e:
-        rep.error(str(e))
-        return EXIT_USAGE
-    if args.step < 1:
-        rep.error("--step must be >= 1")
-        return EXIT_USAGE
-    images, videos = _inputs(args, rep)
-    for im in images:
-        rep.error(f"{im}: not a video (track reads video files)")
-    with _sink(args, csv_fields=CSV_FIELDS, n_items=len(videos), lines=True, csv_name="track.csv") as sink:
-        sink.per_item_json = False
-        for v in videos:
+    cam = _camera(args)
+    det = MarkerDetector(cam, args.dictionary, args.marker_length, corner_refinement=args.corner_refinement)
+    config = TrackerConfig(
+        sigma_px=args.sigma_px,
+        sigma_deg=args.sigma_deg,
+        margin=args.margin,
+        hold=not args.no_hold,
+        velocity=not args.no_velocity,
+        max_gap=args.max_gap,
+    )
+    run = _Run(
+        args, "track", videos_ok=True, protected=_file_inputs(args.camera, args.dictionary), reserved=["track.csv"]
+    )
+    for image in run.images:
+        run.rep.error(f"{display_path(image)}: not a video (track reads video files)")
+    annotate = run.images_wanted and not args.no_video
+    suffixes = [".jsonl"] + ([".tracked.avi"] if annotate else [])
+    paths = run.claim(run.videos, suffixes)
+    with run.sink(lines=True, csv_name="track.csv", csv_fields=CSV_FIELDS, csv_rows=csv_rows) as sink:
+        for v in run.videos:
+            if v not in paths:
+                continue
+            files = paths[v].files
+            shown = display_path(v)
+            stored = run.stored_records(v, paths[v], ".jsonl")
+            if stored is not None:
+                _replay(run, sink, stored)
+                continue
             tracker = Tracker(config)
-            writer = None
-            n_frames = n_found = n_amb = 0
+            video_out = VideoOutput(files[".tracked.avi"]) if annotate and files else None
+            lines = _PartialLines(files.get(".jsonl"))
+            n_frames = n_found = n_ambiguous = 0
             try:
-                for rec, img in track_frames(
+                for rec, image in track_frames(
                     iter_video(v, step=args.step, max_frames=args.max_frames),
                     det,
                     tracker,
-                    source=str(v),
+                    source=shown,
                     workers=args.workers,
                     total=video_frame_count(v),
                     show_progress=_progress(args),
                 ):
                     n_frames += 1
                     n_found += bool(rec.markers)
-                    n_amb += sum(m.ambiguous for m in rec.markers)
-                    sink.write(rec, rows=rec.csv_rows())
-                    if args.out is not None and not args.no_video:
-                        frame = draw_frame(img, rec, det)
-                        if writer is None:
-                            h, w = frame.shape[:2]
-                            writer = cv2.VideoWriter(
-                                str(args.out / f"{v.stem}_tracked.avi"), cv2.VideoWriter_fourcc(*"MJPG"), 25.0, (w, h)
-                            )
-                        writer.write(frame)
+                    n_ambiguous += sum(m.ambiguous for m in rec.markers)
+                    data = json_record(rec)
+                    lines.write(data)
+                    sink.emit(data)
+                    if video_out is not None:
+                        video_out.write(draw_frame(image, rec, det))
             except InputError as e:
-                rep.error(str(e))
+                lines.abort()
+                if video_out is not None:
+                    video_out.abort()
+                run.rep.error(str(e))
                 continue
-            finally:
-                if writer is not None:
-                    writer.release()
+            except BaseException:
+                lines.abort()
+                if video_out is not None:
+                    video_out.abort()
+                raise
+            if video_out is not None:
+                video_out.close()
             if n_found == 0:
-                rep.error(f"{v}: no markers of {det.dictionary_name} found in any of {n_frames} frames")
-            else:
-                rep.ok()
-                rep.info(f"{v}: {n_frames} frames, markers in {n_found}, {n_amb} ambiguous marker poses")
-    _summary(rep)
-    return rep.exit_code
-
-
-def _summary(rep: Reporter) -> None:
-    if rep.failures:
-        rep.info(f"{rep.successes} succeeded, {rep.failures} failed")
+                lines.abort()
+                run.rep.error(f"{shown}: no markers of {det.dictionary_name} found in any of {n_frames} frames")
+                continue
+            lines.commit()
+            run.rep.ok()
+            run.rep.info(f"{shown}: {n_frames} frames, markers in {n_found}, {n_ambiguous} ambiguous marker poses")
+    run.rep.summary()
+    return run.rep.exit_code
 
 
 def main(argv=None) -> int:
-    """Stand-alone entry point (``python -m planarpose.apps.cli``)."""
-    parser = argparse.ArgumentParser(prog="planarpose")
-    sub = parser.add_subparsers(dest="command", required=True)
-    register(sub)
-    args = parser.parse_args(argv)
-    return args.func(args)
+    """Stand-alone entry point (``python -m planarpose.apps.cli``): the ``planarpose`` command."""
+    from ..cli import main as planarpose_main
+
+    return planarpose_main(argv)
 
 
 if __name__ == "__main__":  # pragma: no cover

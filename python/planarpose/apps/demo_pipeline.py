@@ -3,7 +3,7 @@
 A 4×3 GridBoard of DICT_6X6_250 markers (40 mm, 10 mm apart) is rendered with a known camera
 (800×600, f = 800 px, no distortion) at a known pose, with mild blur and seeded noise (no
 downloaded files). OpenCV detects the markers; planarpose estimates both IPPE candidates of
-every marker, refines them when the build can, and computes the board pose from all markers.
+every marker, refines them, and computes the board pose from all markers.
 Everything is compared with the ground truth; a table goes to ``stream`` and, with ``out_dir``,
 an annotated PNG and a JSON summary are written.
 """
@@ -15,14 +15,14 @@ import sys
 from pathlib import Path
 from typing import TextIO
 
-import cv2
 import numpy as np
 
 from .boards import BoardSpec
 from .draw import draw_marker_record
 from .geometry import Camera, pose_error, rotation_angle_deg
-from .io import to_jsonable
 from .markers import MarkerDetector
+from .media import write_image
+from .outputs import OutputError, json_record, write_text_atomic
 from .render import board_scene, look_at_pose, marker_truth, render
 
 SEED = 20140101
@@ -54,7 +54,7 @@ def run(out_dir: Path | None = None, stream: TextIO | None = None) -> dict:
     rows = []
     for m in rec.markers:
         Rg, tg = truth[m.id]
-        ippe = pose_error(m.candidates[0].R, m.candidates[0].tvec, Rg, tg)
+        ippe = pose_error(m.candidates[0].R, m.candidates[0].t, Rg, tg)
         alt = rotation_angle_deg(m.candidates[1].R, Rg)
         row = {
             "id": m.id,
@@ -66,11 +66,11 @@ def run(out_dir: Path | None = None, stream: TextIO | None = None) -> dict:
             "right_branch": ippe["rotation_deg"] <= alt,
         }
         if m.refined is not None:
-            ref = pose_error(m.refined.R, m.refined.tvec, Rg, tg)
+            ref = pose_error(m.refined.R, m.refined.t, Rg, tg)
             row.update(refined_rot_deg=ref["rotation_deg"], refined_trans_pct=ref["translation_pct"])
         rows.append(row)
-    board_err = pose_error(rec.board.pose.R, rec.board.pose.tvec, R, t) if rec.board else None
-    board_ippe = pose_error(rec.board.initial[0].R, rec.board.initial[0].tvec, R, t) if rec.board else None
+    board_err = pose_error(rec.board.pose.R, rec.board.pose.t, R, t) if rec.board else None
+    board_ippe = pose_error(rec.board.initial[0].R, rec.board.initial[0].t, R, t) if rec.board else None
 
     def p(s=""):
         print(s, file=stream)
@@ -101,7 +101,7 @@ def run(out_dir: Path | None = None, stream: TextIO | None = None) -> dict:
         p(
             f"board pose from {rec.board.n_points} corners of {len(rec.board.marker_ids)} markers: "
             f"IPPE {board_ippe['rotation_deg']:.3f}°, {board_ippe['translation_pct']:.3f}%; "
-            f"final ({'refined' if rec.board.refined else 'IPPE, no refinement in this build'}) "
+            "refined "
             f"{board_err['rotation_deg']:.3f}°, {board_err['translation_pct']:.3f}%, "
             f"rms {rec.board.pose.rms:.3f} px"
         )
@@ -118,10 +118,15 @@ def run(out_dir: Path | None = None, stream: TextIO | None = None) -> dict:
     }
     if out_dir is not None:
         out = Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
+        if out.exists() and not out.is_dir():
+            raise OutputError(f"--out {out} is a file, not a folder")
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            raise OutputError(f"cannot create the output folder {out}: {e.strerror or e}") from None
         png = out / "demo_markers.png"
-        cv2.imwrite(str(png), draw_marker_record(img, rec, cam))
-        (out / "demo_markers.json").write_text(json.dumps(to_jsonable(summary), indent=2) + "\n")
+        write_image(png, draw_marker_record(img, rec, cam))
+        write_text_atomic(out / "demo_markers.json", json.dumps(json_record(summary), indent=2) + "\n")
         summary["image"] = str(png)
         p(f"wrote {png}")
     return summary

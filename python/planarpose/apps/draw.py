@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 
 from .geometry import Camera, project
-from .io import to_bgr
+from .media import to_bgr
 
 GREEN = (40, 200, 40)
 RED = (40, 40, 230)
@@ -64,14 +64,14 @@ def draw_marker_record(image: np.ndarray, rec: Any, camera: Camera, *, ambiguous
         cv2.circle(out, _pt(m.corners[0]), 3, RED, -1, cv2.LINE_AA)
         if m.candidates:
             c = m.refined or m.candidates[0]
-            axes(out, camera, c.R, c.tvec, L * 0.75, 2)
+            axes(out, camera, c.R, c.t, L * 0.75, 2)
             if ambiguous:
-                axes(out, camera, m.candidates[1].R, m.candidates[1].tvec, L * 0.5, 1)
+                axes(out, camera, m.candidates[1].R, m.candidates[1].t, L * 0.5, 1)
         label = f"{m.id}{'?' if ambiguous else ''}"
         text(out, label, m.corners[0] + [-4, -4], YELLOW if ambiguous else WHITE)
     if rec.board is not None:
         b = rec.board.pose
-        axes(out, camera, b.R, b.tvec, 3 * L, 3)
+        axes(out, camera, b.R, b.t, 3 * L, 3)
         text(
             out,
             f"board: {len(rec.board.marker_ids)} markers, {rec.board.n_points} pts, rms {b.rms:.2f}px",

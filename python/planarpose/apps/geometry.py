@@ -18,38 +18,29 @@ import planarpose
 
 @dataclass
 class CandidateRecord:
-    """One pose hypothesis: rotation vector, translation, matrix, RMS (pixels), in-front flag."""
+    """One pose hypothesis, with the names of :class:`planarpose.Candidate`: rotation ``R``
+    (3, 3), translation ``t`` (3,) in object units, rotation vector ``rvec`` (3,) in radians,
+    ``rms`` reprojection error in pixels, ``in_front`` (every point has z > 0)."""
 
-    rvec: np.ndarray
-    tvec: np.ndarray
     R: np.ndarray
+    t: np.ndarray
+    rvec: np.ndarray
     rms: float
     in_front: bool
 
     @classmethod
     def from_candidate(cls, c: Any) -> CandidateRecord:
-        R = np.asarray(c.R, dtype=float).reshape(3, 3)
-        return cls(
-            rvec=np.asarray(c.rvec, dtype=float).reshape(3),
-            tvec=np.asarray(c.t, dtype=float).reshape(3),
-            R=R,
-            rms=float(c.rms),
-            in_front=bool(c.in_front),
-        )
+        return cls.from_arrays(c.R, c.t, c.rvec, c.rms, c.in_front)
 
     @classmethod
     def from_arrays(cls, R, t, rvec, rms, in_front) -> CandidateRecord:
         return cls(
-            rvec=np.asarray(rvec, float).reshape(3),
-            tvec=np.asarray(t, float).reshape(3),
             R=np.asarray(R, float).reshape(3, 3),
+            t=np.asarray(t, float).reshape(3),
+            rvec=np.asarray(rvec, float).reshape(3),
             rms=float(rms),
             in_front=bool(in_front),
         )
-
-    @property
-    def t(self) -> np.ndarray:
-        return self.tvec
 
 
 def candidates_of(solution: Any) -> list[CandidateRecord]:
@@ -168,7 +159,8 @@ class Camera:
 def as_camera(camera: Any) -> Camera:
     """A :class:`Camera` from a Camera, a (K, dist) pair, a bare K, or a calibration file path.
 
-    Files are read with :func:`planarpose.camera_io.load_camera` (OpenCV YAML/XML or JSON).
+    Files (and inline ``fx,fy,cx,cy`` strings) are read with
+    :func:`planarpose.camera_io.load_camera`, which knows every supported calibration format.
     """
     if isinstance(camera, Camera):
         return camera
@@ -177,45 +169,15 @@ def as_camera(camera: Any) -> Camera:
 
         K, dist = load_camera(camera)
         return Camera(np.asarray(K, float).reshape(3, 3), np.asarray(dist, float).ravel())
-    if isinstance(camera, (tuple, list)) and len(camera) == 2:
-        K, dist = camera
-        return Camera(
-            np.asarray(K, float).reshape(3, 3), np.zeros(0) if dist is None else np.asarray(dist, float).ravel()
-        )
-    K = np.asarray(camera, float)
+    try:
+        if isinstance(camera, (tuple, list)) and len(camera) == 2:
+            K, dist = camera
+            return Camera(
+                np.asarray(K, float).reshape(3, 3), np.zeros(0) if dist is None else np.asarray(dist, float).ravel()
+            )
+        K = np.asarray(camera, float)
+    except (TypeError, ValueError) as e:
+        raise planarpose.PlanarPoseError(f"camera: (K, dist) needs a 3x3 K and a numeric dist ({e})") from None
     if K.shape == (3, 3):
         return Camera(K, np.zeros(0))
     raise planarpose.PlanarPoseError("camera must be a Camera, (K, dist), a 3x3 matrix or a calibration file path")
-
-
-_REFINE_AVAILABLE: bool | None = None
-
-
-def refinement_available() -> bool:
-    """Whether this planarpose build offers ``refine=True`` (asked once)."""
-    global _REFINE_AVAILABLE
-    if _REFINE_AVAILABLE is None:
-        obj = np.array([[0, 0], [1, 0], [1, 1], [0, 1], [0.4, 0.3]], float)
-        X = np.c_[obj, np.zeros(len(obj))] + [-0.5, -0.5, 4.0]
-        img = X[:, :2] / X[:, 2:] * 500 + 320
-        K = np.array([[500.0, 0, 320], [0, 500, 320], [0, 0, 1]])
-        try:
-            planarpose.solve(obj, img, K, refine=True)
-            _REFINE_AVAILABLE = True
-        except planarpose.PlanarPoseError:
-            _REFINE_AVAILABLE = False
-    return _REFINE_AVAILABLE
-
-
-def solve_refined(object_points, image_points, K, dist):
-    """planarpose.solve(..., refine=True), or None when this build has no refinement."""
-    if not refinement_available():
-        return None
-    return planarpose.solve(object_points, image_points, K, dist, refine=True)
-
-
-def solve_square_refined(corners, side, K, dist):
-    """planarpose.solve_square(..., refine=True), or None when this build has no refinement."""
-    if not refinement_available():
-        return None
-    return planarpose.solve_square(corners, side, K, dist, refine=True)

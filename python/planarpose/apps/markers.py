@@ -32,10 +32,10 @@ from .geometry import (
     candidates_of,
     pose_error,
     project,
-    solve_refined,
-    solve_square_refined,
 )
-from .io import InputError, check_image, to_gray
+from .media import InputError, check_image, to_gray
+from .outputs import vector_cells, vector_columns
+from .validation import positive_finite
 
 REFINE_METHODS = {
     "subpix": cv2.aruco.CORNER_REFINE_SUBPIX,
@@ -67,8 +67,7 @@ class MarkerRecord:
 @dataclass
 class BoardRecord:
     """The board pose from all its detected points: the IPPE candidates (start) and the refined
-    pose (``refined`` False when the planarpose build has no refinement: then ``pose`` is the best
-    IPPE candidate), with the ids used and the ids rejected as outliers."""
+    ``pose``, with the ids used and the ids rejected as outliers."""
 
     kind: str
     marker_ids: list[int]
@@ -78,7 +77,6 @@ class BoardRecord:
     initial: list[CandidateRecord]
     pose: CandidateRecord
     ambiguity: float
-    refined: bool = True
 
 
 @dataclass
@@ -94,43 +92,43 @@ class MarkerImageRecord:
     board: BoardRecord | None = None
     status: str = "ok"
 
-    def csv_rows(self) -> list[dict]:
-        rows = []
-        for m in self.markers:
-            row = {"source": self.source, "frame": self.frame, "id": m.id, "ambiguity": m.ambiguity}
-            for k, c in enumerate(m.candidates[:2]):
-                row.update({f"rvec{k}": c.rvec, f"tvec{k}": c.tvec, f"rms{k}": c.rms, f"in_front{k}": c.in_front})
-            if m.board_error:
-                row.update(
-                    {
-                        "board_rot_deg": m.board_error["rotation_deg"],
-                        "board_trans_pct": m.board_error["translation_pct"],
-                        "board_depth_err": m.board_error["depth_error"],
-                        "branch_correct": m.board_error["branch_correct"],
-                    }
-                )
-            rows.append(row)
-        return rows
+
+def _candidate_columns(k: int) -> list[str]:
+    return vector_columns(f"rvec{k}") + vector_columns(f"t{k}") + [f"rms{k}", f"in_front{k}"]
 
 
-CSV_FIELDS = [
-    "source",
-    "frame",
-    "id",
-    "ambiguity",
-    "rvec0",
-    "tvec0",
-    "rms0",
-    "in_front0",
-    "rvec1",
-    "tvec1",
-    "rms1",
-    "in_front1",
-    "board_rot_deg",
-    "board_trans_pct",
-    "board_depth_err",
-    "branch_correct",
-]
+#: Columns of the markers CSV: one row per marker, in image order then marker id order;
+#: candidate 0 is the best RMS, 1 the other branch; board_* when a board is given (rotation in
+#: degrees, translation in % of the distance, depth error in board units).
+CSV_FIELDS = (
+    ["source", "frame", "id", "ambiguity"]
+    + _candidate_columns(0)
+    + _candidate_columns(1)
+    + ["board_rotation_deg", "board_translation_pct", "board_depth_error", "branch_correct"]
+)
+
+
+def csv_rows(record: dict) -> list[dict]:
+    """CSV rows (one per marker) of a marker image record in its JSON form."""
+    rows = []
+    for m in record.get("markers", []):
+        row = {"source": record["source"], "frame": record["frame"], "id": m["id"], "ambiguity": m["ambiguity"]}
+        for k in range(2):
+            c = m["candidates"][k] if k < len(m["candidates"]) else {}
+            row.update(vector_cells(f"rvec{k}", c.get("rvec")))
+            row.update(vector_cells(f"t{k}", c.get("t")))
+            row.update({f"rms{k}": c.get("rms"), f"in_front{k}": c.get("in_front")})
+        err = m.get("board_error") or {}
+        row.update(
+            {
+                "board_rotation_deg": err.get("rotation_deg"),
+                "board_translation_pct": err.get("translation_pct"),
+                "board_depth_error": err.get("depth_error"),
+                "branch_correct": err.get("branch_correct"),
+            }
+        )
+        rows.append(row)
+    return rows
 
 
 class MarkerDetector:
@@ -160,15 +158,18 @@ class MarkerDetector:
             self.board = parse_board(board, dictionary if isinstance(dictionary, str) else None)
             dictionary = self.board.dictionary
             marker_length = self.board.marker_length
-        if marker_length is None or not marker_length > 0:
-            raise planarpose.PlanarPoseError("marker_length must be a positive number")
+        if marker_length is None:
+            raise planarpose.PlanarPoseError(
+                "marker_length is needed (the side of a marker's black square), or a board"
+            )
+        marker_length = positive_finite(marker_length, "marker_length")
         self.dictionary_name = dictionary if isinstance(dictionary, str) else "custom"
         self.dictionary = get_dictionary(dictionary)
         if self.board is not None:
             self.board.cv_board(self.dictionary)
         self.marker_length = float(marker_length)
         self.refine = refine
-        self.reject_px = reject_px
+        self.reject_px = positive_finite(reject_px, "reject_px")
         if corner_refinement not in REFINE_METHODS:
             raise planarpose.PlanarPoseError(f"corner refinement must be one of {', '.join(REFINE_METHODS)}")
         if detector_params is None:
@@ -226,8 +227,8 @@ class MarkerDetector:
             rec = MarkerRecord(int(ids[m]), corners[m], cands, ambiguity_of(cands))
             if self.refine:
                 try:
-                    sol = solve_square_refined(corners[m], self.marker_length, K, dist)
-                    rec.refined = None if sol is None else CandidateRecord.from_candidate(sol.best)
+                    sol = planarpose.solve_square(corners[m], self.marker_length, K, dist, refine=True)
+                    rec.refined = CandidateRecord.from_candidate(sol.best)
                 except planarpose.PlanarPoseError as e:
                     rec.error = f"refinement failed: {e}"
             records.append(rec)
@@ -263,8 +264,8 @@ class MarkerDetector:
             obj = np.concatenate([layout[m.id] for m in ms] + [extra_obj])
             img = np.concatenate([m.corners for m in ms] + [extra_img])
             initial = planarpose.solve(obj, img, K, dist)
-            refined = solve_refined(obj, img, K, dist)
-            return initial, (refined if refined is not None else initial), len(obj)
+            refined = planarpose.solve(obj, img, K, dist, refine=True)
+            return initial, refined, len(obj)
 
         initial, refined, n_points = solve(used)
         rejected: list[int] = []
@@ -295,26 +296,25 @@ class MarkerDetector:
             init,
             pose,
             ambiguity_of(init),
-            refined is not initial,
         )
 
     def marker_error(self, marker: MarkerRecord, board_pose: CandidateRecord) -> dict:
         """Errors of a single-marker pose against the pose implied by the board (§5.3)."""
         Rbm, tbm = self.board.marker_in_board(marker.id)
         R_ref = board_pose.R @ Rbm
-        t_ref = board_pose.R @ tbm + board_pose.tvec
+        t_ref = board_pose.R @ tbm + board_pose.t
         best = marker.candidates[0]
-        err = pose_error(best.R, best.tvec, R_ref, t_ref)
+        err = pose_error(best.R, best.t, R_ref, t_ref)
         other = marker.candidates[1] if len(marker.candidates) > 1 else None
         if other is not None:
-            alt = pose_error(other.R, other.tvec, R_ref, t_ref)
+            alt = pose_error(other.R, other.t, R_ref, t_ref)
             err["alternative_rotation_deg"] = alt["rotation_deg"]
             err["branch_correct"] = err["rotation_deg"] <= alt["rotation_deg"]
         else:
             err["alternative_rotation_deg"] = float("nan")
             err["branch_correct"] = True
         if marker.refined is not None:
-            ref = pose_error(marker.refined.R, marker.refined.tvec, R_ref, t_ref)
+            ref = pose_error(marker.refined.R, marker.refined.t, R_ref, t_ref)
             err["refined_rotation_deg"] = ref["rotation_deg"]
             err["refined_translation_pct"] = ref["translation_pct"]
             err["refined_depth_error"] = ref["depth_error"]

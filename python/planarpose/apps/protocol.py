@@ -4,7 +4,7 @@ standard, and the cumulative error plots."""
 
 from __future__ import annotations
 
-import threading
+import io
 from pathlib import Path
 from typing import Iterable, Sequence
 
@@ -13,6 +13,7 @@ import numpy as np
 import planarpose
 
 from .geometry import CandidateRecord, pose_error
+from .outputs import write_bytes_atomic
 
 #: The paper's compared methods, in planarpose's names (IPPE is IPPE+HO).
 PAPER_METHODS = ("ippe", "hd_zhang", "epnp", "rpnp", "rpp_sp", "geomref")
@@ -25,38 +26,18 @@ METHOD_LABELS = {
     "geomref": "GEOMREF",
 }
 
-_available: dict[str, bool] = {}
-_lock = threading.Lock()
 
-
-def method_available(method: str) -> bool:
-    """Whether planarpose offers ``method`` (asked once: planarpose.methods() when present, else a
-    trial on an easy synthetic problem)."""
-    with _lock:
-        if method in _available:
-            return _available[method]
-        ok = False
-        listing = getattr(planarpose, "methods", None)
-        if callable(listing):
-            try:
-                names = {m["name"] if isinstance(m, dict) else getattr(m, "name", str(m)) for m in listing()}
-                ok = method in names
-            except Exception:
-                listing = None
-        if not callable(listing):
-            obj = np.array([[0, 0], [1, 0], [1, 1], [0, 1], [0.3, 0.6], [0.7, 0.2]], float)
-            X = np.c_[obj, np.zeros(len(obj))] + [-0.5, -0.5, 4.0]
-            img = X[:, :2] / X[:, 2:]
-            try:
-                ok = len(planarpose.estimate(method, obj, img)) > 0
-            except Exception:
-                ok = False
-        _available[method] = ok
-        return ok
-
-
-def available_methods(methods: Iterable[str] = PAPER_METHODS) -> list[str]:
-    return [m for m in methods if method_available(m)]
+def check_methods(methods: Iterable[str]) -> list[str]:
+    """The method names, each checked against :func:`planarpose.methods` (PlanarPoseError
+    naming an unknown one and listing the valid names)."""
+    known = [m["name"] for m in planarpose.methods()]
+    names = [str(m).strip() for m in methods if str(m).strip()]
+    if not names:
+        raise planarpose.PlanarPoseError(f"no method given; choose among {', '.join(known)}")
+    unknown = [m for m in names if m not in known]
+    if unknown:
+        raise planarpose.PlanarPoseError(f"unknown method {unknown[0]!r}; choose among {', '.join(known)}")
+    return list(dict.fromkeys(names))
 
 
 def best_pose(method: str, obj: np.ndarray, img: np.ndarray, K, dist) -> CandidateRecord | None:
@@ -78,7 +59,7 @@ def score_methods(methods: Sequence[str], obj, img, K, dist, gold: CandidateReco
         if c is None:
             out[m] = None
         else:
-            e = pose_error(c.R, c.tvec, gold.R, gold.tvec)
+            e = pose_error(c.R, c.t, gold.R, gold.t)
             out[m] = {"rotation_deg": e["rotation_deg"], "translation_pct": e["translation_pct"]}
     return out
 
@@ -137,9 +118,11 @@ def cumulative_plots(
     axs[0, 0].legend(fontsize=7, loc="lower right")
     fig.suptitle(title)
     fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=110)
     plt.close(fig)
+    path = Path(path)
+    write_bytes_atomic(path, buffer.getvalue())
     return path
 
 

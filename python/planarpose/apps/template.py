@@ -25,9 +25,11 @@ import numpy as np
 
 import planarpose
 
-from .geometry import Camera, CandidateRecord, ambiguity_of, as_camera, candidates_of, solve_refined
-from .io import InputError, check_image, to_gray
-from .protocol import PAPER_METHODS, available_methods, score_methods
+from .geometry import Camera, CandidateRecord, ambiguity_of, as_camera, candidates_of
+from .media import InputError, check_image, to_gray
+from .outputs import REFINED_POSE_COLUMNS, refined_pose_cells
+from .protocol import PAPER_METHODS, check_methods, score_methods
+from .validation import flag, integer, positive_finite
 
 #: Window radii as fractions of the template width: the paper's 5.22 … 41.1 mm on a 120 mm wide
 #: surface.
@@ -56,38 +58,23 @@ class TemplateRecord:
     def pose(self) -> CandidateRecord:
         return self.refined or self.candidates[0]
 
-    def csv_rows(self) -> list[dict]:
-        p = self.pose
-        return [
-            {
-                "source": self.source,
-                "frame": self.frame,
-                "matches": self.n_matches,
-                "inliers": self.n_inliers,
-                "rvec": p.rvec,
-                "tvec": p.tvec,
-                "rms": p.rms,
-                "ippe_rvec": self.candidates[0].rvec,
-                "ippe_tvec": self.candidates[0].tvec,
-                "ippe_rms": self.candidates[0].rms,
-                "ambiguity": self.ambiguity,
-            }
-        ]
+
+#: Columns of the template CSV, one row per image in input order: the final (refined) pose,
+#: the IPPE+HO pose it started from, RMS errors in pixels.
+CSV_FIELDS = ["source", "frame", "matches", "inliers"] + REFINED_POSE_COLUMNS
 
 
-CSV_FIELDS = [
-    "source",
-    "frame",
-    "matches",
-    "inliers",
-    "rvec",
-    "tvec",
-    "rms",
-    "ippe_rvec",
-    "ippe_tvec",
-    "ippe_rms",
-    "ambiguity",
-]
+def csv_rows(record: dict) -> list[dict]:
+    """The CSV row of a template record in its JSON form."""
+    return [
+        {
+            "source": record["source"],
+            "frame": record["frame"],
+            "matches": record["n_matches"],
+            "inliers": record["n_inliers"],
+            **refined_pose_cells(record),
+        }
+    ]
 
 
 class TemplateMatcher:
@@ -113,16 +100,18 @@ class TemplateMatcher:
     ):
         template = check_image(template, "template")
         self.camera: Camera = as_camera(camera)
-        W, H = (float(v) for v in template_size)
-        if not (W > 0 and H > 0):
-            raise planarpose.PlanarPoseError("template size must be positive")
+        if not isinstance(template_size, (tuple, list)) or len(template_size) != 2:
+            raise planarpose.PlanarPoseError(f"template size must be (width, height), got {template_size!r}")
+        W, H = (positive_finite(v, f"template {name}") for v, name in zip(template_size, ("width", "height")))
         self.template_size = (W, H)
-        self.ratio = float(ratio)
-        self.ransac_threshold = float(ransac_threshold)
-        self.min_inliers = int(min_inliers)
-        self.refine = refine
-        self.max_features = int(max_features)
-        self.seed = int(seed)
+        self.ratio = positive_finite(ratio, "ratio")
+        if self.ratio > 1:
+            raise planarpose.PlanarPoseError(f"Lowe's ratio must be in (0, 1], got {self.ratio:g}")
+        self.ransac_threshold = positive_finite(ransac_threshold, "RANSAC threshold (px)")
+        self.min_inliers = integer(min_inliers, "min_inliers", 4, 1_000_000)
+        self.refine = flag(refine, "refine")
+        self.max_features = integer(max_features, "max_features", 0, 10_000_000)
+        self.seed = integer(seed, "seed", 0, 2**31 - 1)
         self._local = threading.local()
         gray = to_gray(template)
         self.template_shape = gray.shape
@@ -186,8 +175,7 @@ class TemplateMatcher:
         sol = planarpose.solve(obj, img_px, K, dist)
         refined = None
         if self.refine:
-            r = solve_refined(obj, img_px, K, dist)
-            refined = None if r is None else CandidateRecord.from_candidate(r.best)
+            refined = CandidateRecord.from_candidate(planarpose.solve(obj, img_px, K, dist, refine=True).best)
         cands = candidates_of(sol)
         return TemplateRecord(
             source,
@@ -252,17 +240,20 @@ def window_errors(
     obj = np.asarray(object_points, float).reshape(-1, 3)
     img = np.asarray(image_points, float).reshape(-1, 2)
     if gold is None:
-        r = solve_refined(obj, img, cam.K, cam.dist) or planarpose.solve(obj, img, cam.K, cam.dist)
-        gold = CandidateRecord.from_candidate(r.best)
-    methods = available_methods(methods)
+        gold = CandidateRecord.from_candidate(planarpose.solve(obj, img, cam.K, cam.dist, refine=True).best)
+    methods = check_methods(methods)
+    radii = [positive_finite(r, "window radius") for r in radii]
     centres = np.arange(len(obj))
+    if max_centres is not None:
+        max_centres = integer(max_centres, "max_centres", 1)
     if max_centres is not None and len(centres) > max_centres:
         centres = np.sort(np.random.default_rng(seed).choice(centres, max_centres, replace=False))
-    d = np.linalg.norm(obj[:, None, :2] - obj[None, :, :2], axis=2)
+    # Distances from the sampled centres only: (centres, n), not (n, n), for large inlier sets.
+    d = np.linalg.norm(obj[centres, None, :2] - obj[None, :, :2], axis=2)
     out = []
     for r in radii:
-        for c in centres:
-            idx = np.flatnonzero(d[c] <= r)
+        for row, c in enumerate(centres):
+            idx = np.flatnonzero(d[row] <= r)
             if len(idx) < 4:
                 continue
             res = score_methods(methods, obj[idx], img[idx], cam.K, cam.dist, gold)

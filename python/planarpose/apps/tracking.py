@@ -46,7 +46,10 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
+from planarpose import PlanarPoseError
+
 from .geometry import CandidateRecord, rodrigues, rotation_angle_deg, rotation_log
+from .validation import flag, integer, nonnegative_finite, positive_finite
 
 
 @dataclass
@@ -65,6 +68,20 @@ class TrackerConfig:
     coast_below_deg: float = 40.0  # gains scale by (separation / this)² below this separation
     forgetting: float = 0.95  # decay per frame of the evidence for the unchosen branch
     switch_margin: float = 12.0  # accumulated log-odds for the other branch that forces a switch
+
+    def __post_init__(self):
+        for name in ("sigma_px", "sigma_deg", "coast_below_deg", "switch_margin"):
+            setattr(self, name, positive_finite(getattr(self, name), name))
+        for name in ("margin", "min_separation_deg"):
+            setattr(self, name, nonnegative_finite(getattr(self, name), name))
+        for name in ("alpha", "beta", "forgetting"):
+            value = nonnegative_finite(getattr(self, name), name)
+            if value > 1:
+                raise PlanarPoseError(f"{name} must be between 0 and 1, got {value:g}")
+            setattr(self, name, value)
+        self.hold = flag(self.hold, "hold")
+        self.velocity = flag(self.velocity, "velocity")
+        self.max_gap = integer(self.max_gap, "max_gap", 0, 1_000_000_000)
 
 
 @dataclass
@@ -105,6 +122,9 @@ class Tracker:
     def __init__(self, config: TrackerConfig | None = None, **overrides):
         self.config = config or TrackerConfig()
         if overrides:
+            unknown = sorted(set(overrides) - set(self.config.__dict__))
+            if unknown:
+                raise PlanarPoseError(f"unknown tracker parameter {unknown[0]!r}; see TrackerConfig")
             self.config = TrackerConfig(**{**self.config.__dict__, **overrides})
         self._tracks: dict[int, _Track] = {}
 

@@ -10,8 +10,10 @@ import numpy as np
 
 from .draw import CYAN, RED, YELLOW, axes, polygon, text
 from .geometry import CandidateRecord
-from .io import InputError, iter_video, ordered_parallel, to_bgr
 from .markers import MarkerDetector, MarkerRecord
+from .media import InputError, iter_video, to_bgr
+from .outputs import vector_cells, vector_columns
+from .parallel import ordered_map
 from .tracking import Tracker, TrackerConfig
 
 
@@ -39,40 +41,36 @@ class FrameRecord:
     markers: list[TrackedMarkerRecord] = field(default_factory=list)
     status: str = "ok"
 
-    def csv_rows(self) -> list[dict]:
-        return [
-            {
-                "source": self.source,
-                "frame": self.frame,
-                "id": m.id,
-                "chosen": m.chosen,
-                "ambiguous": m.ambiguous,
-                "held": m.held,
-                "switched": m.switched,
-                "rvec": m.pose.rvec,
-                "tvec": m.pose.tvec,
-                "rms": m.pose.rms,
-                "ambiguity": m.ambiguity,
-                "log_odds": m.log_odds,
-            }
-            for m in self.markers
-        ]
+
+#: Columns of the track CSV: one row per tracked marker per frame, in frame then id order; the
+#: chosen candidate's pose (RMS in pixels) and the tracker's flags.
+CSV_FIELDS = (
+    ["source", "frame", "id", "chosen", "ambiguous", "held", "switched"]
+    + vector_columns("rvec")
+    + vector_columns("t")
+    + ["rms", "ambiguity", "log_odds"]
+)
 
 
-CSV_FIELDS = [
-    "source",
-    "frame",
-    "id",
-    "chosen",
-    "ambiguous",
-    "held",
-    "switched",
-    "rvec",
-    "tvec",
-    "rms",
-    "ambiguity",
-    "log_odds",
-]
+def csv_rows(record: dict) -> list[dict]:
+    """CSV rows (one per tracked marker) of a frame record in its JSON form."""
+    return [
+        {
+            "source": record["source"],
+            "frame": record["frame"],
+            "id": m["id"],
+            "chosen": m["chosen"],
+            "ambiguous": m["ambiguous"],
+            "held": m["held"],
+            "switched": m["switched"],
+            **vector_cells("rvec", m["pose"]["rvec"]),
+            **vector_cells("t", m["pose"]["t"]),
+            "rms": m["pose"]["rms"],
+            "ambiguity": m["ambiguity"],
+            "log_odds": m["log_odds"],
+        }
+        for m in record["markers"]
+    ]
 
 
 def track_frames(
@@ -92,7 +90,7 @@ def track_frames(
         _idx, img = item
         return detector.poses(*detector.detect(img))
 
-    for (idx, img), markers, err in ordered_parallel(
+    for (idx, img), markers, err in ordered_map(
         work, frames, workers=workers, total=total, desc=source, show_progress=show_progress
     ):
         if err is not None:
@@ -158,11 +156,11 @@ def draw_frame(image: np.ndarray, rec: FrameRecord, detector: MarkerDetector) ->
     for m in rec.markers:
         col = YELLOW if m.ambiguous else (40, 200, 40)
         polygon(out, m.corners, col, 1)
-        axes(out, detector.camera, m.pose.R, m.pose.tvec, 0.75 * L, 2)
+        axes(out, detector.camera, m.pose.R, m.pose.t, 0.75 * L, 2)
         label = f"{m.id}{'?' if m.ambiguous else ''}{' S' if m.switched else ''}"
         text(out, label, m.corners.mean(0) + [-8, -8], RED if m.switched else col)
     text(out, f"frame {rec.frame}", (10, 22), CYAN)
     return out
 
 
-__all__ = ["FrameRecord", "InputError", "TrackedMarkerRecord", "draw_frame", "track_frames", "track_video"]
+__all__ = ["FrameRecord", "InputError", "TrackedMarkerRecord", "csv_rows", "draw_frame", "track_frames", "track_video"]
