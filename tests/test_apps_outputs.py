@@ -243,7 +243,11 @@ def test_markers_on_video_write_one_record_file_per_video_and_resume(tmp_path, c
     video.write_bytes(b"broken")  # only a reprocessing would notice
     assert main([*argv, "--skip-existing"]) == 0
     assert (out / "records.jsonl").read_text() == records
+    # A missing annotated frame makes the video incomplete: it is processed again (and fails now).
+    (out / "clip.avi.frame000003.png").unlink()
     capsys.readouterr()
+    assert main([*argv, "--skip-existing"]) == 1
+    assert "clip.avi: cannot open the file as a video" in capsys.readouterr().err
 
 
 def test_an_interrupted_write_leaves_nothing_under_the_final_name(tmp_path, monkeypatch):

@@ -27,6 +27,9 @@ from planarpose import PlanarPoseError
 from planarpose.camera_io import parse_camera, read_camera_file
 
 cv2 = pytest.importorskip("cv2")
+pytestmark = pytest.mark.skipif(
+    not hasattr(os, "fork") or not hasattr(os, "mkfifo"), reason="needs POSIX fork and FIFOs"
+)
 
 CAMERAS = Path(__file__).resolve().parent / "data" / "cameras"
 K = np.array([[700.0, 0, 319.5], [0, 700.0, 239.5], [0, 0, 1]])
@@ -178,7 +181,7 @@ class Case:
     check: Callable[[Path, Path], None] | None = field(default=None, repr=False)
 
 
-def _c(id, argv, code=2, message="", **kw) -> Case:
+def _case(id, argv, code=2, message="", **kw) -> Case:
     return Case(id, argv.split() if isinstance(argv, str) else argv, code, message, **kw)
 
 
@@ -198,7 +201,7 @@ def _no_outputs_written(ws: Path, out: Path) -> None:
 CASES = [
     # Camera files (item 9, 10): the same refusal from every command.
     *[
-        _c(
+        _case(
             f"{cmd}-{name}",
             f"{base.replace('{ws}/cam.json', '{ws}/' + name)}" + ("" if cmd == "solve" else " --out {out}"),
             2,
@@ -208,7 +211,7 @@ CASES = [
         for name, msg in (("cam_nonnumeric.json", "'x' is not a number"), ("cam_bomb.yml", "anchors"))
     ],
     *[
-        _c(f"camera-{name}", f"{SV.replace('{ws}/cam.json', '{ws}/' + name)}", 2, msg)
+        _case(f"camera-{name}", f"{SV.replace('{ws}/cam.json', '{ws}/' + name)}", 2, msg)
         for name, msg in (
             ("cam_ragged.json", "rows of different lengths"),
             ("cam_wrongsize.json", "must have 9 values"),
@@ -230,113 +233,124 @@ CASES = [
             ("missing.yml", "camera file not found"),
         )
     ],
-    _c("camera-devzero", SV.replace("{ws}/cam.json", "/dev/zero"), 2, "not a regular file"),
-    _c("camera-inline-negative", SV.replace("{ws}/cam.json", "700,-700,320,240"), 2, "focal lengths must be positive"),
-    _c("camera-inline-nan", SV.replace("{ws}/cam.json", "700,nan,320,240"), 2, "not a finite number"),
-    _c(
+    _case("camera-devzero", SV.replace("{ws}/cam.json", "/dev/zero"), 2, "not a regular file"),
+    _case(
+        "camera-inline-negative", SV.replace("{ws}/cam.json", "700,-700,320,240"), 2, "focal lengths must be positive"
+    ),
+    _case("camera-inline-nan", SV.replace("{ws}/cam.json", "700,nan,320,240"), 2, "not a finite number"),
+    _case(
         "camera-kalibr-missing",
         f"{SV.replace('{ws}/cam.json', str(CAMERAS / 'kalibr_camchain.yaml'))} --camera-name cam9",
         2,
         "no camera 'cam9'",
     ),
-    _c(
+    _case(
         "camera-fisheye-refused",
         SV.replace("{ws}/cam.json", str(CAMERAS / "ros_equidistant.yaml")),
         2,
         "fisheye calibration",
     ),
     # Point CSVs (item 13).
-    _c("csv-quoted", SV.replace("img.csv", "img_quoted.csv"), 2, "quoted number; write it without quotes"),
-    _c("csv-underscore", SV.replace("img.csv", "img_underscore.csv"), 2, "digit separators"),
-    _c("csv-nan", SV.replace("img.csv", "img_nan.csv"), 2, "not a finite number"),
-    _c("csv-ragged", SV.replace("img.csv", "img_ragged.csv"), 2, "expected 2 values per row, got 3"),
-    _c("csv-empty", SV.replace("img.csv", "img_empty.csv"), 2, "has no points"),
-    _c("csv-binary", SV.replace("img.csv", "img_binary.csv"), 2, "not UTF-8 text"),
-    _c("csv-fifo", SV.replace("img.csv", "fifo"), 2, "not a regular file"),
-    _c("csv-too-big", SV.replace("img.csv", "img_big.csv"), 2, "more than the 256 MiB accepted"),
-    _c("csv-devzero", SV.replace("{ws}/img.csv", "/dev/zero"), 2, "not a regular file"),
-    _c("csv-bom-is-fine", SV.replace("img.csv", "img_bom.csv") + " --json", 0, "", one_line=False),
-    _c("solve-homography", SV + " --homography xyz", 2, "unknown homography"),
-    _c("solve-square-zero", SV + " --square 0", 2, "argument --square: must be > 0"),
+    _case("csv-quoted", SV.replace("img.csv", "img_quoted.csv"), 2, "quoted number; write it without quotes"),
+    _case("csv-underscore", SV.replace("img.csv", "img_underscore.csv"), 2, "digit separators"),
+    _case("csv-nan", SV.replace("img.csv", "img_nan.csv"), 2, "not a finite number"),
+    _case("csv-ragged", SV.replace("img.csv", "img_ragged.csv"), 2, "expected 2 values per row, got 3"),
+    _case("csv-empty", SV.replace("img.csv", "img_empty.csv"), 2, "has no points"),
+    _case("csv-binary", SV.replace("img.csv", "img_binary.csv"), 2, "not UTF-8 text"),
+    _case("csv-fifo", SV.replace("img.csv", "fifo"), 2, "not a regular file"),
+    _case("csv-too-big", SV.replace("img.csv", "img_big.csv"), 2, "more than the 256 MiB accepted"),
+    _case("csv-devzero", SV.replace("{ws}/img.csv", "/dev/zero"), 2, "not a regular file"),
+    _case("csv-bom-is-fine", SV.replace("img.csv", "img_bom.csv") + " --json", 0, "", one_line=False),
+    _case("solve-homography", SV + " --homography xyz", 2, "unknown homography"),
+    _case("solve-square-zero", SV + " --square 0", 2, "argument --square: must be > 0"),
     # Options (item 9): counts, radii, ratios, jobs, sizes.
-    _c("track-sigma-px-0", TR + " --sigma-px 0", 2, "argument --sigma-px: must be > 0, got 0"),
-    _c("track-sigma-deg-neg", TR + " --sigma-deg -1", 2, "argument --sigma-deg: must be > 0"),
-    _c("track-margin-nan", TR + " --margin nan", 2, "argument --margin: 'nan' is not a finite number"),
-    _c("track-step-0", TR + " --step 0", 2, "argument --step: must be >= 1"),
-    _c("track-max-frames-0", TR + " --max-frames 0", 2, "argument --max-frames: must be >= 1"),
-    _c("track-max-gap-neg", TR + " --max-gap -1", 2, "argument --max-gap: must be >= 0"),
-    _c("track-no-length", "track {ws}/clip.avi --camera {ws}/cam.json", 2, "required: --marker-length"),
-    _c("markers-no-length", "markers {ws}/good.png --camera {ws}/cam.json", 2, "--marker-length is required"),
-    _c("markers-length-0", M.replace("0.05", "0"), 2, "argument --marker-length: must be > 0"),
-    _c("markers-length-inf", M.replace("0.05", "inf"), 2, "argument --marker-length: 'inf' is not a finite number"),
-    _c("markers-length-1_0", M.replace("0.05", "1_0"), 2, "digit separators"),
-    _c("markers-workers-0", M + " --workers 0", 2, "argument --workers: must be between 1 and 256"),
-    _c("markers-workers-huge", M + " --workers 100000", 2, "argument --workers: must be between 1 and 256"),
-    _c("markers-ambiguous-0", M + " --ambiguous-below 0", 2, "must be > 0"),
-    _c("markers-dictionary", M + " --dictionary DICT_NOPE", 2, "unknown dictionary 'DICT_NOPE'"),
-    _c("markers-dictionary-bad-file", M + " --dictionary {ws}/dict_bad.yml", 2, "marker_1 must be a string of 16"),
-    _c("markers-dictionary-huge", M + " --dictionary {ws}/dict_huge.yml", 2, "nmarkers must be between 1 and 100000"),
-    _c("markers-board-huge-string", M + " --board grid:100000x100000:0.04:0.01", 2, "must be between 1 and 1000"),
-    _c("markers-board-too-many-ids", M + " --board grid:100x100:0.04:0.01", 2, "the dictionary has 250 markers"),
-    _c("markers-board-garbage", M + " --board grid:5x7:abc:0.01", 2, "'abc' is not a number"),
-    _c("markers-board-tag", M + " --board {ws}/board_tag.yml", 2, "tag !!python/name:os.system is not accepted"),
-    _c("markers-board-types", M + " --board {ws}/board_types.yml", 2, "board size must be [x, y]"),
-    _c("markers-board-strlen", M + " --board {ws}/board_strlen.yml", 2, "marker_length must be a number, got '0.05'"),
-    _c("markers-board-legacy", M + " --board {ws}/board_legacy.yml", 2, "legacy must be true or false, got 'yes'"),
-    _c("markers-board-huge-file", M + " --board {ws}/board_huge.yml", 2, "must be between 1 and 1000"),
-    _c("markers-board-unknown", M + " --board {ws}/board_unknown.json", 2, "unknown board entry 'colour'"),
-    _c("markers-board-bool", M + " --board {ws}/board_bool.json", 2, "must be an integer, got True"),
-    _c(
+    _case("track-sigma-px-0", TR + " --sigma-px 0", 2, "argument --sigma-px: must be > 0, got 0"),
+    _case("track-sigma-deg-neg", TR + " --sigma-deg -1", 2, "argument --sigma-deg: must be > 0"),
+    _case("track-margin-nan", TR + " --margin nan", 2, "argument --margin: 'nan' is not a finite number"),
+    _case("track-step-0", TR + " --step 0", 2, "argument --step: must be >= 1"),
+    _case("track-max-frames-0", TR + " --max-frames 0", 2, "argument --max-frames: must be >= 1"),
+    _case("track-max-gap-neg", TR + " --max-gap -1", 2, "argument --max-gap: must be >= 0"),
+    _case("track-no-length", "track {ws}/clip.avi --camera {ws}/cam.json", 2, "required: --marker-length"),
+    _case("markers-no-length", "markers {ws}/good.png --camera {ws}/cam.json", 2, "--marker-length is required"),
+    _case("markers-length-0", M.replace("0.05", "0"), 2, "argument --marker-length: must be > 0"),
+    _case("markers-length-inf", M.replace("0.05", "inf"), 2, "argument --marker-length: 'inf' is not a finite number"),
+    _case("markers-length-1_0", M.replace("0.05", "1_0"), 2, "digit separators"),
+    _case("markers-workers-0", M + " --workers 0", 2, "argument --workers: must be between 1 and 256"),
+    _case("markers-workers-huge", M + " --workers 100000", 2, "argument --workers: must be between 1 and 256"),
+    _case("markers-ambiguous-0", M + " --ambiguous-below 0", 2, "must be > 0"),
+    _case("markers-dictionary", M + " --dictionary DICT_NOPE", 2, "unknown dictionary 'DICT_NOPE'"),
+    _case("markers-dictionary-bad-file", M + " --dictionary {ws}/dict_bad.yml", 2, "marker_1 must be a string of 16"),
+    _case(
+        "markers-dictionary-huge", M + " --dictionary {ws}/dict_huge.yml", 2, "nmarkers must be between 1 and 100000"
+    ),
+    _case("markers-board-huge-string", M + " --board grid:100000x100000:0.04:0.01", 2, "must be between 1 and 1000"),
+    _case("markers-board-too-many-ids", M + " --board grid:100x100:0.04:0.01", 2, "the dictionary has 250 markers"),
+    _case("markers-board-garbage", M + " --board grid:5x7:abc:0.01", 2, "'abc' is not a number"),
+    _case("markers-board-tag", M + " --board {ws}/board_tag.yml", 2, "tag !!python/name:os.system is not accepted"),
+    _case("markers-board-types", M + " --board {ws}/board_types.yml", 2, "board size must be [x, y]"),
+    _case(
+        "markers-board-strlen", M + " --board {ws}/board_strlen.yml", 2, "marker_length must be a number, got '0.05'"
+    ),
+    _case("markers-board-legacy", M + " --board {ws}/board_legacy.yml", 2, "legacy must be true or false, got 'yes'"),
+    _case("markers-board-huge-file", M + " --board {ws}/board_huge.yml", 2, "must be between 1 and 1000"),
+    _case("markers-board-unknown", M + " --board {ws}/board_unknown.json", 2, "unknown board entry 'colour'"),
+    _case("markers-board-bool", M + " --board {ws}/board_bool.json", 2, "must be an integer, got True"),
+    _case(
         "markers-board-fifo",
         ["markers", "{ws}/good.png", "--camera", "{ws}/cam.json", "--board", "{ws}/fifo.yml"],
         2,
         "not a regular file",
     ),
-    _c("chessboard-pattern-huge", CH + " --pattern 100000x100000", 2, "pattern columns must be between 2 and 1000"),
-    _c("chessboard-pattern-zero", CH + " --pattern 0x0", 2, "pattern columns must be between 2 and 1000, got 0"),
-    _c("chessboard-pattern-text", CH + " --pattern nine-by-six", 2, "pattern must look like 9x6"),
-    _c("chessboard-square-neg", CH + " --square -25", 2, "argument --square: must be > 0"),
-    _c("chessboard-sizes", CH + " --subpatterns --sizes 1,99", 2, "--sizes: sub-pattern sizes must be between 2 and 6"),
-    _c("chessboard-sizes-text", CH + " --subpatterns --sizes a", 2, "--sizes: 'a' is not a whole number"),
-    _c("chessboard-methods", CH + " --subpatterns --methods ippe,nope", 2, "unknown method 'nope'"),
-    _c("template-ratio-0", TP + " --ratio 0", 2, "argument --ratio: must be in (0, 1]"),
-    _c("template-ratio-big", TP + " --ratio 1.5", 2, "argument --ratio: must be in (0, 1]"),
-    _c("template-size-0", TP.replace("100 80", "0 80"), 2, "argument --template-size: must be > 0"),
-    _c("template-threshold-0", TP + " --ransac-threshold 0", 2, "argument --ransac-threshold: must be > 0"),
-    _c("template-min-inliers-0", TP + " --min-inliers 0", 2, "argument --min-inliers: must be >= 1"),
-    _c("template-min-inliers-3", TP + " --min-inliers 3", 2, "min_inliers must be between 4 and 1000000"),
-    _c("template-radii", TP + " --windows --radii 5,-1", 2, "--radii: must be > 0, got -1"),
-    _c("template-max-centres-0", TP + " --max-centres 0", 2, "argument --max-centres: must be >= 1"),
-    _c("template-missing", TP.replace("{ws}/template.png", "{ws}/none.png"), 2, "none.png: file not found"),
-    _c("template-fifo", TP.replace("{ws}/template.png", "{ws}/fifo"), 2, "not a regular file"),
-    _c("demo-trials-0", "demo --trials 0", 2, "argument --trials: must be >= 1"),
-    _c("demo-seed-neg", "demo --seed -1", 2, "argument --seed: must be between 0"),
-    _c("demo-out-file", "demo --trials 1 --no-timing --out {ws}/cam.json", 2, "is a file, not a folder"),
-    _c("unknown-option", M + " --frobnicate", 2, "unrecognized arguments: --frobnicate"),
-    _c("unknown-command", "frobnicate", 2, "invalid choice: 'frobnicate'"),
+    _case("chessboard-pattern-huge", CH + " --pattern 100000x100000", 2, "pattern columns must be between 2 and 1000"),
+    _case("chessboard-pattern-zero", CH + " --pattern 0x0", 2, "pattern columns must be between 2 and 1000, got 0"),
+    _case("chessboard-pattern-text", CH + " --pattern nine-by-six", 2, "pattern must look like 9x6"),
+    _case("chessboard-square-neg", CH + " --square -25", 2, "argument --square: must be > 0"),
+    _case(
+        "chessboard-sizes", CH + " --subpatterns --sizes 1,99", 2, "--sizes: sub-pattern sizes must be between 2 and 6"
+    ),
+    _case("chessboard-sizes-text", CH + " --subpatterns --sizes a", 2, "--sizes: 'a' is not a whole number"),
+    _case("chessboard-methods", CH + " --subpatterns --methods ippe,nope", 2, "unknown method 'nope'"),
+    _case("template-ratio-0", TP + " --ratio 0", 2, "argument --ratio: must be in (0, 1]"),
+    _case("template-ratio-big", TP + " --ratio 1.5", 2, "argument --ratio: must be in (0, 1]"),
+    _case("template-size-0", TP.replace("100 80", "0 80"), 2, "argument --template-size: must be > 0"),
+    _case("template-threshold-0", TP + " --ransac-threshold 0", 2, "argument --ransac-threshold: must be > 0"),
+    _case("template-min-inliers-0", TP + " --min-inliers 0", 2, "argument --min-inliers: must be >= 1"),
+    _case("template-min-inliers-3", TP + " --min-inliers 3", 2, "min_inliers must be between 4 and 1000000"),
+    _case("template-radii", TP + " --windows --radii 5,-1", 2, "--radii: must be > 0, got -1"),
+    _case("template-max-centres-0", TP + " --max-centres 0", 2, "argument --max-centres: must be >= 1"),
+    _case("template-missing", TP.replace("{ws}/template.png", "{ws}/none.png"), 2, "none.png: file not found"),
+    _case("template-fifo", TP.replace("{ws}/template.png", "{ws}/fifo"), 2, "not a regular file"),
+    _case("demo-trials-0", "demo --trials 0", 2, "argument --trials: must be >= 1"),
+    _case("demo-seed-neg", "demo --seed -1", 2, "argument --seed: must be between 0"),
+    _case("demo-out-file", "demo --trials 1 --no-timing --out {ws}/cam.json", 2, "is a file, not a folder"),
+    _case("unknown-option", M + " --frobnicate", 2, "unrecognized arguments: --frobnicate"),
+    _case("unknown-command", "frobnicate", 2, "invalid choice: 'frobnicate'"),
+    _case("reproduce-bad-trials", "reproduce --trials many", 2, "argument --trials: invalid int value: 'many'"),
     # Output folders (items 8, 9).
-    _c("out-is-a-file", M + " --out {ws}/cam.json", 2, "--out {ws}/cam.json is a file, not a folder"),
-    _c(
+    _case("out-is-a-file", M + " --out {ws}/cam.json", 2, "--out {ws}/cam.json is a file, not a folder"),
+    _case(
         "out-is-the-input-folder",
         "markers {ws}/photos --camera {ws}/cam.json --marker-length 0.05 --out {ws}/photos",
         2,
         "is the input folder",
     ),
-    _c("out-cannot-be-created", M + " --out /dev/null/out", 2, "cannot create the output folder"),
-    _c("skip-existing-needs-out", M + " --skip-existing", 2, "--skip-existing needs --out"),
+    _case("out-cannot-be-created", M + " --out /dev/null/out", 2, "cannot create the output folder"),
+    _case("skip-existing-needs-out", M + " --skip-existing", 2, "--skip-existing needs --out"),
     # Inputs that fail one by one (exit 1, the run goes on; one error line each).
-    _c(
+    _case(
         "image-fifo", M.replace("good.png", "fifo") + " --out {out}", 1, "not a regular file", check=_no_outputs_written
     ),
-    _c("image-devzero", M.replace("{ws}/good.png", "/dev/zero") + " --out {out}", 1, "not a regular file"),
-    _c("image-too-big", M.replace("good.png", "big.png") + " --out {out}", 1, "more than the 1 GiB accepted"),
-    _c("image-empty", M.replace("good.png", "empty.png") + " --out {out}", 1, "empty.png: empty file"),
-    _c("image-garbage", M.replace("good.png", "garbage.png") + " --out {out}", 1, "cannot decode the file as an image"),
-    _c("image-bomb", M.replace("good.png", "bomb.png") + " --out {out}", 1, "cannot decode the file as an image"),
-    _c("image-blank", M.replace("good.png", "blank.png") + " --out {out}", 1, "no markers of DICT_6X6_250 found"),
-    _c("image-missing", M.replace("good.png", "nope.png") + " --out {out}", 1, "nope.png: file not found"),
-    _c("track-image-input", TR.replace("clip.avi", "good.png"), 1, "not a video"),
-    _c(
+    _case("image-devzero", M.replace("{ws}/good.png", "/dev/zero") + " --out {out}", 1, "not a regular file"),
+    _case("image-too-big", M.replace("good.png", "big.png") + " --out {out}", 1, "more than the 1 GiB accepted"),
+    _case("image-empty", M.replace("good.png", "empty.png") + " --out {out}", 1, "empty.png: empty file"),
+    _case(
+        "image-garbage", M.replace("good.png", "garbage.png") + " --out {out}", 1, "cannot decode the file as an image"
+    ),
+    _case("image-bomb", M.replace("good.png", "bomb.png") + " --out {out}", 1, "cannot decode the file as an image"),
+    _case("image-blank", M.replace("good.png", "blank.png") + " --out {out}", 1, "no markers of DICT_6X6_250 found"),
+    _case("image-missing", M.replace("good.png", "nope.png") + " --out {out}", 1, "nope.png: file not found"),
+    _case("track-image-input", TR.replace("clip.avi", "good.png"), 1, "not a video"),
+    _case(
         "track-garbage-video",
         ["track", "{ws}/garbage.avi", "--camera", "{ws}/cam.json", "--marker-length", "1"],
         1,
@@ -353,7 +367,7 @@ def _non_utf8_cases() -> list:
         assert b"records.jsonl" in names and any(n.endswith(b".png.png") for n in names), names
 
     return [
-        _c(
+        _case(
             "non-utf8-input",
             [
                 "markers",
@@ -370,16 +384,16 @@ def _non_utf8_cases() -> list:
             one_line=False,
             check=wrote_outputs,
         ),
-        _c("non-utf8-out", [*M.split(), "--out", b"{out}/\xff\xfe"], 0, "", one_line=False),
-        _c(
+        _case("non-utf8-out", [*M.split(), "--out", b"{out}/\xff\xfe"], 0, "", one_line=False),
+        _case(
             "non-utf8-video-input",
             ["track", b"{ws}/v\xff.avi", "--camera", "{ws}/cam.json", "--marker-length", "0.05", "--out", "{out}"],
             0,
             "",
             one_line=False,
         ),
-        _c("non-utf8-track-out", [*TR.split(), "--out", b"{out}/\xe9"], 0, "", one_line=False),
-        _c("non-utf8-chessboard-out", [*CH.split(), "--out", b"{out}/\xff"], 1, "no 9x6 chessboard found"),
+        _case("non-utf8-track-out", [*TR.split(), "--out", b"{out}/\xe9"], 0, "", one_line=False),
+        _case("non-utf8-chessboard-out", [*CH.split(), "--out", b"{out}/\xff"], 1, "no 9x6 chessboard found"),
     ]
 
 

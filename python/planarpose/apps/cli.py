@@ -622,6 +622,11 @@ def _markers_video(run: _Run, sink: OutputSink, path: Path, outputs: _ItemOutput
 
     shown = display_path(path)
     stored = run.stored_records(path, outputs, ".jsonl")
+    if stored is not None and run.images_wanted:
+        # Complete only if every frame's annotated image is there too (an earlier --no-images run).
+        frames = (run.plan.existing(outputs.stem, f".frame{r.get('frame', -1):06d}.png") for r in stored)
+        if not all(frames):
+            stored = None
     if stored is not None:
         _replay(run, sink, stored)
         return
