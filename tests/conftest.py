@@ -1,17 +1,34 @@
-"""Shared fixtures: seeded generators (seeded from the test's name) and synthetic scenes."""
+"""Shared fixtures: seeded generators (seeded from the test's name), synthetic scenes, and the
+third-party data folder. The geometry (rotations, projection, rotation error) is the Rust
+core's, checked against OpenCV's in tests/test_core_api.py."""
 
 from __future__ import annotations
 
 import hashlib
+import os
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-#: ../shared/data relative to the repository root (CI lays shared/ beside its clone).
-DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+import planarpose
+
+
+def _data_dir() -> Path:
+    """$PLANARPOSE_DATA, else ../shared/data beside the repository (CI lays shared/ beside its
+    clone), else the workplace's /work/shared/data (for a git worktree)."""
+    env = os.environ.get("PLANARPOSE_DATA")
+    if env:
+        return Path(env)
+    beside = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+    return beside if beside.is_dir() else Path("/work/shared/data")
+
+
+DATA = _data_dir()
 
 K = np.array([[800.0, 0.0, 320.0], [0.0, 800.0, 240.0], [0.0, 0.0, 1.0]])
+
+rodrigues = planarpose.rodrigues
 
 
 @pytest.fixture
@@ -19,16 +36,6 @@ def rng(request) -> np.random.Generator:
     """A generator seeded from the test's node id, so a failure replays from its name."""
     seed = int.from_bytes(hashlib.sha256(request.node.nodeid.encode()).digest()[:8], "little")
     return np.random.default_rng(seed)
-
-
-def rodrigues(rvec) -> np.ndarray:
-    rvec = np.asarray(rvec, dtype=float)
-    theta = np.linalg.norm(rvec)
-    if theta < 1e-300:
-        return np.eye(3)
-    k = rvec / theta
-    kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + np.sin(theta) * kx + (1 - np.cos(theta)) * kx @ kx
 
 
 def facing_pose(rng: np.random.Generator, depth=(4.0, 10.0), max_tilt_deg=75.0, fov=0.3):
@@ -47,13 +54,10 @@ def facing_pose(rng: np.random.Generator, depth=(4.0, 10.0), max_tilt_deg=75.0, 
 
 
 def project_px(obj, R, t, Kmat=K):
-    x = obj @ R.T + t
-    return (x[:, :2] / x[:, 2:3]) @ Kmat[:2, :2].T + Kmat[:2, 2]
+    """Pixels of object points under (R, t) through Kmat (no distortion)."""
+    return planarpose.Camera(Kmat).project_points(obj, R, t)
 
 
 def rot_err(Ra, Rb) -> float:
     """Angle (rad) of Ra^T Rb, accurate near 0."""
-    M = Ra.T @ Rb
-    s = 0.5 * np.linalg.norm([M[2, 1] - M[1, 2], M[0, 2] - M[2, 0], M[1, 0] - M[0, 1]])
-    c = 0.5 * (np.trace(M) - 1)
-    return float(np.arctan2(s, c))
+    return float(planarpose.rotation_angle(Ra, Rb))

@@ -121,29 +121,15 @@ def test_units_do_not_change_the_result(rng):
 
 
 def test_distortion_recovers_the_pose_as_exactly_as_without(rng):
+    cv2 = pytest.importorskip("cv2", reason="OpenCV projects the ground truth independently of planarpose")
     dist = np.array([-0.28, 0.07, 0.001, -0.0005, 0.01])
-    import planarpose.demo as demo
-
     for _ in range(100):
         R, t = facing_pose(rng)
         obj = np.hstack([rng.uniform(-1, 1, (10, 2)), np.zeros((10, 1))])
-        x = obj @ R.T + t
-        xn = x[:, :2] / x[:, 2:3]
-        k1, k2, p1, p2, k3 = dist
-        r2 = (xn**2).sum(1)
-        rad = 1 + k1 * r2 + k2 * r2**2 + k3 * r2**3
-        xd = np.stack(
-            [
-                xn[:, 0] * rad + 2 * p1 * xn[:, 0] * xn[:, 1] + p2 * (r2 + 2 * xn[:, 0] ** 2),
-                xn[:, 1] * rad + p1 * (r2 + 2 * xn[:, 1] ** 2) + 2 * p2 * xn[:, 0] * xn[:, 1],
-            ],
-            1,
-        )
-        px = xd @ K[:2, :2].T + K[:2, 2]
+        px = cv2.projectPoints(obj, cv2.Rodrigues(R)[0], t, K, dist)[0]
         sol = planarpose.solve(obj, px, K, dist)
         assert true_among(sol, R, t, 1e-9) is not None
         assert sol.best.rms < 1e-9
-    assert demo.project is not None
 
 
 def test_normalized_and_pixel_paths_agree(rng):
@@ -205,11 +191,13 @@ def test_solve_pnp_generic_is_shaped_like_opencv(rng):
     assert n == 2 and len(rvecs) == 2 and rvecs[0].shape == (3, 1) and tvecs[1].shape == (3, 1)
     assert errs.shape == (2, 1) and errs[0, 0] <= errs[1, 0]
     n, rvecs, tvecs, errs = planarpose.solve_pnp_generic(
-        SQUARE(0.3), project_px(SQUARE(0.3), R, t), K, np.zeros(5), square=True
+        SQUARE(0.3), project_px(SQUARE(0.3), R, t), K, np.zeros(5), flags=planarpose.SOLVEPNP_IPPE_SQUARE
     )
     assert np.allclose(rodrigues(rvecs[0].ravel()), R, atol=1e-9)
-    with pytest.raises(PlanarPoseError, match="square=True"):
-        planarpose.solve_pnp_generic(SQUARE(0.3)[[1, 0, 2, 3]], project_px(SQUARE(0.3), R, t), K, None, square=True)
+    with pytest.raises(PlanarPoseError, match="SOLVEPNP_IPPE_SQUARE needs objectPoints"):
+        planarpose.solve_pnp_generic(
+            SQUARE(0.3)[[1, 0, 2, 3]], project_px(SQUARE(0.3), R, t), K, None, flags=planarpose.SOLVEPNP_IPPE_SQUARE
+        )
 
 
 def test_ippe_and_homography_functions(rng):

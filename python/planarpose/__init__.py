@@ -11,12 +11,14 @@ SOLVEPNP_IPPE_SQUARE order: (-s/2, s/2, 0), (s/2, s/2, 0), (s/2, -s/2, 0), (-s/2
 Quick start::
 
     import numpy as np, planarpose
-    sol = planarpose.solve_square(corners, 0.05, K, dist)   # corners: (4, 2) pixels
+    camera = planarpose.Camera(K, dist)                        # validated once, reusable
+    sol = planarpose.solve_square(corners, 0.05, camera)       # corners: (4, 2) pixels
     sol.best.R, sol.best.t, sol.best.rms, sol.ambiguity
 """
 
 from ._api import (
     BatchSolution,
+    Camera,
     Candidate,
     PlanarPoseError,
     Solution,
@@ -24,33 +26,56 @@ from ._api import (
     homography,
     ippe,
     methods,
+    p3p,
+    refine_pose,
+    rodrigues,
+    rotation_angle,
+    rotation_to_rvec,
     solve,
     solve_batch,
     solve_normalized,
     solve_square,
     solve_square_batch,
     solve_square_normalized,
+    square_object_points,
 )
 from .camera_io import load_camera
-from .interop import solve_pnp_generic
+from .interop import (
+    SOLVEPNP_IPPE,
+    SOLVEPNP_IPPE_SQUARE,
+    estimate_pose_single_markers,
+    solve_pnp,
+    solve_pnp_generic,
+)
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "SOLVEPNP_IPPE",
+    "SOLVEPNP_IPPE_SQUARE",
     "BatchSolution",
+    "Camera",
     "Candidate",
     "PlanarPoseError",
     "Solution",
     "estimate",
+    "estimate_pose_single_markers",
     "homography",
     "ippe",
     "load_camera",
     "methods",
+    "p3p",
+    "refine_pose",
+    "rodrigues",
+    "rotation_angle",
+    "rotation_to_rvec",
     "solve",
     "solve_batch",
     "solve_normalized",
+    "solve_pnp",
     "solve_pnp_generic",
     "solve_square",
     "solve_square_batch",
     "solve_square_normalized",
+    "square_object_points",
 ]

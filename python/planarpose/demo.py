@@ -17,7 +17,7 @@ from typing import Callable, List, Optional, Tuple
 
 import numpy as np
 
-from ._api import PlanarPoseError, solve, solve_square
+from ._api import Camera, PlanarPoseError, rodrigues, rotation_angle, solve, solve_square
 
 #: The demo camera: 1280x720, f = 1000 px, with mild barrel distortion for the keypoint scene.
 K = np.array([[1000.0, 0.0, 640.0], [0.0, 1000.0, 360.0], [0.0, 0.0, 1.0]])
@@ -25,27 +25,14 @@ WIDTH, HEIGHT = 1280, 720
 DIST = np.array([-0.12, 0.05, 0.0005, -0.0003, 0.0])
 
 
-def rodrigues(rvec: np.ndarray) -> np.ndarray:
-    theta = np.linalg.norm(rvec)
-    if theta < 1e-12:
-        return np.eye(3)
-    k = rvec / theta
-    kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + np.sin(theta) * kx + (1 - np.cos(theta)) * kx @ kx
+#: The demo camera without distortion (projection lives in the Rust core).
+CAMERA = Camera(K, image_size=(WIDTH, HEIGHT))
 
 
 def project(points: np.ndarray, R: np.ndarray, t: np.ndarray, dist: Optional[np.ndarray] = None) -> np.ndarray:
-    """Pixels of (N, 3) object points under (R, t) through K and OpenCV's 5-coefficient model."""
-    x = points @ R.T + t
-    xn = x[:, :2] / x[:, 2:3]
-    if dist is not None and np.any(dist):
-        k1, k2, p1, p2, k3 = dist
-        r2 = (xn**2).sum(1)
-        radial = 1 + k1 * r2 + k2 * r2**2 + k3 * r2**3
-        xd = xn[:, 0] * radial + 2 * p1 * xn[:, 0] * xn[:, 1] + p2 * (r2 + 2 * xn[:, 0] ** 2)
-        yd = xn[:, 1] * radial + p1 * (r2 + 2 * xn[:, 1] ** 2) + 2 * p2 * xn[:, 0] * xn[:, 1]
-        xn = np.stack([xd, yd], 1)
-    return xn @ K[:2, :2].T + K[:2, 2]
+    """Pixels of (N, 3) object points under (R, t) through the demo camera (distorted or not)."""
+    camera = CAMERA if dist is None else Camera(K, dist)
+    return camera.project_points(points, R, t)
 
 
 def random_pose(
@@ -56,15 +43,14 @@ def random_pose(
     px = rng.uniform([0.2 * WIDTH, 0.2 * HEIGHT], [0.8 * WIDTH, 0.8 * HEIGHT])
     ray = np.linalg.solve(K, np.array([px[0], px[1], 1.0]))
     t = ray / ray[2] * rng.uniform(*depth)
-    spin = rodrigues(np.array([0, 0, rng.uniform(0, 2 * np.pi)]))
+    spin = rodrigues([0.0, 0.0, rng.uniform(0, 2 * np.pi)])
     a = rng.uniform(0, 2 * np.pi)
     tilt = rodrigues(np.array([np.cos(a), np.sin(a), 0.0]) * np.radians(rng.uniform(0, max_tilt_deg)))
     return tilt @ spin, t
 
 
 def rotation_error_deg(Ra: np.ndarray, Rb: np.ndarray) -> float:
-    c = np.clip((np.trace(Ra.T @ Rb) - 1) / 2, -1, 1)
-    return float(np.degrees(np.arccos(c)))
+    return float(np.degrees(rotation_angle(Ra, Rb)))
 
 
 @dataclass

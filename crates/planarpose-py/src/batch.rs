@@ -1,0 +1,232 @@
+//! `solve_batch` and `solve_square_batch`: M problems in one call, split over the cores for
+//! large M, written straight into the structure-of-arrays buffers a `BatchSolution` exposes.
+
+use crate::convert::{bad, batch_points, homography_method, shape_str, side, with_f64, Opt};
+use crate::types::{camera_arg, BatchBuffers, PyBatchSolution};
+use planarpose::{Error, ModelPoints, Result, Solution, SolveOptions};
+use pyo3::prelude::*;
+
+/// Batches at least this large are split over threads.
+const PARALLEL_BATCH: usize = 256;
+
+/// Items per task once split: large enough that rayon's hand-over is noise.
+const TASK_ITEMS: usize = 256;
+
+/// Output slots of a run of consecutive items.
+struct Slots<'a> {
+    r: &'a mut [f64],
+    t: &'a mut [f64],
+    rvec: &'a mut [f64],
+    rms: &'a mut [f64],
+    in_front: &'a mut [bool],
+    ok: &'a mut [bool],
+    ambiguity: &'a mut [f64],
+    errors: &'a mut [Option<Box<Error>>],
+}
+
+impl Slots<'_> {
+    fn len(&self) -> usize {
+        self.ok.len()
+    }
+
+    fn split_at(self, k: usize) -> (Self, Self) {
+        let (r0, r1) = self.r.split_at_mut(18 * k);
+        let (t0, t1) = self.t.split_at_mut(6 * k);
+        let (v0, v1) = self.rvec.split_at_mut(6 * k);
+        let (e0, e1) = self.rms.split_at_mut(2 * k);
+        let (f0, f1) = self.in_front.split_at_mut(2 * k);
+        let (o0, o1) = self.ok.split_at_mut(k);
+        let (a0, a1) = self.ambiguity.split_at_mut(k);
+        let (x0, x1) = self.errors.split_at_mut(k);
+        (
+            Slots {
+                r: r0,
+                t: t0,
+                rvec: v0,
+                rms: e0,
+                in_front: f0,
+                ok: o0,
+                ambiguity: a0,
+                errors: x0,
+            },
+            Slots {
+                r: r1,
+                t: t1,
+                rvec: v1,
+                rms: e1,
+                in_front: f1,
+                ok: o1,
+                ambiguity: a1,
+                errors: x1,
+            },
+        )
+    }
+
+    fn write(&mut self, j: usize, result: Result<Solution>) {
+        match result {
+            Ok(s) => {
+                for (k, c) in s.candidates.iter().enumerate() {
+                    let r = &mut self.r[18 * j + 9 * k..18 * j + 9 * k + 9];
+                    for a in 0..3 {
+                        for b in 0..3 {
+                            r[3 * a + b] = c.pose.r[(a, b)];
+                        }
+                    }
+                    self.t[6 * j + 3 * k..6 * j + 3 * k + 3].copy_from_slice(c.pose.t.as_slice());
+                    self.rvec[6 * j + 3 * k..6 * j + 3 * k + 3]
+                        .copy_from_slice(c.pose.rvec().as_slice());
+                    self.rms[2 * j + k] = c.rms;
+                    self.in_front[2 * j + k] = c.in_front;
+                }
+                self.ok[j] = true;
+                self.ambiguity[j] = s.ambiguity();
+            }
+            Err(e) => {
+                self.r[18 * j..18 * j + 18].fill(f64::NAN);
+                self.t[6 * j..6 * j + 6].fill(f64::NAN);
+                self.rvec[6 * j..6 * j + 6].fill(f64::NAN);
+                self.rms[2 * j..2 * j + 2].fill(f64::NAN);
+                self.ambiguity[j] = f64::NAN;
+                // Boxed: a pointer-sized slot per item (None is null) instead of a whole Error.
+                self.errors[j] = Some(Box::new(e));
+            }
+        }
+    }
+}
+
+/// Solves items `first..first + slots.len()` into `slots`, halving across threads down to
+/// `TASK_ITEMS` when `parallel`.
+fn fill<F>(mut slots: Slots<'_>, first: usize, solve: &F, parallel: bool)
+where
+    F: Fn(usize) -> Result<Solution> + Sync,
+{
+    if parallel && slots.len() > TASK_ITEMS {
+        let mid = slots.len() / 2;
+        let (a, b) = slots.split_at(mid);
+        rayon::join(
+            || fill(a, first, solve, true),
+            || fill(b, first + mid, solve, true),
+        );
+        return;
+    }
+    for j in 0..slots.len() {
+        slots.write(j, solve(first + j));
+    }
+}
+
+/// Runs `solve(i)` for each of `m` items without the GIL; a failed item does not stop the batch.
+fn run<F>(py: Python<'_>, m: usize, solve: F) -> PyResult<PyBatchSolution>
+where
+    F: Fn(usize) -> Result<Solution> + Sync + Send,
+{
+    let mut b = BatchBuffers {
+        r: vec![0.0; 18 * m],
+        t: vec![0.0; 6 * m],
+        rvec: vec![0.0; 6 * m],
+        rms: vec![0.0; 2 * m],
+        in_front: vec![false; 2 * m],
+        ok: vec![false; m],
+        ambiguity: vec![0.0; m],
+        failures: Vec::new(),
+    };
+    let mut errors: Vec<Option<Box<Error>>> = Vec::new();
+    errors.resize_with(m, || None);
+    let slots = Slots {
+        r: &mut b.r,
+        t: &mut b.t,
+        rvec: &mut b.rvec,
+        rms: &mut b.rms,
+        in_front: &mut b.in_front,
+        ok: &mut b.ok,
+        ambiguity: &mut b.ambiguity,
+        errors: &mut errors,
+    };
+    py.detach(|| fill(slots, 0, &solve, m >= PARALLEL_BATCH));
+    b.failures = errors
+        .iter()
+        .enumerate()
+        .filter_map(|(i, e)| e.as_ref().map(|e| (i, e.to_string())))
+        .collect();
+    PyBatchSolution::new(py, m, b)
+}
+
+/// IPPE over M problems at once, on every core for large M.
+///
+/// ``object_points``: (M, N, 3|2) per-problem points, or (N, 3|2) shared by every problem;
+/// ``image_points``: (M, N, 2) pixels (or a list of M (N, 2) / (N, 1, 2) arrays);
+/// ``camera_matrix``: (3, 3) K or a :class:`Camera`, shared; ``dist_coeffs``: OpenCV
+/// coefficients or None. A bad item does not stop the batch: its outputs are NaN, ``ok[i]`` is
+/// False and ``reasons[i]`` says why.
+#[pyfunction]
+#[pyo3(signature = (object_points, image_points, camera_matrix, dist_coeffs=None, *, homography=Opt::Absent))]
+#[pyo3(
+    text_signature = "(object_points, image_points, camera_matrix, dist_coeffs=None, *, homography='ho')"
+)]
+pub fn solve_batch(
+    py: Python<'_>,
+    object_points: &Bound<'_, PyAny>,
+    image_points: &Bound<'_, PyAny>,
+    camera_matrix: &Bound<'_, PyAny>,
+    dist_coeffs: Option<&Bound<'_, PyAny>>,
+    homography: Opt<'_>,
+) -> PyResult<PyBatchSolution> {
+    let image = batch_points(image_points, "image_points", None, &[2])?;
+    let (m, n) = (image.m, image.n);
+    // Shared (N, k) object points, or (M, N, k) per problem.
+    let (obj, dim, shared) = with_f64(object_points, "object_points", |s, v| {
+        let layout = match crate::convert::squeeze_to_rank(s, 3) {
+            Some(s3) if s3[0] == m && s3[1] == n && matches!(s3[2], 2 | 3) => Some((s3[2], false)),
+            _ => match crate::convert::squeeze_to_rank(s, 2) {
+                Some(s2) if s2[0] == n && matches!(s2[1], 2 | 3) => Some((s2[1], true)),
+                _ => None,
+            },
+        };
+        match layout {
+            Some((dim, shared)) => Ok((v.to_vec(), dim, shared)),
+            None => Err(bad(format!(
+                "object_points must have shape (M, N, 3|2) or (N, 3|2) matching image_points ({m}, {n}, 2), got {}",
+                shape_str(s)
+            ))),
+        }
+    })?;
+    let cam = camera_arg(camera_matrix, dist_coeffs)?;
+    let opts = SolveOptions {
+        homography: homography.or(SolveOptions::default().homography, homography_method)?,
+        ..SolveOptions::default()
+    };
+    let stride = if shared { 0 } else { n * dim };
+    let img = image.data.as_chunks::<2>().0;
+    run(py, m, |i| {
+        let o = &obj[i * stride..i * stride + n * dim];
+        let model = if dim == 2 {
+            ModelPoints::Planar(o.as_chunks::<2>().0)
+        } else {
+            ModelPoints::Spatial(o.as_chunks::<3>().0)
+        };
+        planarpose::solve(model, &img[i * n..(i + 1) * n], &cam, &opts)
+    })
+}
+
+/// :func:`solve_square` over M markers, on every core for large M.
+///
+/// ``corners``: (M, 4, 2) pixels, or the tuple of M (1, 4, 2) arrays that
+/// ``ArucoDetector.detectMarkers`` returns (an empty tuple is M = 0).
+#[pyfunction]
+#[pyo3(signature = (corners, side_length, camera_matrix, dist_coeffs=None))]
+pub fn solve_square_batch(
+    py: Python<'_>,
+    corners: &Bound<'_, PyAny>,
+    side_length: &Bound<'_, PyAny>,
+    camera_matrix: &Bound<'_, PyAny>,
+    dist_coeffs: Option<&Bound<'_, PyAny>>,
+) -> PyResult<PyBatchSolution> {
+    let quads = batch_points(corners, "corners", Some(4), &[2])?;
+    let side = side(side_length)?;
+    let cam = camera_arg(camera_matrix, dist_coeffs)?;
+    let q = quads.data.as_chunks::<8>().0;
+    run(py, quads.m, |i| {
+        let v = &q[i];
+        let c = [[v[0], v[1]], [v[2], v[3]], [v[4], v[5]], [v[6], v[7]]];
+        planarpose::solve_square(&c, side, &cam)
+    })
+}

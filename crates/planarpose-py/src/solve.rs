@@ -1,0 +1,241 @@
+//! `solve`, `solve_normalized`, `solve_square`, `solve_square_normalized` and `refine_pose`:
+//! inputs converted and copied (`convert`), the core called, the GIL released for calls long
+//! enough to be worth it (~1 µs).
+
+use crate::convert::{
+    bad, corners4, err, flag, homography_method, points, side, text, u0, vector3, Opt, Points,
+};
+use crate::geometry::rotation_arg;
+use crate::types::{camera_arg, maybe_detach, PyCandidate, PySolution};
+use planarpose::refine::{RefineCost, RefineOptions};
+use planarpose::reprojection::{check_finite, score, Observations};
+use planarpose::{Camera, Pose, SolveOptions};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+fn solve_options(
+    homography: &Opt<'_>,
+    u0_point: Option<&Bound<'_, PyAny>>,
+    refine: &Opt<'_>,
+) -> PyResult<SolveOptions> {
+    Ok(SolveOptions {
+        homography: homography.or(SolveOptions::default().homography, homography_method)?,
+        u0: u0(u0_point)?,
+        refine: refine.or(false, |o| flag(o, "refine"))?,
+        ..SolveOptions::default()
+    })
+}
+
+/// Point sets this large are solved without the GIL (below, the hand-over costs about as much
+/// as it frees).
+const LONG_SOLVE_POINTS: usize = 8;
+
+/// IPPE pose of a planar target from n ≥ 4 correspondences in pixels; both candidates, best
+/// first, RMS in pixels.
+///
+/// ``object_points``: (N, 3) coplanar points (any plane, any units) or (N, 2) points on z = 0.
+/// ``image_points``: (N, 2) pixels. Both also in OpenCV's (N, 1, k) layout, any real dtype.
+/// ``camera_matrix``: (3, 3) K, or a :class:`Camera` (then ``dist_coeffs`` must be None).
+/// ``dist_coeffs``: OpenCV's 4, 5, 8, 12 or 14 coefficients, or None.
+/// ``homography``: the estimator, "ho" (Harker & O'Leary, default), "dlt", "taubin", "mlgn",
+/// "stgn" or "four_point" (N = 4). ``u0``: a point on the plane (object coordinates) where IPPE
+/// takes its local transform (default: the centroid, the paper's choice). ``refine``: refine both
+/// candidates on the reprojection error and re-sort them.
+#[pyfunction]
+#[pyo3(signature = (object_points, image_points, camera_matrix, dist_coeffs=None, *, homography=Opt::Absent, u0=None, refine=Opt::Absent))]
+#[pyo3(
+    text_signature = "(object_points, image_points, camera_matrix, dist_coeffs=None, *, homography='ho', u0=None, refine=False)"
+)]
+#[allow(clippy::too_many_arguments)]
+pub fn solve(
+    py: Python<'_>,
+    object_points: &Bound<'_, PyAny>,
+    image_points: &Bound<'_, PyAny>,
+    camera_matrix: &Bound<'_, PyAny>,
+    dist_coeffs: Option<&Bound<'_, PyAny>>,
+    homography: Opt<'_>,
+    u0: Option<&Bound<'_, PyAny>>,
+    refine: Opt<'_>,
+) -> PyResult<PySolution> {
+    let model = points(object_points, "object_points", &[2, 3])?;
+    let image = points(image_points, "image_points", &[2])?;
+    let cam = camera_arg(camera_matrix, dist_coeffs)?;
+    let opts = solve_options(&homography, u0, &refine)?;
+    let long = model.n >= LONG_SOLVE_POINTS || opts.refine || !cam.distortion.is_zero();
+    let s = maybe_detach(py, long, || {
+        planarpose::solve(model.model(), image.as_2d(), &cam, &opts)
+    })
+    .map_err(err)?;
+    Ok(PySolution { s })
+}
+
+/// :func:`solve` with (N, 2) undistorted normalised image points (``K⁻¹ [x, y, 1]``); RMS in
+/// normalised image units.
+#[pyfunction]
+#[pyo3(signature = (object_points, normalized_points, *, homography=Opt::Absent, u0=None, refine=Opt::Absent))]
+#[pyo3(
+    text_signature = "(object_points, normalized_points, *, homography='ho', u0=None, refine=False)"
+)]
+pub fn solve_normalized(
+    py: Python<'_>,
+    object_points: &Bound<'_, PyAny>,
+    normalized_points: &Bound<'_, PyAny>,
+    homography: Opt<'_>,
+    u0: Option<&Bound<'_, PyAny>>,
+    refine: Opt<'_>,
+) -> PyResult<PySolution> {
+    let model = points(object_points, "object_points", &[2, 3])?;
+    let image = points(normalized_points, "normalized_points", &[2])?;
+    let opts = solve_options(&homography, u0, &refine)?;
+    let long = model.n >= LONG_SOLVE_POINTS || opts.refine;
+    let s = maybe_detach(py, long, || {
+        planarpose::solve_normalized(model.model(), image.as_2d(), &opts)
+    })
+    .map_err(err)?;
+    Ok(PySolution { s })
+}
+
+/// IPPE pose of a square marker from its 4 corners in pixels; both candidates, best first.
+///
+/// ``corners``: (4, 2) pixels (or ``detectMarkers``' (1, 4, 2)) in OpenCV's
+/// SOLVEPNP_IPPE_SQUARE / ArUco order, the images of (−s/2, s/2, 0), (s/2, s/2, 0),
+/// (s/2, −s/2, 0), (−s/2, −s/2, 0). ``side_length``: s > 0, in the units wanted for t.
+/// ``camera_matrix``: (3, 3) K or a :class:`Camera`; ``dist_coeffs``: OpenCV coefficients or
+/// None. ``refine``: refine both candidates on the reprojection error and re-sort them.
+#[pyfunction]
+#[pyo3(signature = (corners, side_length, camera_matrix, dist_coeffs=None, *, refine=Opt::Absent))]
+#[pyo3(text_signature = "(corners, side_length, camera_matrix, dist_coeffs=None, *, refine=False)")]
+pub fn solve_square(
+    py: Python<'_>,
+    corners: &Bound<'_, PyAny>,
+    side_length: &Bound<'_, PyAny>,
+    camera_matrix: &Bound<'_, PyAny>,
+    dist_coeffs: Option<&Bound<'_, PyAny>>,
+    refine: Opt<'_>,
+) -> PyResult<PySolution> {
+    let c = corners4(corners, "corners")?;
+    let side = side(side_length)?;
+    let refine = refine.or(false, |o| flag(o, "refine"))?;
+    // The AR hot path: a Camera object is borrowed, not copied.
+    let solve = |cam: &Camera| {
+        // ~0.25 µs of work without distortion: the GIL stays; with distortion or refinement
+        // the work is long enough to release it.
+        maybe_detach(py, refine || !cam.distortion.is_zero(), || {
+            if refine {
+                planarpose::solve::solve_square_refined(&c, side, cam)
+            } else {
+                planarpose::solve_square(&c, side, cam)
+            }
+        })
+    };
+    let s = match camera_matrix.downcast::<crate::types::PyCamera>() {
+        Ok(pc) if dist_coeffs.is_none_or(|d| d.is_none()) => solve(&pc.get().camera),
+        _ => solve(&camera_arg(camera_matrix, dist_coeffs)?),
+    }
+    .map_err(err)?;
+    Ok(PySolution { s })
+}
+
+/// :func:`solve_square` with (4, 2) corners in undistorted normalised coordinates.
+#[pyfunction]
+pub fn solve_square_normalized(
+    corners: &Bound<'_, PyAny>,
+    side_length: &Bound<'_, PyAny>,
+) -> PyResult<PySolution> {
+    let c = corners4(corners, "corners")?;
+    let side = side(side_length)?;
+    let s = planarpose::solve_square_normalized(&c, side).map_err(err)?;
+    Ok(PySolution { s })
+}
+
+fn refine_cost(obj: &Bound<'_, PyAny>) -> PyResult<RefineCost> {
+    match text(obj, "cost")?.as_ref() {
+        "reprojection" => Ok(RefineCost::Reprojection),
+        "symmetric" => Ok(RefineCost::SymmetricTransfer),
+        other => Err(bad(format!(
+            "unknown cost {other:?}; expected \"reprojection\" or \"symmetric\""
+        ))),
+    }
+}
+
+/// Levenberg–Marquardt refinement of one pose (GEOMREF, the paper's §4.5) on a geometric cost.
+///
+/// ``object_points`` (N, 3) coplanar or (N, 2) on z = 0, N ≥ 3; ``image_points`` (N, 2) pixels
+/// through ``camera`` (a :class:`Camera` or a (3, 3) K with ``dist_coeffs``), or normalised
+/// coordinates when ``camera`` is None; the starting pose ``rotation`` ((3, 3) or a Rodrigues
+/// vector) and ``t``. ``cost``: "reprojection" (maximum likelihood for image noise) or
+/// "symmetric" (adds the back-projection error on the plane, scaled into image units, for noise
+/// in the model too). Returns ``(Candidate, report)``: the refined pose with its RMS
+/// reprojection error, and a dict with ``initial_cost`` and ``final_cost`` (sums of squares, in
+/// ``cost_units``), ``iterations`` and ``converged``. The cost never rises.
+#[pyfunction]
+#[pyo3(signature = (object_points, image_points, camera, rotation, t, *, dist_coeffs=None, cost=Opt::Absent, max_iterations=Opt::Absent))]
+#[pyo3(
+    text_signature = "(object_points, image_points, camera, rotation, t, *, dist_coeffs=None, cost='reprojection', max_iterations=100)"
+)]
+#[allow(clippy::too_many_arguments)]
+pub fn refine_pose<'py>(
+    py: Python<'py>,
+    object_points: &Bound<'py, PyAny>,
+    image_points: &Bound<'py, PyAny>,
+    camera: &Bound<'py, PyAny>,
+    rotation: &Bound<'py, PyAny>,
+    t: &Bound<'py, PyAny>,
+    dist_coeffs: Option<&Bound<'py, PyAny>>,
+    cost: Opt<'py>,
+    max_iterations: Opt<'py>,
+) -> PyResult<(PyCandidate, Bound<'py, PyDict>)> {
+    let model: Points = points(object_points, "object_points", &[2, 3])?;
+    let image = points(image_points, "image_points", &[2])?;
+    let cam = if camera.is_none() {
+        if dist_coeffs.is_some_and(|d| !d.is_none()) {
+            return Err(bad("dist_coeffs given without a camera"));
+        }
+        None
+    } else {
+        Some(camera_arg(camera, dist_coeffs)?)
+    };
+    let pose = Pose::new(rotation_arg(rotation, "rotation")?, vector3(t, "t")?);
+    let opts = RefineOptions {
+        cost: cost.or(RefineCost::Reprojection, refine_cost)?,
+        max_iterations: max_iterations.or(100, |o| {
+            usize::try_from(crate::convert::count(o, "max_iterations")?)
+                .map_err(|_| bad("max_iterations is too large"))
+        })?,
+        ..RefineOptions::default()
+    };
+    let (refined, report) = py
+        .detach(|| {
+            let obs = match &cam {
+                Some(c) => Observations::Pixels {
+                    camera: c,
+                    points: image.as_2d(),
+                },
+                None => Observations::Normalized(image.as_2d()),
+            };
+            let (p, report) = planarpose::refine::refine_pose(&pose, model.model(), obs, &opts)?;
+            let c = score(&p, model.model(), obs);
+            check_finite(&c)?;
+            Ok((c, report))
+        })
+        .map_err(err)?;
+    if !(report.final_cost.is_finite() && report.initial_cost.is_finite()) {
+        return Err(bad(
+            "the starting pose puts an object point on the camera plane (z = 0): the cost is undefined there",
+        ));
+    }
+    let d = PyDict::new(py);
+    d.set_item("initial_cost", report.initial_cost)?;
+    d.set_item("final_cost", report.final_cost)?;
+    d.set_item(
+        "cost_units",
+        if cam.is_some() {
+            "px^2"
+        } else {
+            "normalized^2"
+        },
+    )?;
+    d.set_item("iterations", report.iterations)?;
+    d.set_item("converged", report.converged)?;
+    Ok((PyCandidate { c: refined }, d))
+}
