@@ -388,6 +388,21 @@ pub fn count(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<u64> {
     })
 }
 
+/// Largest accepted iteration cap: far above any convergence need, low enough that a garbage
+/// value cannot make a call run for hours.
+pub const MAX_ITERATIONS: u64 = 1_000_000;
+
+/// An iteration cap in `0..=MAX_ITERATIONS`.
+pub fn iterations(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<usize> {
+    let n = count(obj, name)?;
+    if n > MAX_ITERATIONS {
+        return Err(bad(format!(
+            "{name} must be at most {MAX_ITERATIONS}, got {n}"
+        )));
+    }
+    Ok(n as usize)
+}
+
 /// `True` or `False` (numpy booleans too); 0 and 1 are refused, so a misplaced positional
 /// argument is caught.
 pub fn flag(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<bool> {

@@ -2,7 +2,8 @@
 //! `homography`, `ippe` (Algorithm 1) and the raw minimal solver `p3p`.
 
 use crate::convert::{
-    bad, count, err, homography_method, mat3_out, points, shape_str, text, u0, with_f64, Opt,
+    bad, count, err, homography_method, iterations, mat3_out, points, shape_str, text, u0,
+    with_f64, Opt,
 };
 use crate::types::{camera_arg, PyCandidate};
 use nalgebra::{Matrix2, Vector2, Vector3};
@@ -46,10 +47,7 @@ pub fn estimate(
             match key.as_str() {
                 "homography" => opts.homography = homography_method(&v)?,
                 "seed" => opts.seed = count(&v, "seed")?,
-                "max_iterations" => {
-                    opts.max_iterations = usize::try_from(count(&v, "max_iterations")?)
-                        .map_err(|_| bad("max_iterations is too large"))?
-                }
+                "max_iterations" => opts.max_iterations = iterations(&v, "max_iterations")?,
                 "u0" => opts.u0 = u0(Some(&v))?,
                 _ => unknown.push(key),
             }

@@ -3,7 +3,8 @@
 //! enough to be worth it (~1 µs).
 
 use crate::convert::{
-    bad, corners4, err, flag, homography_method, points, side, text, u0, vector3, Opt, Points,
+    bad, corners4, err, flag, homography_method, iterations, points, side, text, u0, vector3, Opt,
+    Points,
 };
 use crate::geometry::rotation_arg;
 use crate::types::{camera_arg, maybe_detach, PyCandidate, PySolution};
@@ -198,10 +199,7 @@ pub fn refine_pose<'py>(
     let pose = Pose::new(rotation_arg(rotation, "rotation")?, vector3(t, "t")?);
     let opts = RefineOptions {
         cost: cost.or(RefineCost::Reprojection, refine_cost)?,
-        max_iterations: max_iterations.or(100, |o| {
-            usize::try_from(crate::convert::count(o, "max_iterations")?)
-                .map_err(|_| bad("max_iterations is too large"))
-        })?,
+        max_iterations: max_iterations.or(100, |o| iterations(o, "max_iterations"))?,
         ..RefineOptions::default()
     };
     let (refined, report) = py

@@ -705,7 +705,7 @@ impl PyCamera {
             None => "None".into(),
         };
         format!(
-            "Camera(K=[[{}], [{}], [{}]], dist=[{}], image_size={size}, model={:?})",
+            "Camera(K=[[{}], [{}], [{}]], dist=[{}], image_size={size}, model='{}')",
             fmt(&k[0..3]),
             fmt(&k[3..6]),
             fmt(&k[6..9]),
