@@ -199,7 +199,7 @@ def test_a_camera_is_accepted_wherever_k_and_dist_are(rng):
     c2, _ = planarpose.refine_pose(obj, img, K, R, t, dist_coeffs=dist)
     assert np.array_equal(c1.R, c2.R)
     assert planarpose.solve_pnp(obj, img, cam)[1].tolist() == planarpose.solve_pnp(obj, img, K, dist)[1].tolist()
-    with pytest.raises(PlanarPoseError, match="dist_coeffs must be None when camera_matrix is a planarpose.Camera"):
+    with pytest.raises(PlanarPoseError, match=r"dist_coeffs must be None when camera_matrix is a planarpose\.Camera"):
         planarpose.solve(obj, img, cam, dist)
     with pytest.raises(PlanarPoseError, match="dist_coeffs must be None"):
         planarpose.solve_square(corners, 0.1, cam, dist)
