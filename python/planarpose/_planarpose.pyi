@@ -2,32 +2,58 @@
 the public API (re-exported by ``planarpose``). Array arguments accept anything numpy converts
 to a real array (lists, any real dtype, any memory layout) and OpenCV's (N, 1, k) layouts."""
 
-from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
+from typing import Any, Dict, List, Optional, Sequence, Tuple, Union, final
 
 import numpy as np
 import numpy.typing as npt
 
-F64 = npt.NDArray[np.float64]
-Bools = npt.NDArray[np.bool_]
+_F64 = npt.NDArray[np.float64]
+_Bools = npt.NDArray[np.bool_]
 #: Anything numpy converts to a real array.
-ArrayLike = npt.ArrayLike
+_ArrayLike = npt.ArrayLike
+__all__ = [
+    "BatchSolution",
+    "Camera",
+    "Candidate",
+    "PlanarPoseError",
+    "Solution",
+    "estimate",
+    "homography",
+    "ippe",
+    "methods",
+    "p3p",
+    "refine_pose",
+    "rodrigues",
+    "rotation_angle",
+    "rotation_to_rvec",
+    "solve",
+    "solve_batch",
+    "solve_normalized",
+    "solve_square",
+    "solve_square_batch",
+    "solve_square_normalized",
+    "square_object_points",
+    "_as_points",
+]
+
 #: A (3, 3) intrinsic matrix, or a Camera (then the distortion argument must be None).
-CameraLike = Union[Camera, ArrayLike]
+_CameraLike = Union[Camera, _ArrayLike]
 
 class PlanarPoseError(ValueError):
     """Bad input (the message names it), or a pose that cannot be computed."""
 
+@final
 class Candidate:
     """One pose hypothesis: X_cam = R @ X_obj + t."""
 
     @property
-    def R(self) -> F64:
+    def R(self) -> _F64:
         """(3, 3) rotation matrix, proper (det +1)."""
     @property
-    def t(self) -> F64:
+    def t(self) -> _F64:
         """(3,) translation, in the units of the object points."""
     @property
-    def rvec(self) -> F64:
+    def rvec(self) -> _F64:
         """(3,) Rodrigues vector (axis * angle, radians), correct at 180 degrees."""
     @property
     def rms(self) -> float:
@@ -37,15 +63,16 @@ class Candidate:
     def in_front(self) -> bool:
         """True when every object point is in front of the camera (z > 0)."""
     @property
-    def T(self) -> F64:
+    def T(self) -> _F64:
         """(4, 4) homogeneous object-to-camera transform."""
     def to_dict(self) -> Dict[str, Any]: ...
 
+@final
 class Solution:
     """The two IPPE candidates, best (lowest RMS) first."""
 
     def __len__(self) -> int: ...
-    def __getitem__(self, i: int) -> Candidate: ...
+    def __getitem__(self, key: int, /) -> Candidate: ...
     @property
     def best(self) -> Candidate: ...
     @property
@@ -53,52 +80,54 @@ class Solution:
         """rms of the second candidate / rms of the first (>= 1; near 1: ambiguous)."""
     def to_dict(self) -> Dict[str, Any]: ...
 
+@final
 class BatchSolution:
     """Results of a batch of M problems as read-only arrays, both candidates each, best first."""
 
     def __len__(self) -> int: ...
     @property
-    def R(self) -> F64:
+    def R(self) -> _F64:
         """(M, 2, 3, 3) rotations."""
     @property
-    def t(self) -> F64:
+    def t(self) -> _F64:
         """(M, 2, 3) translations."""
     @property
-    def rvec(self) -> F64:
+    def rvec(self) -> _F64:
         """(M, 2, 3) Rodrigues vectors."""
     @property
-    def rms(self) -> F64:
+    def rms(self) -> _F64:
         """(M, 2) RMS reprojection errors, pixels (NaN for failed items)."""
     @property
-    def in_front(self) -> Bools:
+    def in_front(self) -> _Bools:
         """(M, 2) in-front flags."""
     @property
-    def ok(self) -> Bools:
+    def ok(self) -> _Bools:
         """(M,) True for solved items."""
     @property
-    def ambiguity(self) -> F64:
+    def ambiguity(self) -> _F64:
         """(M,) rms2 / rms1 (NaN for failed items)."""
     @property
     def reasons(self) -> List[Optional[str]]:
         """None for solved items, the error message for failed ones."""
     def solution(self, i: int) -> Solution: ...
 
+@final
 class Camera:
     """A calibrated camera validated once: K, distortion model and coefficients, image size."""
 
-    def __init__(
-        self,
-        K: ArrayLike,
-        dist: Optional[ArrayLike] = None,
+    def __new__(
+        cls,
+        K: _ArrayLike,
+        dist: Optional[_ArrayLike] = None,
         *,
         image_size: Optional[Tuple[int, int]] = None,
         model: Optional[str] = "opencv",
-    ) -> None: ...
+    ) -> Camera: ...
     @property
-    def K(self) -> F64:
+    def K(self) -> _F64:
         """(3, 3) intrinsic matrix, pixels."""
     @property
-    def dist(self) -> F64:
+    def dist(self) -> _F64:
         """The distortion coefficients as given (empty when there are none)."""
     @property
     def model(self) -> str:
@@ -106,86 +135,86 @@ class Camera:
     @property
     def image_size(self) -> Optional[Tuple[int, int]]:
         """(width, height) in pixels, or None."""
-    def normalize(self, pixels: ArrayLike) -> F64:
+    def normalize(self, pixels: _ArrayLike) -> _F64:
         """(N, 2) pixels -> (N, 2) undistorted normalised coordinates."""
-    def project(self, points_cam: ArrayLike) -> F64:
+    def project(self, points_cam: _ArrayLike) -> _F64:
         """(N, 3) camera-frame points -> (N, 2) pixels."""
-    def distort(self, normalized: ArrayLike) -> F64:
+    def distort(self, normalized: _ArrayLike) -> _F64:
         """(N, 2) undistorted -> distorted normalised coordinates."""
-    def undistort(self, distorted: ArrayLike) -> F64:
+    def undistort(self, distorted: _ArrayLike) -> _F64:
         """(N, 2) distorted -> undistorted normalised coordinates."""
-    def project_points(self, object_points: ArrayLike, rotation: ArrayLike, t: ArrayLike) -> F64:
+    def project_points(self, object_points: _ArrayLike, rotation: _ArrayLike, t: _ArrayLike) -> _F64:
         """(N, 2) pixels of object points under (R or rvec, t)."""
-    def __eq__(self, other: object) -> bool: ...
+    def __eq__(self, value: object, /) -> bool: ...
     def __hash__(self) -> int: ...
-    def __getnewargs_ex__(self) -> Tuple[Tuple[F64, F64], Dict[str, Any]]: ...
+    def __getnewargs_ex__(self) -> Tuple[Tuple[_F64, _F64], Dict[str, Any]]: ...
 
 def solve(
-    object_points: ArrayLike,
-    image_points: ArrayLike,
-    camera_matrix: CameraLike,
-    dist_coeffs: Optional[ArrayLike] = None,
+    object_points: _ArrayLike,
+    image_points: _ArrayLike,
+    camera_matrix: _CameraLike,
+    dist_coeffs: Optional[_ArrayLike] = None,
     *,
     homography: str = "ho",
-    u0: Optional[ArrayLike] = None,
+    u0: Optional[_ArrayLike] = None,
     refine: bool = False,
 ) -> Solution: ...
 def solve_normalized(
-    object_points: ArrayLike,
-    normalized_points: ArrayLike,
+    object_points: _ArrayLike,
+    normalized_points: _ArrayLike,
     *,
     homography: str = "ho",
-    u0: Optional[ArrayLike] = None,
+    u0: Optional[_ArrayLike] = None,
     refine: bool = False,
 ) -> Solution: ...
 def solve_square(
-    corners: ArrayLike,
+    corners: _ArrayLike,
     side_length: float,
-    camera_matrix: CameraLike,
-    dist_coeffs: Optional[ArrayLike] = None,
+    camera_matrix: _CameraLike,
+    dist_coeffs: Optional[_ArrayLike] = None,
     *,
     refine: bool = False,
 ) -> Solution: ...
-def solve_square_normalized(corners: ArrayLike, side_length: float) -> Solution: ...
+def solve_square_normalized(corners: _ArrayLike, side_length: float) -> Solution: ...
 def refine_pose(
-    object_points: ArrayLike,
-    image_points: ArrayLike,
-    camera: Optional[CameraLike],
-    rotation: ArrayLike,
-    t: ArrayLike,
+    object_points: _ArrayLike,
+    image_points: _ArrayLike,
+    camera: Optional[_CameraLike],
+    rotation: _ArrayLike,
+    t: _ArrayLike,
     *,
-    dist_coeffs: Optional[ArrayLike] = None,
+    dist_coeffs: Optional[_ArrayLike] = None,
     cost: str = "reprojection",
     max_iterations: int = 100,
 ) -> Tuple[Candidate, Dict[str, Any]]: ...
 def solve_batch(
-    object_points: ArrayLike,
-    image_points: ArrayLike,
-    camera_matrix: CameraLike,
-    dist_coeffs: Optional[ArrayLike] = None,
+    object_points: _ArrayLike,
+    image_points: _ArrayLike,
+    camera_matrix: _CameraLike,
+    dist_coeffs: Optional[_ArrayLike] = None,
     *,
     homography: str = "ho",
 ) -> BatchSolution: ...
 def solve_square_batch(
-    corners: Union[ArrayLike, Sequence[ArrayLike]],
+    corners: Union[_ArrayLike, Sequence[_ArrayLike]],
     side_length: float,
-    camera_matrix: CameraLike,
-    dist_coeffs: Optional[ArrayLike] = None,
+    camera_matrix: _CameraLike,
+    dist_coeffs: Optional[_ArrayLike] = None,
 ) -> BatchSolution: ...
 def estimate(
     method: str,
-    object_points: ArrayLike,
-    image_points: ArrayLike,
-    camera_matrix: Optional[CameraLike] = None,
-    dist_coeffs: Optional[ArrayLike] = None,
+    object_points: _ArrayLike,
+    image_points: _ArrayLike,
+    camera_matrix: Optional[_CameraLike] = None,
+    dist_coeffs: Optional[_ArrayLike] = None,
     **options: Any,
 ) -> List[Candidate]: ...
 def methods() -> List[Dict[str, Any]]: ...
-def homography(model_points: ArrayLike, image_points: ArrayLike, method: str = "ho") -> F64: ...
-def ippe(v: ArrayLike, J: ArrayLike) -> Tuple[float, F64, F64]: ...
-def p3p(object_points: ArrayLike, normalized_points: ArrayLike) -> List[Candidate]: ...
-def rodrigues(rvec: ArrayLike) -> F64: ...
-def rotation_to_rvec(R: ArrayLike) -> F64: ...
-def rotation_angle(Ra: ArrayLike, Rb: ArrayLike) -> Union[float, F64]: ...
-def square_object_points(side_length: float) -> F64: ...
-def _as_points(obj: object, name: str, dims: List[int]) -> F64: ...
+def homography(model_points: _ArrayLike, image_points: _ArrayLike, method: str = "ho") -> _F64: ...
+def ippe(v: _ArrayLike, J: _ArrayLike) -> Tuple[float, _F64, _F64]: ...
+def p3p(object_points: _ArrayLike, normalized_points: _ArrayLike) -> List[Candidate]: ...
+def rodrigues(rvec: _ArrayLike) -> _F64: ...
+def rotation_to_rvec(R: _ArrayLike) -> _F64: ...
+def rotation_angle(Ra: _ArrayLike, Rb: _ArrayLike) -> Union[float, _F64]: ...
+def square_object_points(side_length: float) -> _F64: ...
+def _as_points(obj: object, name: str, dims: List[int]) -> _F64: ...

@@ -10,7 +10,7 @@ import json
 import re
 import xml.etree.ElementTree as ET
 from pathlib import Path
-from typing import Dict, Tuple, Union
+from typing import Dict, List, Tuple, Union
 
 import numpy as np
 
@@ -28,7 +28,7 @@ _YAML_MATRIX = re.compile(
 )
 
 
-def _numbers(text: str):
+def _numbers(text: str) -> List[float]:
     try:
         return [float(x) for x in re.split(r"[\s,]+", text.strip()) if x]
     except ValueError as e:

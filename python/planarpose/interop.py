@@ -49,7 +49,7 @@ rotation planarpose returns is proper, and both candidates come with their error
 from __future__ import annotations
 
 import sys
-from typing import Any, Dict, Literal, Tuple, Union, overload
+from typing import Any, Dict, Literal, Optional, Sequence, Tuple, Union, overload
 
 import numpy as np
 import numpy.typing as npt
@@ -59,6 +59,8 @@ from ._api import square_object_points as _square_object_points
 from ._planarpose import _as_points
 
 F64 = npt.NDArray[np.float64]
+ArrayLike = npt.ArrayLike
+CameraLike = Union[Camera, npt.ArrayLike]
 
 
 class PnPFlag(int):
@@ -136,7 +138,7 @@ def _check_no_guess(use_extrinsic_guess: object) -> None:
         )
 
 
-def _square_side(object_points: object) -> float:
+def _square_side(object_points: ArrayLike) -> float:
     """The side of the square whose corners ``object_points`` are, in OpenCV's order."""
     obj = _as_points(object_points, "objectPoints", [2, 3])
     if obj.shape[0] != 4:
@@ -152,7 +154,11 @@ def _square_side(object_points: object) -> float:
 
 
 def _solution(
-    object_points: object, image_points: object, camera_matrix: object, dist_coeffs: object, flags: object
+    object_points: ArrayLike,
+    image_points: ArrayLike,
+    camera_matrix: CameraLike,
+    dist_coeffs: Optional[ArrayLike],
+    flags: object,
 ) -> Solution:
     if _is_square(flags):
         return solve_square(image_points, _square_side(object_points), camera_matrix, dist_coeffs)
@@ -166,19 +172,19 @@ def _flag(value: object, name: str) -> bool:
 
 
 def solve_pnp_generic(
-    objectPoints: object,
-    imagePoints: object,
-    cameraMatrix: Union[Camera, object],
-    distCoeffs: object = None,
+    objectPoints: ArrayLike,
+    imagePoints: ArrayLike,
+    cameraMatrix: CameraLike,
+    distCoeffs: Optional[ArrayLike] = None,
     rvecs: object = None,
     tvecs: object = None,
-    useExtrinsicGuess: object = False,
-    flags: object = SOLVEPNP_IPPE,
+    useExtrinsicGuess: bool = False,
+    flags: int = SOLVEPNP_IPPE,
     rvec: object = None,
     tvec: object = None,
     reprojectionError: object = None,
     *,
-    opencv_errors: object = False,
+    opencv_errors: bool = False,
 ) -> Tuple[int, Tuple[F64, F64], Tuple[F64, F64], F64]:
     """Like ``cv2.solvePnPGeneric(..., flags=SOLVEPNP_IPPE or SOLVEPNP_IPPE_SQUARE)``.
 
@@ -196,14 +202,14 @@ def solve_pnp_generic(
 
 
 def solve_pnp(
-    objectPoints: object,
-    imagePoints: object,
-    cameraMatrix: Union[Camera, object],
-    distCoeffs: object = None,
+    objectPoints: ArrayLike,
+    imagePoints: ArrayLike,
+    cameraMatrix: CameraLike,
+    distCoeffs: Optional[ArrayLike] = None,
     rvec: object = None,
     tvec: object = None,
-    useExtrinsicGuess: object = False,
-    flags: object = SOLVEPNP_IPPE,
+    useExtrinsicGuess: bool = False,
+    flags: int = SOLVEPNP_IPPE,
 ) -> Tuple[bool, F64, F64]:
     """Like ``cv2.solvePnP(..., flags=SOLVEPNP_IPPE or SOLVEPNP_IPPE_SQUARE)``: ``(True, rvec,
     tvec)`` with (3, 1) float64 arrays, the best (lowest RMS) of the two IPPE candidates.
@@ -218,10 +224,10 @@ def solve_pnp(
 
 @overload
 def estimate_pose_single_markers(
-    corners: object,
-    markerLength: object,
-    cameraMatrix: Union[Camera, object],
-    distCoeffs: object = ...,
+    corners: Union[ArrayLike, Sequence[ArrayLike]],
+    markerLength: float,
+    cameraMatrix: CameraLike,
+    distCoeffs: Optional[ArrayLike] = ...,
     rvecs: object = ...,
     tvecs: object = ...,
     *,
@@ -229,24 +235,24 @@ def estimate_pose_single_markers(
 ) -> Tuple[F64, F64, F64]: ...
 @overload
 def estimate_pose_single_markers(
-    corners: object,
-    markerLength: object,
-    cameraMatrix: Union[Camera, object],
-    distCoeffs: object = ...,
+    corners: Union[ArrayLike, Sequence[ArrayLike]],
+    markerLength: float,
+    cameraMatrix: CameraLike,
+    distCoeffs: Optional[ArrayLike] = ...,
     rvecs: object = ...,
     tvecs: object = ...,
     *,
     return_all: Literal[True],
 ) -> Tuple[F64, F64, F64, BatchSolution]: ...
 def estimate_pose_single_markers(
-    corners: object,
-    markerLength: object,
-    cameraMatrix: Union[Camera, object],
-    distCoeffs: object = None,
+    corners: Union[ArrayLike, Sequence[ArrayLike]],
+    markerLength: float,
+    cameraMatrix: CameraLike,
+    distCoeffs: Optional[ArrayLike] = None,
     rvecs: object = None,
     tvecs: object = None,
     *,
-    return_all: object = False,
+    return_all: bool = False,
 ) -> Union[Tuple[F64, F64, F64], Tuple[F64, F64, F64, BatchSolution]]:
     """The drop-in for ``cv2.aruco.estimatePoseSingleMarkers`` (removed in OpenCV 4.7).
 
