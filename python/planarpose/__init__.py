@@ -41,6 +41,7 @@ from ._api import (
 )
 from .camera_io import load_camera
 from .interop import (
+    APRILTAG_CORNERS,
     SOLVEPNP_IPPE,
     SOLVEPNP_IPPE_SQUARE,
     estimate_pose_single_markers,
@@ -51,6 +52,7 @@ from .interop import (
 __version__ = "0.1.0"
 
 __all__ = [
+    "APRILTAG_CORNERS",
     "SOLVEPNP_IPPE",
     "SOLVEPNP_IPPE_SQUARE",
     "BatchSolution",

@@ -38,12 +38,15 @@ Differences from OpenCV (SOLVEPNP_IPPE / SOLVEPNP_IPPE_SQUARE):
 * ``useExtrinsicGuess`` must be False (IPPE needs no initial pose); the output placeholders
   (``rvecs``, ``tvecs``, ``rvec``, ``tvec``, ``reprojectionError``) are accepted and ignored.
 
-AprilTag: the corners of pupil-apriltags and dt-apriltags detections (``detection.corners``)
-are already in this order — the images of (-s/2, s/2), (s/2, s/2), (s/2, -s/2), (-s/2, -s/2),
-the object points of apriltag's own ``estimate_tag_pose`` — so ``solve_square(det.corners,
-tag_size, K)`` takes them as they are. Unlike ``estimate_tag_pose``, whose orthogonal iteration
-can return reflections (det R = -1; AprilRobotics/apriltag issues #104 and #181), every
-rotation planarpose returns is proper, and both candidates come with their errors.
+AprilTag: pupil-apriltags, dt-apriltags and the apriltag C library list a tag's corners in the
+reverse winding of OpenCV's order (their corner i is OpenCV's corner ``APRILTAG_CORNERS[i]``).
+Taken as they are, they describe the mirror image of the tag, whose best fit is the pose of its
+back side with a small RMS, 180 degrees wrong. Reorder them first:
+``solve_square(det.corners[APRILTAG_CORNERS], tag_size, K)``. The pose is then the tag's in
+OpenCV's marker frame; apriltag's ``pose_R`` uses a frame turned 180 degrees about y
+(``pose_R = R @ diag(-1, 1, -1)``). Unlike ``estimate_tag_pose``, whose orthogonal iteration can
+return reflections (det R = -1; AprilRobotics/apriltag issues #104 and #181), every rotation
+planarpose returns is proper, and both candidates come with their errors.
 """
 
 from __future__ import annotations
@@ -82,6 +85,10 @@ class PnPFlag(int):
 SOLVEPNP_IPPE = PnPFlag(6, "SOLVEPNP_IPPE")
 #: ``cv::SOLVEPNP_IPPE_SQUARE`` (OpenCV 4.x's value 7; recognised by type under OpenCV 5 too).
 SOLVEPNP_IPPE_SQUARE = PnPFlag(7, "SOLVEPNP_IPPE_SQUARE")
+
+#: Index AprilTag corners (pupil-apriltags / dt-apriltags ``detection.corners``) with this to put
+#: them in OpenCV's SOLVEPNP_IPPE_SQUARE / ArUco order.
+APRILTAG_CORNERS = [1, 0, 3, 2]
 
 #: cv::SolvePnPMethod in OpenCV 4.x's documentation, for integers given without cv2 imported.
 OPENCV4_FLAGS: Dict[int, str] = {
@@ -278,6 +285,7 @@ def estimate_pose_single_markers(
 
 
 __all__ = [
+    "APRILTAG_CORNERS",
     "OPENCV4_FLAGS",
     "SOLVEPNP_IPPE",
     "SOLVEPNP_IPPE_SQUARE",
