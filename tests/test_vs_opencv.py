@@ -137,7 +137,7 @@ def test_flags_are_read_against_the_imported_opencv(monkeypatch):
     # Without cv2 imported, integers follow OpenCV 4.x's numbering.
     monkeypatch.setitem(sys.modules, "cv2", None)
     assert _is_square(6) is False and _is_square(7) is True
-    with pytest.raises(PlanarPoseError, match="SOLVEPNP_UPNP in OpenCV 4.x's numbering"):
+    with pytest.raises(PlanarPoseError, match=r"SOLVEPNP_UPNP in OpenCV 4\.x's numbering"):
         _is_square(4)
 
 
@@ -234,8 +234,8 @@ def test_replay_on_opencvs_aruco_photo():
     L = 0.05
     obj_points = planarpose.square_object_points(L)
     rvecs, tvecs, _ = planarpose.estimate_pose_single_markers(corners, L, K_photo, dist)
-    for c, rv, tv in zip(corners, rvecs, tvecs):
-        n, rvs, tvs, _ = cv2.solvePnPGeneric(obj_points, c, K_photo, dist, flags=cv2.SOLVEPNP_IPPE_SQUARE)
+    for c, rv in zip(corners, rvecs):
+        _, rvs, tvs, _ = cv2.solvePnPGeneric(obj_points, c, K_photo, dist, flags=cv2.SOLVEPNP_IPPE_SQUARE)
         _, rv_pp, tv_pp = planarpose.solve_pnp(obj_points, c, K_photo, dist, flags=cv2.SOLVEPNP_IPPE_SQUARE)
         assert np.array_equal(rv_pp.ravel(), rv.ravel())
         # OpenCV's best candidate is ours (its undistortion stops after a fixed iteration count:
@@ -291,7 +291,7 @@ def test_apriltag_corners_need_opencvs_order_and_rotations_stay_proper(rng):
         assert det.tag_id == 7
         seen += 1
         corners = det.corners[planarpose.APRILTAG_CORNERS]
-        cv_corners, ids, _ = aruco.detectMarkers(img)
+        cv_corners, _, _ = aruco.detectMarkers(img)
         if len(cv_corners):  # the same corners as OpenCV's detector, in OpenCV's order
             assert np.abs(cv_corners[0][0] - corners).max() < 2.5
         sol = planarpose.solve_square(corners, L, K)

@@ -17,6 +17,7 @@ __all__ = [
     "Candidate",
     "PlanarPoseError",
     "Solution",
+    "_as_points",
     "estimate",
     "homography",
     "ippe",
@@ -33,7 +34,6 @@ __all__ = [
     "solve_square_batch",
     "solve_square_normalized",
     "square_object_points",
-    "_as_points",
 ]
 
 #: A (3, 3) intrinsic matrix, or a Camera (then the distortion argument must be None).
