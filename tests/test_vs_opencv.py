@@ -234,10 +234,10 @@ def test_replay_on_opencvs_aruco_photo():
     L = 0.05
     obj_points = planarpose.square_object_points(L)
     rvecs, tvecs, _ = planarpose.estimate_pose_single_markers(corners, L, K_photo, dist)
-    for c, rv in zip(corners, rvecs):
+    for c, rv, tv in zip(corners, rvecs, tvecs):
         _, rvs, tvs, _ = cv2.solvePnPGeneric(obj_points, c, K_photo, dist, flags=cv2.SOLVEPNP_IPPE_SQUARE)
         _, rv_pp, tv_pp = planarpose.solve_pnp(obj_points, c, K_photo, dist, flags=cv2.SOLVEPNP_IPPE_SQUARE)
-        assert np.array_equal(rv_pp.ravel(), rv.ravel())
+        assert np.array_equal(rv_pp.ravel(), rv.ravel()) and np.array_equal(tv_pp.ravel(), tv.ravel())
         # OpenCV's best candidate is ours (its undistortion stops after a fixed iteration count:
         # the two agree to that convergence, well below the corners' noise).
         assert_same_pose(rv_pp, tv_pp, rvs[0], tvs[0], 1e-4, 1e-4)
