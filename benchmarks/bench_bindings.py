@@ -9,21 +9,15 @@ Medians of repeated blocks; the machine is shared, so compare the ratios of one 
 from __future__ import annotations
 
 import argparse
-import time
 
 import numpy as np
 
 import planarpose
+from planarpose.demo import _median_time
 
 
 def per_call(f, number: int, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        for _ in range(number):
-            f()
-        times.append((time.perf_counter() - t0) / number)
-    return float(np.median(times))
+    return _median_time(f, repeats=repeats, number=number)
 
 
 def main() -> None:

@@ -211,6 +211,20 @@ impl Points {
     }
 }
 
+/// Image points seen through `camera`, or normalised coordinates when there is none.
+pub fn observations<'a>(
+    camera: Option<&'a planarpose::Camera>,
+    points: &'a Points,
+) -> planarpose::reprojection::Observations<'a> {
+    match camera {
+        Some(camera) => planarpose::reprojection::Observations::Pixels {
+            camera,
+            points: points.as_2d(),
+        },
+        None => planarpose::reprojection::Observations::Normalized(points.as_2d()),
+    }
+}
+
 /// (N, k) points with k in `dims`, in any layout [`squeeze_to_rank`] accepts.
 pub fn points(obj: &Bound<'_, PyAny>, name: &str, dims: &[usize]) -> PyResult<Points> {
     with_f64(obj, name, |shape, data| match squeeze_to_rank(shape, 2) {

@@ -2,8 +2,8 @@
 //! `homography`, `ippe` (Algorithm 1) and the raw minimal solver `p3p`.
 
 use crate::convert::{
-    bad, count, err, homography_method, iterations, mat3_out, points, shape_str, text, u0,
-    with_f64, Opt,
+    bad, count, err, homography_method, iterations, mat3_out, observations, points, shape_str,
+    text, u0, with_f64, Opt,
 };
 use crate::types::{camera_arg, PyCandidate};
 use nalgebra::{Matrix2, Vector2, Vector3};
@@ -70,14 +70,12 @@ pub fn estimate(
     };
     let cands = py
         .detach(|| {
-            let obs = match &cam {
-                Some(c) => Observations::Pixels {
-                    camera: c,
-                    points: image.as_2d(),
-                },
-                None => Observations::Normalized(image.as_2d()),
-            };
-            estimate_method(method, model.model(), obs, &opts)
+            estimate_method(
+                method,
+                model.model(),
+                observations(cam.as_ref(), &image),
+                &opts,
+            )
         })
         .map_err(err)?;
     Ok(cands.into_iter().map(|c| PyCandidate { c }).collect())

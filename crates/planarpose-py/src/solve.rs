@@ -3,13 +3,13 @@
 //! enough to be worth it (~1 µs).
 
 use crate::convert::{
-    bad, corners4, err, flag, homography_method, iterations, points, side, text, u0, vector3, Opt,
-    Points,
+    bad, corners4, err, flag, homography_method, iterations, observations, points, side, text, u0,
+    vector3, Opt, Points,
 };
 use crate::geometry::rotation_arg;
 use crate::types::{camera_arg, maybe_detach, PyCandidate, PySolution};
 use planarpose::refine::{RefineCost, RefineOptions};
-use planarpose::reprojection::{check_finite, score, Observations};
+use planarpose::reprojection::{check_finite, score};
 use planarpose::{Camera, Pose, SolveOptions};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -204,13 +204,7 @@ pub fn refine_pose<'py>(
     };
     let (refined, report) = py
         .detach(|| {
-            let obs = match &cam {
-                Some(c) => Observations::Pixels {
-                    camera: c,
-                    points: image.as_2d(),
-                },
-                None => Observations::Normalized(image.as_2d()),
-            };
+            let obs = observations(cam.as_ref(), &image);
             let (p, report) = planarpose::refine::refine_pose(&pose, model.model(), obs, &opts)?;
             let c = score(&p, model.model(), obs);
             check_finite(&c)?;
