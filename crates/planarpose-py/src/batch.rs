@@ -1,8 +1,9 @@
 //! `solve_batch` and `solve_square_batch`: M problems in one call, split over the cores for
 //! large M, written straight into the structure-of-arrays buffers a `BatchSolution` exposes.
 
+use crate::camera::camera_arg;
 use crate::convert::{bad, batch_points, homography_method, shape_str, side, with_f64, Opt};
-use crate::types::{camera_arg, BatchBuffers, PyBatchSolution};
+use crate::types::{BatchBuffers, PyBatchSolution};
 use planarpose::{Error, ModelPoints, Result, Solution, SolveOptions};
 use pyo3::prelude::*;
 

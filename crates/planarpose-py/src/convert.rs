@@ -472,6 +472,15 @@ pub fn u0(obj: Option<&Bound<'_, PyAny>>) -> PyResult<Option<Vector3<f64>>> {
     .map(Some)
 }
 
+/// Runs `f` without the GIL when the work is long enough to be worth the hand-over (~1 µs).
+pub fn maybe_detach<T: Send>(py: Python<'_>, long: bool, f: impl FnOnce() -> T + Send) -> T {
+    if long {
+        py.detach(f)
+    } else {
+        f()
+    }
+}
+
 // ---- Rust → Python --------------------------------------------------------------------------
 
 pub fn mat3_out<'py>(py: Python<'py>, m: &Matrix3<f64>) -> Bound<'py, PyArray2<f64>> {

@@ -2,8 +2,8 @@
 //! `solve.rs`) so Python never re-derives them: `rodrigues`, `rotation_to_rvec`,
 //! `rotation_angle`, `square_object_points`.
 
+use crate::convert::maybe_detach;
 use crate::convert::{bad, err, mat3_out, real, row_major, shape_str, vec3_out, with_f64};
-use crate::types::maybe_detach;
 use nalgebra::{Matrix3, Vector3};
 use numpy::ndarray::{Array1, Array2, Array3};
 use numpy::IntoPyArray;

@@ -2,11 +2,12 @@
 //!
 //! The functions and classes registered here *are* the public Python API (re-exported by
 //! `python/planarpose/_api.py`; typed in `_planarpose.pyi`). By area: `convert` (array and option
-//! conversion shared by all), `types` (Candidate, Solution, BatchSolution, Camera), `solve`,
+//! conversion shared by all), `types` (Candidate, Solution, BatchSolution), `camera` (Camera), `solve`,
 //! `batch`, `methods`, `geometry`. Every input is validated and copied before the core runs, so
 //! no input can panic across the FFI or change under a solve.
 
 mod batch;
+mod camera;
 mod convert;
 mod geometry;
 mod methods;
@@ -24,7 +25,7 @@ fn _planarpose(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<types::PyCandidate>()?;
     m.add_class::<types::PySolution>()?;
     m.add_class::<types::PyBatchSolution>()?;
-    m.add_class::<types::PyCamera>()?;
+    m.add_class::<camera::PyCamera>()?;
     m.add_function(wrap_pyfunction!(solve::solve, m)?)?;
     m.add_function(wrap_pyfunction!(solve::solve_normalized, m)?)?;
     m.add_function(wrap_pyfunction!(solve::solve_square, m)?)?;

@@ -1,11 +1,12 @@
 //! The method family and its parts: `estimate` (any registered method), `methods`,
 //! `homography`, `ippe` (Algorithm 1) and the raw minimal solver `p3p`.
 
+use crate::camera::camera_arg;
 use crate::convert::{
     bad, count, err, homography_method, iterations, mat3_out, observations, points, shape_str,
     text, u0, with_f64, Opt,
 };
-use crate::types::{camera_arg, PyCandidate};
+use crate::types::PyCandidate;
 use nalgebra::{Matrix2, Vector2, Vector3};
 use numpy::PyArray2;
 use planarpose::methods::{

@@ -2,12 +2,14 @@
 //! inputs converted and copied (`convert`), the core called, the GIL released for calls long
 //! enough to be worth it (~1 µs).
 
+use crate::camera::camera_arg;
+use crate::convert::maybe_detach;
 use crate::convert::{
     bad, corners4, err, flag, homography_method, iterations, observations, points, side, text, u0,
     vector3, Opt, Points,
 };
 use crate::geometry::rotation_arg;
-use crate::types::{camera_arg, maybe_detach, PyCandidate, PySolution};
+use crate::types::{PyCandidate, PySolution};
 use planarpose::refine::{RefineCost, RefineOptions};
 use planarpose::reprojection::{check_finite, score};
 use planarpose::{Camera, Pose, SolveOptions};
@@ -129,7 +131,7 @@ pub fn solve_square(
             }
         })
     };
-    let s = match camera_matrix.downcast::<crate::types::PyCamera>() {
+    let s = match camera_matrix.downcast::<crate::camera::PyCamera>() {
         Ok(pc) if dist_coeffs.is_none_or(|d| d.is_none()) => solve(&pc.get().camera),
         _ => solve(&camera_arg(camera_matrix, dist_coeffs)?),
     }
