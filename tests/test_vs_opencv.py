@@ -279,6 +279,27 @@ def test_apriltag_corners_need_opencvs_order_and_rotations_stay_proper(rng):
     apriltags = pytest.importorskip("pupil_apriltags", reason="pupil-apriltags is not installed")
     dictionary = cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_APRILTAG_36h11)
     detector = apriltags.Detector(families="tag36h11", quad_decimate=1.0)
+    try:
+        _check_apriltag_views(rng, detector, dictionary)
+    finally:
+        _close_apriltag_detector(detector)
+
+
+def _close_apriltag_detector(detector) -> None:
+    """Frees a pupil-apriltags Detector in the C library's order: the detector, then its tag
+    families. Its own ``__del__`` frees the families first and the detector's teardown then reads
+    them (a use-after-free that segfaults intermittently: pupil-labs/apriltags #46, #65)."""
+    libc = detector.libc
+    libc.apriltag_detector_destroy.restype = None
+    libc.apriltag_detector_destroy(detector.tag_detector_ptr)
+    for family, tf in detector.tag_families.items():
+        destroy = getattr(libc, f"{family}_destroy")
+        destroy.restype = None
+        destroy(tf)
+    detector.tag_detector_ptr = None  # its __del__ then does nothing
+
+
+def _check_apriltag_views(rng, detector, dictionary) -> None:
     aruco = cv2.aruco.ArucoDetector(dictionary, cv2.aruco.DetectorParameters())
     fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
     L = 0.05

@@ -101,7 +101,7 @@ class CameraFile:
         return self.K, self.dist
 
 
-def load_camera(path: Union[str, os.PathLike], camera: Optional[str] = None) -> Tuple[np.ndarray, np.ndarray]:
+def load_camera(path: Union[str, os.PathLike[str]], camera: Optional[str] = None) -> Tuple[np.ndarray, np.ndarray]:
     """(K (3, 3), dist (k,)) of a calibration file (any format of :mod:`planarpose.camera_io`)
     or of inline intrinsics ``"fx,fy,cx,cy[,skew=S][,k1,k2,p1,p2[,k3...]]"``.
 
@@ -114,7 +114,7 @@ def load_camera(path: Union[str, os.PathLike], camera: Optional[str] = None) -> 
     return read_camera_file(path, camera=camera).opencv()
 
 
-def read_camera_file(path: Union[str, os.PathLike], camera: Optional[str] = None) -> CameraFile:
+def read_camera_file(path: Union[str, os.PathLike[str]], camera: Optional[str] = None) -> CameraFile:
     """The :class:`CameraFile` of a calibration file or inline intrinsics (see the module doc)."""
     if not isinstance(path, (str, bytes, os.PathLike)):
         raise PlanarPoseError(
@@ -192,8 +192,8 @@ def parse_camera(text: str, fmt: str = "auto", camera: Optional[str] = None) -> 
 
 
 def _load_json(text: str) -> Any:
-    def pairs(items):
-        out = {}
+    def pairs(items: List[Tuple[str, Any]]) -> Dict[str, Any]:
+        out: Dict[str, Any] = {}
         for k, v in items:
             if k in out:
                 raise PlanarPoseError(f"duplicate key {k!r} in JSON")
@@ -269,7 +269,7 @@ def _cam_order(name: str) -> int:
     return int(name[3:])
 
 
-def _kalibr_camera(cam: dict, name: str) -> CameraFile:
+def _kalibr_camera(cam: Dict[str, Any], name: str) -> CameraFile:
     where = f"Kalibr {name}"
     model = cam.get("camera_model")
     if model != "pinhole":
@@ -298,7 +298,7 @@ def _kalibr_camera(cam: dict, name: str) -> CameraFile:
     return _validated(K, d, model_name, size, name, "Kalibr camchain")
 
 
-def _opencv_camera(doc: dict, syntax: str, camera: Optional[str]) -> CameraFile:
+def _opencv_camera(doc: Dict[str, Any], syntax: str, camera: Optional[str]) -> CameraFile:
     d_key: Optional[str]
     if camera is not None:
         k_key, d_key = f"M{camera}", f"D{camera}"
@@ -342,7 +342,7 @@ def _opencv_camera(doc: dict, syntax: str, camera: Optional[str]) -> CameraFile:
     return _validated(K, d, model, size, str(name) if isinstance(name, str) and name else k_key, fmt)
 
 
-def _opencv_model(doc: dict, d_key: str) -> str:
+def _opencv_model(doc: Dict[str, Any], d_key: str) -> str:
     """The distortion model of an OpenCV/ROS mapping: ROS's distortion_model, OpenCV's
     fisheye_model flag."""
     ros = doc.get("distortion_model")
