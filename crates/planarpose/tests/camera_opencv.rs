@@ -71,6 +71,16 @@ fn groups() -> Vec<Group> {
         .collect()
 }
 
+/// The largest distance, in pixels, between `camera`'s projections of a group's points and
+/// OpenCV's pixels.
+fn largest_gap(camera: &Camera, g: &Group) -> f64 {
+    g.points
+        .iter()
+        .zip(&g.pixels)
+        .map(|(x, px)| (camera.project(x) - px).norm())
+        .fold(0.0, f64::max)
+}
+
 #[test]
 fn the_fixture_covers_every_coefficient_group_with_visible_distortion() {
     let g = groups();
@@ -91,13 +101,7 @@ fn the_fixture_covers_every_coefficient_group_with_visible_distortion() {
     // coefficient role cannot hide in it).
     for g in &g {
         let k = &g.camera.k;
-        let pinhole = Camera::new(*k, &[]).unwrap();
-        let largest = g
-            .points
-            .iter()
-            .zip(&g.pixels)
-            .map(|(x, px)| (pinhole.project(x) - px).norm())
-            .fold(0.0, f64::max);
+        let largest = largest_gap(&Camera::new(*k, &[]).unwrap(), g);
         assert!(
             largest > 0.5,
             "{}: distortion moves pixels by {largest} px only",
@@ -177,12 +181,7 @@ fn fisheye_skew_is_k01_equal_to_alpha_times_fx() {
         other => panic!("{other:?}"),
     };
     let unskewed = Camera::fisheye(unskewed_k, coeffs).unwrap();
-    let moved = skewed
-        .points
-        .iter()
-        .zip(&skewed.pixels)
-        .map(|(x, px)| (unskewed.project(x) - px).norm())
-        .fold(0.0, f64::max);
+    let moved = largest_gap(&unskewed, skewed);
     assert!(moved > 0.3, "the skew moves pixels by {moved} px only");
 }
 
