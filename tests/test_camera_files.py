@@ -199,16 +199,26 @@ def test_camera_selection_and_refusals():
         read_camera_file(CAMERAS / "opencv_calibration.yml", camera="cam1")
 
 
-def test_load_camera_returns_opencv_pairs_and_refuses_fisheye():
-    K, dist = load_camera(CAMERAS / "ros_plumb_bob.yaml")
+def test_load_camera_returns_a_camera_of_either_model():
+    cam = load_camera(CAMERAS / "ros_plumb_bob.yaml")
+    assert isinstance(cam, planarpose.Camera) and cam.model == "opencv"
+    K, dist = cam  # the former (K, dist) return still unpacks
     assert K.shape == (3, 3) and dist.size == 5 and K.flags.writeable
+    file = read_camera_file(CAMERAS / "ros_plumb_bob.yaml")
+    assert np.array_equal(K, file.K) and np.array_equal(dist, file.dist)
+    assert cam.image_size == file.image_size
     for name, camera in (
         ("ros_equidistant.yaml", None),
         ("kalibr_camchain.yaml", "cam1"),
         ("opencv_fisheye.yml", None),
     ):
+        fish = load_camera(CAMERAS / name, camera=camera)
+        file = read_camera_file(CAMERAS / name, camera=camera)
+        assert fish.model == "fisheye" and np.array_equal(fish.dist, file.dist) and np.array_equal(fish.K, file.K)
+        with pytest.raises(PlanarPoseError, match="fisheye Camera does not unpack"):
+            K, dist = fish
         with pytest.raises(PlanarPoseError, match=r"fisheye calibration .* use planarpose\.Camera"):
-            load_camera(CAMERAS / name, camera=camera)
+            file.opencv()
     assert planarpose.load_camera is load_camera
 
 

@@ -2,7 +2,7 @@
 the public API (re-exported by ``planarpose``). Array arguments accept anything numpy converts
 to a real array (lists, any real dtype, any memory layout) and OpenCV's (N, 1, k) layouts."""
 
-from typing import Any, Dict, List, Optional, Sequence, Tuple, Union, final
+from typing import Any, Dict, Iterator, List, Optional, Sequence, Tuple, Union, final
 
 import numpy as np
 import numpy.typing as npt
@@ -131,7 +131,7 @@ class Camera:
         """The distortion coefficients as given (empty when there are none)."""
     @property
     def model(self) -> str:
-        """The projection model: "opencv"."""
+        """The projection model: "opencv" or "fisheye"."""
     @property
     def image_size(self) -> Optional[Tuple[int, int]]:
         """(width, height) in pixels, or None."""
@@ -145,6 +145,8 @@ class Camera:
         """(N, 2) distorted -> undistorted normalised coordinates."""
     def project_points(self, object_points: _ArrayLike, rotation: _ArrayLike, t: _ArrayLike) -> _F64:
         """(N, 2) pixels of object points under (R or rvec, t)."""
+    def __iter__(self) -> Iterator[_F64]:
+        """``K, dist = camera`` for an OpenCV-model camera (a fisheye camera raises)."""
     def __eq__(self, value: object, /) -> bool: ...
     def __hash__(self) -> int: ...
     def __getnewargs_ex__(self) -> Tuple[Tuple[_F64, _F64], Dict[str, Any]]: ...

@@ -44,7 +44,7 @@ from typing import Any, Dict, List, Optional, Tuple, Union
 import numpy as np
 
 from . import _files
-from ._api import PlanarPoseError
+from ._api import Camera, PlanarPoseError
 from ._yaml import YamlError, load_yaml, parse_decimal, resolve_plain
 
 #: Names of the intrinsic matrix and of the distortion vector in OpenCV-style files, first
@@ -100,18 +100,22 @@ class CameraFile:
             )
         return self.K, self.dist
 
+    def camera(self) -> Camera:
+        """The :class:`planarpose.Camera` of this calibration (either model), validated once."""
+        return Camera(self.K, self.dist if self.dist.size else None, image_size=self.image_size, model=self.model)
 
-def load_camera(path: Union[str, os.PathLike[str]], camera: Optional[str] = None) -> Tuple[np.ndarray, np.ndarray]:
-    """(K (3, 3), dist (k,)) of a calibration file (any format of :mod:`planarpose.camera_io`)
-    or of inline intrinsics ``"fx,fy,cx,cy[,skew=S][,k1,k2,p1,p2[,k3...]]"``.
+
+def load_camera(path: Union[str, os.PathLike[str]], camera: Optional[str] = None) -> Camera:
+    """The :class:`planarpose.Camera` of a calibration file (any format of
+    :mod:`planarpose.camera_io`, OpenCV or fisheye model) or of inline intrinsics
+    ``"[fisheye:]fx,fy,cx,cy[,skew=S][,k1,k2,p1,p2[,k3...]]"``. Pass it as ``camera_matrix`` to
+    any solve function. ``K, dist = load_camera(...)`` still unpacks an OpenCV-model camera;
+    a fisheye camera refuses to unpack (its coefficients are not OpenCV's pinhole ones).
 
     ``camera`` selects one camera of a Kalibr camchain (``"cam1"``), a COLMAP ``cameras.txt``
-    (a CAMERA_ID) or a stereo OpenCV file (``"2"`` for ``M2``/``D2``). A fisheye calibration
-    raises PlanarPoseError (its coefficients are not OpenCV's pinhole ones): read it with
-    :func:`read_camera_file`.
+    (a CAMERA_ID) or a stereo OpenCV file (``"2"`` for ``M2``/``D2``).
     """
-    # The one place that turns a CameraFile into what load_camera returns.
-    return read_camera_file(path, camera=camera).opencv()
+    return read_camera_file(path, camera=camera).camera()
 
 
 def read_camera_file(path: Union[str, os.PathLike[str]], camera: Optional[str] = None) -> CameraFile:

@@ -174,19 +174,19 @@ def _is_header_word(field: str) -> bool:
 
 
 def cmd_solve(args) -> int:
-    K, dist = read_camera_file(args.camera, camera=args.camera_name).opencv()
+    camera = read_camera_file(args.camera, camera=args.camera_name).camera()
     img = read_points(args.image, "image", (2,))
     if args.square is not None:
         if img.shape[0] != 4:
             raise CliError(
                 f"--square needs exactly 4 image corners, {_files.display_path(args.image)} has {img.shape[0]}"
             )
-        sol = solve_square(img, args.square, K, dist)
+        sol = solve_square(img, args.square, camera)
     else:
         if args.object is None:
             raise CliError("give --object OBJ.csv (or --square SIDE for a square marker)")
         obj = read_points(args.object, "object", (2, 3))
-        sol = solve(obj, img, K, dist, homography=args.homography)
+        sol = solve(obj, img, camera, homography=args.homography)
     if args.json:
         from .apps.outputs import dumps
 

@@ -14,19 +14,21 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
 use std::hash::{Hash, Hasher};
 
-/// Which projection model a camera uses (OpenCV's pinhole + radial-tangential-thin-prism-tilt
-/// model today; a fisheye model slots in here).
+/// Which projection model a camera uses: OpenCV's pinhole + radial-tangential-thin-prism-tilt
+/// model (`cv2.projectPoints`), or `cv2.fisheye`'s Kannala–Brandt model.
 #[derive(Clone, Copy, PartialEq, Eq, Hash, Debug)]
 enum Model {
     OpenCv,
+    Fisheye,
 }
 
 impl Model {
-    const NAMES: &'static str = "\"opencv\"";
+    const NAMES: &'static str = "\"opencv\", \"fisheye\"";
 
     fn from_name(name: &str) -> PyResult<Model> {
         match name {
             "opencv" => Ok(Model::OpenCv),
+            "fisheye" => Ok(Model::Fisheye),
             other => Err(bad(format!(
                 "unknown camera model {other:?}; this build supports {}",
                 Model::NAMES
@@ -37,6 +39,7 @@ impl Model {
     fn name(self) -> &'static str {
         match self {
             Model::OpenCv => "opencv",
+            Model::Fisheye => "fisheye",
         }
     }
 }
@@ -46,8 +49,13 @@ impl Model {
 ///
 /// ``Camera(K, dist=None, *, image_size=None, model="opencv")``: ``K`` (3, 3) upper-triangular
 /// intrinsics in pixels (skew honoured), ``dist`` OpenCV's 4, 5, 8, 12 or 14 coefficients (or
-/// None), ``image_size`` (width, height) in pixels or None. Pass it as ``camera_matrix`` to any
-/// planarpose function (with ``dist_coeffs`` None). Immutable, hashable and picklable.
+/// None) for ``model="opencv"``, or ``cv2.fisheye``'s 4 coefficients ``k1..k4`` (or None) for
+/// ``model="fisheye"`` (its skew ``alpha`` enters as ``K[0, 1] = alpha * fx``, as
+/// ``cv2.fisheye.calibrate`` returns K), ``image_size`` (width, height) in pixels or None. Pass
+/// it as ``camera_matrix`` to any planarpose function (with ``dist_coeffs`` None). Immutable,
+/// hashable and picklable. ``K, dist = camera`` unpacks an OpenCV-model camera (so code written
+/// for ``load_camera``'s former ``(K, dist)`` keeps working); a fisheye camera refuses to unpack,
+/// since its coefficients would be read as OpenCV's.
 #[pyclass(name = "Camera", module = "planarpose", frozen)]
 pub struct PyCamera {
     pub camera: Camera,
@@ -113,6 +121,18 @@ fn finite_out(what: &str, i: usize, p: Vector2<f64>) -> Result<Vector2<f64>, Err
 }
 
 impl PyCamera {
+    /// The model's coefficients, zero-padded: OpenCV's 14, or the fisheye model's 4.
+    fn coefficients(&self) -> [f64; 14] {
+        match self.camera.distortion.model() {
+            planarpose::camera::LensModel::Fisheye(k) => {
+                let mut c = [0.0; 14];
+                c[..4].copy_from_slice(&k);
+                c
+            }
+            _ => *self.camera.distortion.coefficients(),
+        }
+    }
+
     fn distorted(&self) -> bool {
         !self.camera.distortion.is_zero()
     }
@@ -160,7 +180,18 @@ impl PyCamera {
         };
         let k = matrix3(K, "K")?;
         let (d, n) = distortion(dist, "dist")?;
-        let camera = Camera::new(k, &d[..n]).map_err(err)?;
+        let camera = match model {
+            Model::OpenCv => Camera::new(k, &d[..n]),
+            Model::Fisheye => match n {
+                0 | 4 => Camera::fisheye(k, [d[0], d[1], d[2], d[3]]),
+                _ => {
+                    return Err(bad(format!(
+                        "dist must have the 4 coefficients k1, k2, k3, k4 of the fisheye model, got {n}"
+                    )))
+                }
+            },
+        }
+        .map_err(err)?;
         Ok(PyCamera {
             camera,
             dist_len: n,
@@ -175,13 +206,29 @@ impl PyCamera {
         mat3_out(py, &self.camera.k)
     }
 
-    /// The distortion coefficients as given (OpenCV's order; empty when there are none).
+    /// The distortion coefficients as given (OpenCV's order, empty when there are none; the
+    /// fisheye model's k1..k4).
     #[getter]
     fn dist<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        PyArray1::from_slice(py, &self.camera.distortion.coefficients()[..self.dist_len])
+        PyArray1::from_slice(py, &self.coefficients()[..self.dist_len])
     }
 
-    /// The projection model's name: "opencv".
+    /// ``K, dist = camera``: an OpenCV-model camera as (K, dist); a fisheye camera raises.
+    fn __iter__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        if self.model == Model::Fisheye {
+            return Err(bad(
+                "a fisheye Camera does not unpack into (K, dist): its coefficients would be read as \
+                 OpenCV's pinhole distortion; pass the Camera itself as camera_matrix"
+                    .to_string(),
+            ));
+        }
+        PyTuple::new(py, [self.k(py).into_any(), self.dist(py).into_any()])?
+            .into_any()
+            .try_iter()
+            .map(|it| it.into_any())
+    }
+
+    /// The projection model's name: "opencv" or "fisheye".
     #[getter]
     fn model(&self) -> &'static str {
         self.model.name()
@@ -344,7 +391,7 @@ impl PyCamera {
             fmt(&k[0..3]),
             fmt(&k[3..6]),
             fmt(&k[6..9]),
-            fmt(&self.camera.distortion.coefficients()[..self.dist_len]),
+            fmt(&self.coefficients()[..self.dist_len]),
             self.model.name()
         )
     }
