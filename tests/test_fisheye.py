@@ -12,9 +12,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import facing_pose, rot_err
 
 import planarpose
+from conftest import facing_pose, rot_err
 from planarpose import PlanarPoseError
 
 cv2 = pytest.importorskip("cv2")
