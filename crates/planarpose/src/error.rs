@@ -35,6 +35,13 @@ pub enum Error {
     InvalidOption(String),
     /// A numerical step failed that valid input cannot make fail (reported instead of a NaN).
     Numerical(&'static str),
+    /// Robust estimation found no model with at least `needed` inliers (the best had `inliers`).
+    NoConsensus { inliers: usize, needed: usize },
+    /// The noise level cannot be estimated from the residuals: 2N − 6 = `dof` degrees of freedom
+    /// are too few (a square marker has 2); give `sigma_px`.
+    SigmaRequired { dof: usize },
+    /// A covariance could not be computed or represented (the reason says which).
+    Covariance(&'static str),
 }
 
 impl fmt::Display for Error {
@@ -79,6 +86,17 @@ impl fmt::Display for Error {
             ),
             Error::InvalidOption(why) => write!(f, "invalid option: {why}"),
             Error::Numerical(why) => write!(f, "numerical failure: {why}"),
+            Error::NoConsensus { inliers, needed } => write!(
+                f,
+                "no consensus: the best model has {inliers} inliers, at least {needed} are needed \
+                 (too many outliers, or the threshold is too small)"
+            ),
+            Error::SigmaRequired { dof } => write!(
+                f,
+                "sigma_px is required: the residuals have {dof} degrees of freedom (2N - 6), too few \
+                 to estimate the image noise"
+            ),
+            Error::Covariance(why) => write!(f, "covariance unavailable: {why}"),
         }
     }
 }

@@ -28,6 +28,7 @@ pub mod pose;
 pub mod refine;
 pub mod reprojection;
 pub mod rng;
+pub mod robust;
 pub mod solve;
 
 pub use camera::{Camera, Distortion};
@@ -36,6 +37,7 @@ pub use homography::HomographyMethod;
 pub use ippe::{ippe, IppeRotations};
 pub use plane::ModelPoints;
 pub use pose::{Candidate, Pose, Solution};
+pub use robust::{solve_ransac, RansacOptions, RobustSolution};
 pub use solve::{
     solve, solve_normalized, solve_square, solve_square_normalized, square_object_points,
     SolveOptions,
