@@ -18,6 +18,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod camera;
+pub mod covariance;
 pub mod error;
 pub mod homography;
 pub mod ippe;
