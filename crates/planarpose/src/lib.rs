@@ -30,6 +30,7 @@ pub mod refine;
 pub mod reprojection;
 pub mod rng;
 pub mod robust;
+pub mod smoothing;
 pub mod solve;
 
 pub use camera::{Camera, Distortion};
