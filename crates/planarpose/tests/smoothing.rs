@@ -98,8 +98,11 @@ fn recovers_within_three_frames_of_an_abrupt_stop() {
         for (k, row) in filt.iter().enumerate() {
             println!("  +{k}: {:.3}° {:.3} mm", row[0].to_degrees(), 1e3 * row[1]);
         }
-        // The stop shows (the prediction overshoots one frame) ...
-        assert!(filt[1][1] > 1.5 * raw[1], "{name}: no overshoot at +1?");
+        // The fast stop shows (the prediction overshoots one frame, the frame is rejected and
+        // the next restarts the filter); the slow one (1.7 mm a frame) is within the noise.
+        if name == "fast" {
+            assert!(filt[1][1] > 1.5 * raw[1], "{name}: no overshoot at +1?");
+        }
         // ... and by the third frame the error is back to the per-frame noise level.
         for (k, row) in filt.iter().enumerate().skip(3) {
             assert!(

@@ -44,14 +44,15 @@ pub const FAST: Motion = Motion {
 
 /// True poses at constant angular velocity and velocity from
 /// a start 0.5 m away, tilted 35°, until frame `stop` (if any), then still. The rotation is
-/// mostly about the line of sight, so the marker keeps facing the camera.
+/// mostly about the line of sight (the tilt changes by at most 0.28 × the angle turned), so
+/// the marker keeps facing the camera (tilt 10–60° over 3 s of the fast motion).
 pub fn truth(
     rng: &mut SplitMix64,
     frames: usize,
     stop: Option<usize>,
     motion: Motion,
 ) -> Vec<Pose> {
-    let omega = Vector3::new(rng.range(-0.4, 0.4), rng.range(-0.4, 0.4), 1.0).normalize()
+    let omega = Vector3::new(rng.range(-0.2, 0.2), rng.range(-0.2, 0.2), 1.0).normalize()
         * motion.degrees_per_second.to_radians();
     let v = Vector3::new(
         rng.range(-1.0, 1.0),
@@ -59,7 +60,7 @@ pub fn truth(
         rng.range(-0.3, 0.3),
     )
     .normalize()
-        * 0.1;
+        * motion.metres_per_second;
     let tilt_axis = Vector3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), 0.0).normalize();
     let r0 = rvec_to_rotation(&(tilt_axis * 35f64.to_radians()));
     let t0 = Vector3::new(-0.05, 0.0, 0.5);
