@@ -3,7 +3,8 @@
 ``cv2.findHomography(USAC_MAGSAC)`` followed by IPPE on its inliers, on the same seeded scenes,
 with the same threshold for all, in one run.
 
-    python benchmarks/bench_robust.py [--quick] [--trials N] [--threshold PX] [--markdown OUT.md]
+    python benchmarks/bench_robust.py [--quick] [--trials N] [--threshold PX] [--n 200] [--outliers 0.3]
+                                      [--markdown OUT.md]
 
 Scenes: a 640 x 480 camera with f = 800 px; n points uniform on a unit square 1.5-3 units away
 (the target spans 270-530 px) with up to 50 deg of tilt; 1 px Gaussian noise; a fraction of the
@@ -30,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 import planarpose
+from planarpose.apps.geometry import pose_error, rodrigues
 
 try:
     import cv2
@@ -45,16 +47,6 @@ K = np.array([[800.0, 0, 320], [0, 800.0, 240], [0, 0, 1]])
 WIDTH, HEIGHT = 640.0, 480.0
 NS = (50, 200, 1000)
 RATIOS = (0.0, 0.1, 0.3, 0.5, 0.7, 0.8)
-
-
-def rodrigues(rvec):
-    rvec = np.asarray(rvec, float)
-    theta = np.linalg.norm(rvec)
-    if theta < 1e-300:
-        return np.eye(3)
-    k = rvec / theta
-    kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + np.sin(theta) * kx + (1 - np.cos(theta)) * kx @ kx
 
 
 def rotation_between(a, b):
@@ -89,8 +81,8 @@ def scene(rng, n, ratio):
 
 
 def errors(R, t, R0, t0):
-    c = np.clip((np.trace(R.T @ R0) - 1) / 2, -1, 1)
-    return np.degrees(np.arccos(c)), 100 * np.linalg.norm(t - t0) / np.linalg.norm(t0)
+    e = pose_error(R, t, R0, t0)
+    return e["rotation_deg"], e["translation_pct"]
 
 
 def timed(call):
@@ -162,6 +154,8 @@ def main():
     ap.add_argument("--quick", action="store_true", help="20 scenes per cell")
     ap.add_argument("--trials", type=int, default=100)
     ap.add_argument("--threshold", type=float, default=2.0, help="inlier threshold, pixels")
+    ap.add_argument("--n", type=int, nargs="+", default=list(NS), help="point counts")
+    ap.add_argument("--outliers", type=float, nargs="+", default=list(RATIOS), help="outlier ratios")
     ap.add_argument("--markdown", type=Path, help="also write the table here")
     args = ap.parse_args()
     trials = 20 if args.quick else args.trials
@@ -180,8 +174,8 @@ def main():
         "| n | outliers | method | success | median rot (deg) | median t (%) | median time | vs PoseLib |",
         "|---|---|---|---|---|---|---|---|",
     ]
-    for n in NS:
-        for ratio in RATIOS:
+    for n in args.n:
+        for ratio in args.outliers:
             rng = np.random.default_rng(1000 * n + round(100 * ratio))
             scenes = [scene(rng, n, ratio) for _ in range(trials)]
             results = {}

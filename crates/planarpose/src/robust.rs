@@ -13,9 +13,13 @@
 //! general position in both sets (no three collinear relative to the sample's extent, and the
 //! same triangle orientations up to one global sign, which every homography of points in front
 //! of a camera preserves), fits the exact 4-point homography, and gives both IPPE poses at the
-//! sample's centroid (Theorem 1). Each pose is scored by the truncated quadratic (MSAC) cost of
-//! its pixel residuals through the full camera model, with an early exit once both partial sums
-//! exceed the best score. Every new best is locally optimised: IPPE + Harker–O'Leary on its
+//! sample's centroid (Theorem 1). A sample whose own four points do not reproject within τ
+//! under either pose holds an outlier (four points over-determine a pose) and is dropped
+//! unscored. Each pose is scored by the truncated quadratic (MSAC) cost of its pixel residuals
+//! through the full camera model, the points visited in a seeded random order under Wald's
+//! sequential probability ratio test (Matas & Chum, ICCV 2005), which rejects a bad hypothesis
+//! after a few dozen points, and with an early exit once both partial sums exceed the best
+//! score. Every new best is locally optimised: IPPE + Harker–O'Leary on its
 //! inliers (both branches), re-scored, the inliers re-selected, until the score stops falling.
 //! The loop stops after `log(1 − confidence)/log(1 − w⁴)` hypotheses (w the best inlier ratio).
 //! The final model is IPPE + HO on the final inliers; with `refine`, both branches are then
@@ -45,6 +49,10 @@ pub const SAMPLE_SIZE: usize = 4;
 /// A triangle of a sample is degenerate when twice its area is below this fraction of its
 /// longest edge squared (its height is below 0.1 % of that edge): three points nearly on a line.
 pub const MIN_TRIANGLE_SHAPE: f64 = 1e-3;
+
+/// A minimal sample is scored only if its own points reproject within this multiple of the
+/// threshold under one of its two poses.
+const SAMPLE_SELF_FIT: f64 = 1.0;
 
 /// Rounds of inlier re-selection in one local optimisation.
 const LO_ROUNDS: usize = 4;
@@ -318,7 +326,13 @@ impl Scorer<'_> {
     /// for a point that could not be undistorted.
     #[inline]
     fn squared_error(&self, pose: &Pose, i: usize) -> f64 {
-        let (r, t, u) = (&pose.r, &pose.t, &self.u[i]);
+        self.squared_error_of(pose, &self.u[i], &self.px[i])
+    }
+
+    /// Squared pixel error of model point `u` observed at `px` under `pose`.
+    #[inline]
+    fn squared_error_of(&self, pose: &Pose, u: &Vector2<f64>, px: &Vector2<f64>) -> f64 {
+        let (r, t) = (&pose.r, &pose.t);
         let x = Vector3::new(
             r[(0, 0)] * u.x + r[(0, 1)] * u.y + t.x,
             r[(1, 0)] * u.x + r[(1, 1)] * u.y + t.y,
@@ -338,7 +352,7 @@ impl Scorer<'_> {
         } else {
             self.camera.project(&x)
         };
-        (p - self.px[i]).norm_squared()
+        (p - px).norm_squared()
     }
 
     /// MSAC scores `Σ min(eᵢ², τ²)` of both poses under the sequential test: the scan stops
@@ -833,6 +847,18 @@ pub fn solve_ransac(
             continue;
         };
         iterations += 1;
+        // A sample's own points over-determine the pose (8 coordinates, 6 parameters): when
+        // they do not fit the pose they generated within SAMPLE_SELF_FIT · τ, the sample holds
+        // an outlier and is not scored.
+        let self_fit = |pose: &Pose| {
+            (0..SAMPLE_SIZE).all(|k| {
+                scorer.squared_error_of(pose, &u[idx[k]], &px[idx[k]])
+                    < SAMPLE_SELF_FIT * SAMPLE_SELF_FIT * scorer.tau2
+            })
+        };
+        if !self_fit(&poses[0]) && !self_fit(&poses[1]) {
+            continue;
+        }
         let s = match scorer.test_pair(&poses, best.score, &sprt) {
             Verdict::Scored(s) => s,
             Verdict::Rejected { tested, inliers } => {

@@ -15,7 +15,7 @@ use planarpose::plane::ModelPoints;
 use planarpose::pose::rvec_to_rotation;
 use planarpose::reprojection::Observations;
 use planarpose::rng::SplitMix64;
-use planarpose::{solve, solve_square, square_object_points, Error, Pose, SolveOptions};
+use planarpose::{solve, solve_square, square_object_points, Candidate, Error, Pose, SolveOptions};
 
 const TRIALS: usize = 2000;
 
@@ -55,6 +55,18 @@ fn coverage_of_far_fronto_parallel_views_is_below_target() {
             r.ml
         );
     }
+}
+
+/// The candidate on the true branch.
+fn nearest<'a>(candidates: &'a [Candidate], truth: &Pose) -> &'a Candidate {
+    candidates
+        .iter()
+        .min_by(|a, b| {
+            a.pose
+                .rotation_distance(truth)
+                .total_cmp(&b.pose.rotation_distance(truth))
+        })
+        .unwrap()
 }
 
 fn board_scene(
@@ -130,15 +142,7 @@ fn the_covariance_is_over_rvec_as_a_monte_carlo_of_rvecs_shows() {
             },
         )
         .unwrap();
-        let best = s
-            .candidates
-            .iter()
-            .min_by(|a, b| {
-                a.pose
-                    .rotation_distance(&truth)
-                    .total_cmp(&b.pose.rotation_distance(&truth))
-            })
-            .unwrap();
+        let best = nearest(&s.candidates, &truth);
         let e = pose_difference(&best.pose, &truth);
         sample += e * e.transpose() / trials as f64;
     }
@@ -246,15 +250,7 @@ fn the_local_transform_closed_form_matches_the_ml_covariance() {
             points: &img,
         };
         let s = solve(m, &img, &camera, &SolveOptions::default()).unwrap();
-        let c = s
-            .candidates
-            .iter()
-            .min_by(|a, b| {
-                a.pose
-                    .rotation_distance(&truth)
-                    .total_cmp(&b.pose.rotation_distance(&truth))
-            })
-            .unwrap();
+        let c = nearest(&s.candidates, &truth);
         let ml = pose_covariance(&c.pose, m, obs, &CovarianceOptions::with_sigma(1.0)).unwrap();
         let lt = local_transform_covariance(&c.pose, m, obs, 1.0).unwrap();
         assert_eq!(lt.pose, c.pose);
