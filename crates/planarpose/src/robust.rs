@@ -82,7 +82,8 @@ pub struct RansacOptions<'a> {
     pub threshold: f64,
     /// Probability that at least one all-inlier sample was drawn when the loop stops. Default 0.9999.
     pub confidence: f64,
-    /// Cap on the number of hypotheses (non-degenerate samples). Default 10000.
+    /// Cap on the number of minimal samples drawn (those degenerate in the model excepted).
+    /// Default 10000.
     pub max_iterations: usize,
     /// Seed of the sampler: the same seed and input give the same result.
     pub seed: u64,
@@ -179,7 +180,8 @@ pub struct RobustSolution {
     pub num_inliers: usize,
     /// `num_inliers / N`.
     pub inlier_ratio: f64,
-    /// Hypotheses (non-degenerate minimal samples) evaluated.
+    /// Minimal samples drawn, those degenerate in the model (three collinear model points)
+    /// excepted: the count of the stopping rule.
     pub iterations: usize,
 }
 
@@ -229,12 +231,18 @@ fn triangle_signs(p: &[Vector2<f64>; 4]) -> Option<[f64; 4]> {
 /// the triangle's extent), and every triangle's orientation kept or every one reversed (a
 /// homography of points in front of the camera cannot flip some and not others).
 pub fn sample_in_general_position(u: &[Vector2<f64>; 4], q: &[Vector2<f64>; 4]) -> bool {
-    match (triangle_signs(u), triangle_signs(q)) {
-        (Some(su), Some(sq)) => {
+    triangle_signs(u).is_some_and(|su| image_agrees(&su, q))
+}
+
+/// The image half of [`sample_in_general_position`], given the model's triangle signs.
+#[inline]
+fn image_agrees(su: &[f64; 4], q: &[Vector2<f64>; 4]) -> bool {
+    match triangle_signs(q) {
+        Some(sq) => {
             let s = su[0] * sq[0];
             (1..4).all(|i| su[i] * sq[i] == s)
         }
-        _ => false,
+        None => false,
     }
 }
 
@@ -245,6 +253,11 @@ pub fn minimal_poses(u: &[Vector2<f64>; 4], q: &[Vector2<f64>; 4]) -> Option<[Po
     if !sample_in_general_position(u, q) {
         return None;
     }
+    solve_minimal(u, q)
+}
+
+#[inline]
+fn solve_minimal(u: &[Vector2<f64>; 4], q: &[Vector2<f64>; 4]) -> Option<[Pose; 2]> {
     let h = four_point::homography(u, q).ok()?;
     let centroid = (u[0] + u[1] + u[2] + u[3]) * 0.25;
     ippe::solve_canonical(u, q, &h, &centroid).ok()
@@ -831,7 +844,7 @@ pub fn solve_ransac(
     let mut best_inliers = 0usize;
     let mut needed = opts.max_iterations;
     let mut iterations = 0usize;
-    // Degenerate samples do not count as hypotheses; bound them so degenerate data terminates.
+    // Model-degenerate samples do not count; bound them so degenerate data terminates.
     let max_draws = opts.max_iterations.saturating_mul(10);
     let (mut u4, mut q4) = ([Vector2::zeros(); 4], [Vector2::zeros(); 4]);
     for draw in 1..=max_draws {
@@ -843,10 +856,19 @@ pub fn solve_ransac(
             u4[k] = u[idx[k]];
             q4[k] = q[idx[k]];
         }
-        let Some(poses) = minimal_poses(&u4, &q4) else {
+        // Samples degenerate in the model (three points of a grid row) are not draws of the
+        // stopping rule, which counts samples that could give a model; every other one counts,
+        // whether or not its image points pass, so that the rule's (1 − w⁴)^k is per draw.
+        let Some(model_signs) = triangle_signs(&u4) else {
             continue;
         };
         iterations += 1;
+        if !image_agrees(&model_signs, &q4) {
+            continue;
+        }
+        let Some(poses) = solve_minimal(&u4, &q4) else {
+            continue;
+        };
         // A sample's own points over-determine the pose (8 coordinates, 6 parameters): when
         // they do not fit the pose they generated within SAMPLE_SELF_FIT · τ, the sample holds
         // an outlier and is not scored.
