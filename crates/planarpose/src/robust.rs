@@ -204,6 +204,29 @@ impl RobustSolution {
         }
         (obj, img)
     }
+
+    /// The covariance of each candidate over the inliers ([`crate::covariance::pose_covariance`]
+    /// with `opts`; with σ estimated, 2N − 6 counts the inliers only). Computed only when called.
+    pub fn covariances(
+        &self,
+        model: ModelPoints<'_>,
+        image: &[[f64; 2]],
+        camera: &Camera,
+        opts: &crate::covariance::CovarianceOptions,
+    ) -> Result<[crate::covariance::PoseCovariance; 2]> {
+        let (obj, img) = self.inlier_points(model, image);
+        let obs = Observations::Pixels {
+            camera,
+            points: &img,
+        };
+        let one = |c: &Candidate| {
+            crate::covariance::candidate_covariance(c, ModelPoints::Spatial(&obj), obs, opts)
+        };
+        Ok([
+            one(&self.solution.candidates[0])?,
+            one(&self.solution.candidates[1])?,
+        ])
+    }
 }
 
 /// True when the four points are in general position: no three within [`MIN_TRIANGLE_SHAPE`] of

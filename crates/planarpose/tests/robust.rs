@@ -137,6 +137,20 @@ fn the_inlier_mask_finds_the_true_inliers() {
         assert!(false_in <= 2, "{false_in} outliers taken as inliers");
         assert_eq!(sol.num_inliers, sol.inliers.iter().filter(|&&b| b).count());
         assert!((sol.inlier_ratio - sol.num_inliers as f64 / 300.0).abs() < 1e-15);
+        // The covariance over the inliers is centred on their ML pose, which the (Tukey-refined)
+        // best candidate is well inside of.
+        let cov = sol
+            .covariances(
+                ModelPoints::Planar(&s.model),
+                &s.image,
+                &camera,
+                &planarpose::covariance::CovarianceOptions::default(),
+            )
+            .unwrap();
+        let d2 = cov[0].mahalanobis2(&sol.solution.best().pose).unwrap();
+        assert!(d2 < 0.5, "{d2}");
+        assert_eq!(cov[0].dof, 2 * sol.num_inliers - 6);
+        assert!((cov[0].sigma - 0.5).abs() < 0.1, "σ̂ {}", cov[0].sigma);
         // Both candidates are scored on the inliers; the best fits them to the noise level.
         let best = sol.solution.best();
         assert!(best.rms < 1.0 && best.in_front, "rms {}", best.rms);
