@@ -15,16 +15,19 @@ fn main() {
         .and_then(|i| args.get(i + 1))
         .and_then(|v| v.parse().ok())
         .unwrap_or(2000);
-    println!("| configuration | σ (px) | ML pose, σ²(JᵀJ)⁻¹ | IPPE pose, §3.2 closed form |");
-    println!("|---|---|---|---|");
+    println!(
+        "| configuration | σ (px) | ML pose, both branches (`solution_covariances`) | ML pose, σ²(JᵀJ)⁻¹ alone | IPPE pose, §3.2 closed form |"
+    );
+    println!("|---|---|---|---|---|");
     for (c, _) in coverage::CONFIGS {
         let r = coverage::run(c, trials, c.name);
         println!(
-            "| {} | {}{} | {:.1} % | {:.1} % |",
+            "| {} | {}{} | {:.1} % | {:.1} % | {:.1} % |",
             c.name,
             c.sigma_px,
             if c.estimate_sigma { " (estimated)" } else { "" },
             100.0 * r.ml,
+            100.0 * r.single,
             100.0 * r.local
         );
     }

@@ -7,8 +7,11 @@
 //!
 //! Contract: [`pose_covariance`] → a [`PoseCovariance`]: the pose it is taken at (the ML pose
 //! refined from the given one, unless `refine` is off), the 6 × 6 covariance over
-//! `(rvec, t)` in that order (radians, the model's units), and the σ used. Nothing is computed
-//! unless asked: candidates carry no covariance until a caller requests one.
+//! `(rvec, t)` in that order (radians, the model's units), and the σ used.
+//! [`solution_covariances`] (the one to use for a solution's two candidates) adds to each the
+//! other branch of the two-fold ambiguity where the data cannot exclude it, which keeps the
+//! 95 % ellipsoid honest near the fold of the ambiguity. Nothing is computed unless asked:
+//! candidates carry no covariance until a caller requests one.
 //!
 //! Parametrisation. The refinement perturbs the rotation on the right, `R·exp([δω]ₓ)`; the
 //! covariance of `δω` is mapped to the rotation vector by the inverse of the right Jacobian of
@@ -92,6 +95,9 @@ pub struct PoseCovariance {
     /// Residual degrees of freedom, 2N − 6.
     pub dof: usize,
     pub method: CovarianceMethod,
+    /// Weight `p` of the other branch of the ambiguity folded into the covariance by
+    /// [`solution_covariances`] (0 when not applied or when the other branch is excluded).
+    pub branch_weight: f64,
 }
 
 impl PoseCovariance {
@@ -217,6 +223,7 @@ pub fn pose_covariance(
         sigma_estimated: estimated,
         dof,
         method: CovarianceMethod::Reprojection,
+        branch_weight: 0.0,
     })
 }
 
@@ -229,6 +236,52 @@ pub fn candidate_covariance(
     opts: &CovarianceOptions,
 ) -> Result<PoseCovariance> {
     pose_covariance(&candidate.pose, model, obs, opts)
+}
+
+/// The covariances of both candidates of a solution, each aware of the other branch.
+///
+/// Each candidate gets [`pose_covariance`]; then, where the data cannot exclude the other branch
+/// of the two-fold ambiguity, its second moment about the candidate is added: with `C` the
+/// sum of squared residuals at each refined pose and `w = exp(−(C_other − C)/(2σ²))` the
+/// likelihood ratio of the other branch, `Σ ← Σ + p·d·dᵀ`, `p = w/(1 + w)`, `d` the difference
+/// `(rvec, t)` between the two. That is the second moment about the candidate of the two-point
+/// mixture of the branches (each with covariance Σ). Where one branch fits clearly better `p`
+/// vanishes and Σ is σ²(JᵀJ)⁻¹; near the fold of the ambiguity (small or distant targets seen
+/// nearly face on), where σ²(JᵀJ)⁻¹ alone covers the true pose 85 % of the time instead of 95 %,
+/// it restores the coverage (see the README's table). When both candidates refine to the same
+/// pose `d` = 0.
+pub fn solution_covariances(
+    candidates: &[Candidate; 2],
+    model: ModelPoints<'_>,
+    obs: Observations<'_>,
+    opts: &CovarianceOptions,
+) -> Result<[PoseCovariance; 2]> {
+    let mut c = [
+        pose_covariance(&candidates[0].pose, model, obs, opts)?,
+        pose_covariance(&candidates[1].pose, model, obs, opts)?,
+    ];
+    let cost = |p: &Pose| {
+        let s = crate::reprojection::score(p, model, obs);
+        s.rms * s.rms * model.len() as f64
+    };
+    let costs = [cost(&c[0].pose), cost(&c[1].pose)];
+    let d = pose_difference(&c[1].pose, &c[0].pose);
+    let ddt = d * d.transpose();
+    for k in 0..2 {
+        let sigma2 = c[k].sigma * c[k].sigma;
+        let log_w = -(costs[1 - k] - costs[k]) / (2.0 * sigma2);
+        // p = w/(1 + w) = 1/(1 + e^(−ln w)), finite for any ln w.
+        let p = if log_w.is_nan() {
+            0.0
+        } else {
+            1.0 / (1.0 + (-log_w).exp())
+        };
+        if p > 0.0 && p.is_finite() {
+            c[k].covariance += ddt * p;
+            c[k].branch_weight = p;
+        }
+    }
+    Ok(c)
 }
 
 /// The paper's §3.2 closed form for the covariance of the non-refined IPPE pose `pose`.
@@ -353,6 +406,7 @@ pub fn local_transform_covariance(
         sigma_estimated: false,
         dof: 2 * u.len() - 6,
         method: CovarianceMethod::LocalTransform,
+        branch_weight: 0.0,
     })
 }
 

@@ -205,8 +205,9 @@ impl RobustSolution {
         (obj, img)
     }
 
-    /// The covariance of each candidate over the inliers ([`crate::covariance::pose_covariance`]
-    /// with `opts`; with σ estimated, 2N − 6 counts the inliers only). Computed only when called.
+    /// The covariance of each candidate over the inliers
+    /// ([`crate::covariance::solution_covariances`] with `opts`; with σ estimated, 2N − 6 counts
+    /// the inliers only). Computed only when called.
     pub fn covariances(
         &self,
         model: ModelPoints<'_>,
@@ -219,13 +220,12 @@ impl RobustSolution {
             camera,
             points: &img,
         };
-        let one = |c: &Candidate| {
-            crate::covariance::candidate_covariance(c, ModelPoints::Spatial(&obj), obs, opts)
-        };
-        Ok([
-            one(&self.solution.candidates[0])?,
-            one(&self.solution.candidates[1])?,
-        ])
+        crate::covariance::solution_covariances(
+            &self.solution.candidates,
+            ModelPoints::Spatial(&obj),
+            obs,
+            opts,
+        )
     }
 }
 

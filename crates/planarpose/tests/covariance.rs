@@ -20,40 +20,49 @@ use planarpose::{solve, solve_square, square_object_points, Candidate, Error, Po
 const TRIALS: usize = 2000;
 
 #[test]
-fn coverage_is_95_percent_where_first_order_holds() {
-    for (c, first_order) in coverage::CONFIGS {
-        if !first_order {
-            continue;
-        }
+fn coverage_is_95_percent_in_every_configuration() {
+    // The two-branch covariance (`solution_covariances`) in every configuration; σ²(JᵀJ)⁻¹
+    // alone where a view is far from the fold of the ambiguity. Near the fold (a small or
+    // distant target seen nearly face on) the reprojection error is quadratic in the tilt and
+    // σ²(JᵀJ)⁻¹ alone is too small along it: there the other branch's term is what brings the
+    // coverage to 95 %, and elsewhere it changes nothing.
+    for (c, single_suffices) in coverage::CONFIGS {
         let r = coverage::run(c, TRIALS, c.name);
-        println!("{}: {:.1} %", c.name, 100.0 * r.ml);
+        println!(
+            "{}: two-branch {:.1} %, σ²(JᵀJ)⁻¹ alone {:.1} %",
+            c.name,
+            100.0 * r.ml,
+            100.0 * r.single
+        );
         assert!(
             (0.93..=0.97).contains(&r.ml),
             "{}: coverage {:.3}",
             c.name,
             r.ml
         );
-    }
-}
-
-#[test]
-fn coverage_of_far_fronto_parallel_views_is_below_target() {
-    // Where a view is near the fold of the two-fold ambiguity (a small or distant target seen
-    // nearly face on) the reprojection error is quadratic in the tilt, the first-order
-    // ellipsoid is too small in the tilt direction and the coverage drops below 95 %. Pinned
-    // here so a change shows; the README states it.
-    let bounds = [0.90, 0.82, 0.88];
-    let far: Vec<_> = coverage::CONFIGS.iter().filter(|(_, f)| !f).collect();
-    assert_eq!(far.len(), bounds.len());
-    for ((c, _), lo) in far.into_iter().zip(bounds) {
-        let r = coverage::run(c, TRIALS, c.name);
-        println!("{}: {:.1} %", c.name, 100.0 * r.ml);
-        assert!(
-            r.ml >= lo && r.ml < 0.95,
-            "{}: coverage {:.3}",
-            c.name,
-            r.ml
-        );
+        if *single_suffices {
+            assert!(
+                (0.93..=0.97).contains(&r.single),
+                "{}: {:.3}",
+                c.name,
+                r.single
+            );
+            assert!(
+                (r.ml - r.single).abs() <= 0.01,
+                "{}: {:.3} vs {:.3}",
+                c.name,
+                r.ml,
+                r.single
+            );
+        } else {
+            assert!(
+                r.single < 0.93 && r.ml - r.single >= 0.02,
+                "{}: {:.3} vs {:.3}",
+                c.name,
+                r.ml,
+                r.single
+            );
+        }
     }
 }
 
@@ -300,4 +309,50 @@ fn ros_layout_and_rpy_block() {
             assert_eq!(ros.covariance[6 * r + k], ros.covariance[6 * k + r]);
         }
     }
+}
+
+#[test]
+fn the_other_branch_is_folded_in_only_where_the_data_allow_it() {
+    let camera = coverage::camera(false);
+    let side = 0.1;
+    let obj = square_object_points(side);
+    let m = ModelPoints::Spatial(&obj);
+    let mut rng = SplitMix64::from_name("the_other_branch_is_folded_in");
+    let mut weight = |tilt_deg: f64, depth: f64| {
+        let truth = Pose::new(
+            rvec_to_rotation(&Vector3::new(tilt_deg.to_radians(), 0.0, 0.3)),
+            Vector3::new(0.01, 0.0, depth),
+        );
+        let img: Vec<[f64; 2]> = obj
+            .iter()
+            .map(|p| {
+                let x = camera.project(&truth.transform(&Vector3::new(p[0], p[1], p[2])));
+                [x.x + 0.2 * rng.normal(), x.y + 0.2 * rng.normal()]
+            })
+            .collect();
+        let s = solve_square(&[img[0], img[1], img[2], img[3]], side, &camera).unwrap();
+        let obs = Observations::Pixels {
+            camera: &camera,
+            points: &img,
+        };
+        let c = planarpose::covariance::solution_covariances(
+            &s.candidates,
+            m,
+            obs,
+            &CovarianceOptions::with_sigma(0.2),
+        )
+        .unwrap();
+        let plain =
+            pose_covariance(&s.best().pose, m, obs, &CovarianceOptions::with_sigma(0.2)).unwrap();
+        // The best candidate's weight is below 1/2, the other's above; the matrix grows by p·ddᵀ.
+        assert!(c[0].branch_weight <= 0.5 + 1e-12 && c[1].branch_weight >= 0.5 - 1e-12);
+        let d = pose_difference(&c[1].pose, &c[0].pose);
+        let expected = plain.covariance + d * d.transpose() * c[0].branch_weight;
+        assert!((c[0].covariance - expected).norm() <= 1e-6 * expected.norm());
+        c[0].branch_weight
+    };
+    // A near, oblique marker: the other branch is excluded by the data.
+    assert!(weight(45.0, 0.4) < 1e-9);
+    // A distant marker seen face on: the two branches fit about equally.
+    assert!(weight(3.0, 2.5) > 0.2);
 }

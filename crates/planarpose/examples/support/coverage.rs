@@ -5,7 +5,9 @@
 #![allow(dead_code)]
 
 use nalgebra::{Matrix3, Rotation3, Unit, Vector3};
-use planarpose::covariance::{local_transform_covariance, pose_covariance, CovarianceOptions};
+use planarpose::covariance::{
+    local_transform_covariance, pose_covariance, solution_covariances, CovarianceOptions,
+};
 use planarpose::plane::ModelPoints;
 use planarpose::reprojection::Observations;
 use planarpose::rng::SplitMix64;
@@ -68,7 +70,8 @@ const fn board(
     }
 }
 
-/// The configurations of the coverage table; `first_order` ones are asserted at 95 ± 2 %.
+/// The configurations of the coverage table, and whether σ²(JᵀJ)⁻¹ alone covers 95 ± 2 % there
+/// (false near the fold of the ambiguity, where the other branch's term is needed).
 pub const CONFIGS: &[(Config, bool)] = &[
     (
         square(
@@ -198,12 +201,15 @@ fn pose(rng: &mut SplitMix64, c: &Config) -> Pose {
     Pose::new(*(align * tilt * spin).matrix(), ray * depth)
 }
 
-/// Fractions of trials with the truth inside the 95 % ellipsoid: of the ML covariance at the
-/// refined candidate of the true branch, and of the §3.2 covariance at the non-refined IPPE
-/// candidate of the true branch.
+/// Fractions of trials with the truth inside the 95 % ellipsoid: of the two-branch ML covariance
+/// and of σ²(JᵀJ)⁻¹ alone at the refined candidate of the true branch, and of the §3.2
+/// covariance at the non-refined IPPE candidate of the true branch.
 #[derive(Debug, Clone, Copy)]
 pub struct Coverage {
+    /// `solution_covariances` (σ²(JᵀJ)⁻¹ with the other branch folded in).
     pub ml: f64,
+    /// σ²(JᵀJ)⁻¹ alone.
+    pub single: f64,
     pub local: f64,
     pub trials: usize,
 }
@@ -211,7 +217,7 @@ pub struct Coverage {
 pub fn run(c: &Config, trials: usize, seed: &str) -> Coverage {
     let mut rng = SplitMix64::from_name(seed);
     let camera = camera(c.distortion);
-    let (mut inside_ml, mut inside_local) = (0usize, 0usize);
+    let (mut inside_ml, mut inside_single, mut inside_local) = (0usize, 0usize, 0usize);
     let square = square_object_points(c.size);
     for _ in 0..trials {
         let truth = pose(&mut rng, c);
@@ -259,29 +265,24 @@ pub fn run(c: &Config, trials: usize, seed: &str) -> Coverage {
                 .unwrap()
         };
         let raw_best = nearest(&raw.candidates);
-        let refined: Vec<planarpose::Candidate> = raw
-            .candidates
-            .iter()
-            .map(|cand| {
-                let cov = pose_covariance(
-                    &cand.pose,
-                    model,
-                    obs,
-                    &CovarianceOptions::with_sigma(c.sigma_px),
-                )
-                .unwrap();
-                planarpose::Candidate {
-                    pose: cov.pose,
-                    ..*cand
-                }
-            })
-            .collect();
-        let best = nearest(&refined);
         let mut opts = CovarianceOptions::default();
         opts.sigma_px = (!c.estimate_sigma).then_some(c.sigma_px);
-        let cov = pose_covariance(&best.pose, model, obs, &opts).expect("covariance");
-        if cov.mahalanobis2(&truth).unwrap() <= CHI2_6_95 {
+        let covs = solution_covariances(&raw.candidates, model, obs, &opts).expect("covariance");
+        // The true branch: the refined candidate nearest the truth.
+        let best = covs
+            .iter()
+            .min_by(|a, b| {
+                a.pose
+                    .rotation_distance(&truth)
+                    .total_cmp(&b.pose.rotation_distance(&truth))
+            })
+            .unwrap();
+        if best.mahalanobis2(&truth).unwrap() <= CHI2_6_95 {
             inside_ml += 1;
+        }
+        let single = pose_covariance(&best.pose, model, obs, &opts).expect("covariance");
+        if single.mahalanobis2(&truth).unwrap() <= CHI2_6_95 {
+            inside_single += 1;
         }
         let local = local_transform_covariance(&raw_best.pose, model, obs, c.sigma_px)
             .expect("local covariance");
@@ -291,6 +292,7 @@ pub fn run(c: &Config, trials: usize, seed: &str) -> Coverage {
     }
     Coverage {
         ml: inside_ml as f64 / trials as f64,
+        single: inside_single as f64 / trials as f64,
         local: inside_local as f64 / trials as f64,
         trials,
     }
