@@ -5,7 +5,7 @@
 //!
 //! Contract: `solve_ransac(model, image, camera, opts)` → the two IPPE candidates of the largest
 //! consensus (best first, RMS in pixels over the inliers), the inlier mask, the inlier ratio and
-//! the number of hypotheses; [`Error::NoConsensus`] when no model has `min_inliers` inliers.
+//! the number of draws; [`Error::NoConsensus`] when no model has `min_inliers` inliers.
 //! Deterministic for a seed; no global state; no allocation per hypothesis.
 //!
 //! Pipeline. The model is taken to its canonical plane frame once and the image points are
@@ -21,7 +21,9 @@
 //! after a few dozen points, and with an early exit once both partial sums exceed the best
 //! score. Every new best is locally optimised: IPPE + Harker–O'Leary on its
 //! inliers (both branches), re-scored, the inliers re-selected, until the score stops falling.
-//! The loop stops after `log(1 − confidence)/log(1 − w⁴)` hypotheses (w the best inlier ratio).
+//! The loop stops after `log(1 − confidence)/log(1 − w⁴·(1 − 1/A))` draws (w the best inlier
+//! ratio, 1/A the sequential test's bound on rejecting a good hypothesis), counting every draw
+//! but those degenerate in the model.
 //! The final model is IPPE + HO on the final inliers; with `refine`, both branches are then
 //! refined by iteratively reweighted Levenberg–Marquardt on the pixel reprojection error with
 //! Tukey's biweight (Beaton & Tukey 1974) rather than on the hard inlier set: a hard cut at a
@@ -36,8 +38,7 @@ use crate::homography::{self, four_point, HomographyMethod};
 use crate::ippe;
 use crate::lm::{minimize, LeastSquares};
 use crate::plane::{canonicalize, CanonicalFrame, ModelPoints, DEFAULT_PLANARITY_TOLERANCE};
-use crate::pose::rvec_to_rotation;
-use crate::pose::{Candidate, Pose, Solution};
+use crate::pose::{rvec_to_rotation, Candidate, Pose, Solution};
 use crate::refine::projection_residual;
 use crate::reprojection::{check_finite, score_pair, Observations};
 use crate::rng::SplitMix64;
