@@ -70,6 +70,8 @@ def _scene():
 
 R0, T0, OBJ, IMG, CORNERS, Q = _scene()
 CAMERA = planarpose.Camera(K, [-0.1, 0.01, 0, 0, 0])
+COV = planarpose.solve_square(CORNERS, 0.5, K, refine=True, covariance=True, sigma_px=0.5).best.covariance
+FILTER = planarpose.PoseFilter()
 
 #: Every public function with a set of good arguments (by name); one at a time is replaced.
 CALLS = {
@@ -83,6 +85,8 @@ CALLS = {
             homography="dlt",
             u0=[0.1, 0.1],
             refine=False,
+            covariance=True,
+            sigma_px=0.5,
         ),
     ),
     "solve_normalized": (
@@ -91,7 +95,15 @@ CALLS = {
     ),
     "solve_square": (
         planarpose.solve_square,
-        dict(corners=CORNERS, side_length=0.5, camera_matrix=K, dist_coeffs=None, refine=False),
+        dict(
+            corners=CORNERS,
+            side_length=0.5,
+            camera_matrix=K,
+            dist_coeffs=None,
+            refine=False,
+            covariance=True,
+            sigma_px=0.5,
+        ),
     ),
     "solve_square_normalized": (
         planarpose.solve_square_normalized,
@@ -99,12 +111,60 @@ CALLS = {
     ),
     "solve_batch": (
         planarpose.solve_batch,
-        dict(object_points=OBJ, image_points=IMG[None], camera_matrix=CAMERA, dist_coeffs=None, homography="ho"),
+        dict(
+            object_points=OBJ,
+            image_points=IMG[None],
+            camera_matrix=CAMERA,
+            dist_coeffs=None,
+            homography="ho",
+            refine=True,
+            covariance=True,
+            sigma_px=None,
+        ),
     ),
     "solve_square_batch": (
         planarpose.solve_square_batch,
-        dict(corners=CORNERS[None], side_length=0.5, camera_matrix=K, dist_coeffs=np.zeros(5)),
+        dict(
+            corners=CORNERS[None],
+            side_length=0.5,
+            camera_matrix=K,
+            dist_coeffs=np.zeros(5),
+            refine=True,
+            covariance=True,
+            sigma_px=0.5,
+        ),
     ),
+    "solve_ransac": (
+        planarpose.solve_ransac,
+        dict(
+            object_points=OBJ,
+            image_points=IMG,
+            camera_matrix=K,
+            dist_coeffs=None,
+            threshold=2.0,
+            confidence=0.99,
+            max_iterations=200,
+            seed=1,
+            quality=np.arange(len(OBJ), dtype=float),
+            refine=True,
+            min_inliers=5,
+            covariance=True,
+            sigma_px=None,
+        ),
+    ),
+    "PoseFilter": (
+        planarpose.PoseFilter,
+        dict(
+            angular_acceleration=0.3,
+            linear_acceleration=0.15,
+            gate_probability=0.99,
+            restart_after_rejections=2,
+            initial_angular_velocity=1.0,
+            initial_linear_velocity=1.0,
+        ),
+    ),
+    "PoseFilter.update": (FILTER.update, dict(rotation=R0, t=T0, covariance=COV)),
+    "PoseFilter.predict": (FILTER.predict, dict(dt=1 / 30)),
     "estimate": (
         planarpose.estimate,
         dict(
@@ -117,6 +177,8 @@ CALLS = {
             seed=3,
             max_iterations=20,
             u0=None,
+            covariance=True,
+            sigma_px=None,
         ),
     ),
     "homography": (planarpose.homography, dict(model_points=OBJ[:, :2], image_points=IMG, method="ho")),
@@ -176,6 +238,12 @@ CALLS = {
 CASES = [(name, arg) for name, (_, good) in CALLS.items() for arg in good]
 
 
+def check_covariance(c) -> None:
+    """A covariance is finite, symmetric and positive semi-definite."""
+    assert c.shape == (6, 6) and np.isfinite(c).all()
+    assert np.allclose(c, c.T, rtol=1e-12, atol=0) and np.linalg.eigvalsh(c).min() >= -1e-12 * np.abs(c).max()
+
+
 def check_finite(result) -> None:
     """No non-finite value anywhere in a result (see the module docstring for the two
     documented exceptions)."""
@@ -183,6 +251,19 @@ def check_finite(result) -> None:
         assert np.isfinite(result.R).all() and np.isfinite(result.t).all() and np.isfinite(result.rvec).all()
         assert abs(np.linalg.det(result.R) - 1) < 1e-9
         assert result.rms >= 0 and (np.isfinite(result.rms) or (result.rms == np.inf and not result.in_front))
+        if result.covariance is not None:
+            check_covariance(result.covariance)
+    elif isinstance(result, planarpose.RobustSolution):
+        check_finite(result.solution)
+        inl = result.inliers
+        assert inl.dtype == bool and inl.sum() == result.num_inliers >= 4
+        assert result.inlier_ratio == result.num_inliers / len(inl) and result.iterations >= 1
+    elif isinstance(result, planarpose.FilterOutput):
+        assert np.isfinite(result.R).all() and np.isfinite(result.t).all() and np.isfinite(result.mahalanobis2)
+        check_covariance(result.covariance)
+        assert result.status in ("started", "fused", "rejected", "restarted")
+    elif isinstance(result, planarpose.PoseFilter):
+        assert not result.is_started and np.isfinite(result.gate)
     elif isinstance(result, planarpose.Solution):
         for c in result:
             check_finite(c)
@@ -191,7 +272,8 @@ def check_finite(result) -> None:
         assert a >= 1 and (np.isfinite(a) or result.best.rms == 0)
     elif isinstance(result, planarpose.BatchSolution):
         ok = result.ok
-        for a in (result.R, result.t, result.rvec):
+        arrays = (result.R, result.t, result.rvec) + (() if result.covariance is None else (result.covariance,))
+        for a in arrays:
             assert np.isfinite(a[ok]).all() and np.isnan(a[~ok]).all()
         assert all(result.reasons[i] for i in np.flatnonzero(~ok)) and np.isnan(result.ambiguity[~ok]).all()
         for i in np.flatnonzero(ok):
@@ -221,7 +303,9 @@ def call(f, kwargs):
 @pytest.mark.parametrize("name", sorted(CALLS))
 def test_the_good_arguments_solve(name):
     f, good = CALLS[name]
-    assert call(f, good) is not None
+    result = f(**good)  # no PlanarPoseError either
+    check_finite(result)
+    assert result is not None or name == "PoseFilter.predict"  # predict returns nothing
 
 
 @pytest.mark.parametrize("name, arg", CASES, ids=[f"{n}-{a}" for n, a in CASES])
@@ -266,6 +350,22 @@ def test_garbage_in_several_arguments_at_once(data):
         ("solve_pnp_generic", "useExtrinsicGuess", True, "useExtrinsicGuess must be False"),
         ("solve_pnp_generic", "opencv_errors", 1, "opencv_errors must be True or False"),
         ("estimate_pose_single_markers", "return_all", None, "return_all must be True or False"),
+        ("solve", "covariance", 1, "covariance must be True or False"),
+        ("solve", "sigma_px", -0.5, "sigma_px must be a finite number > 0"),
+        ("solve", "sigma_px", "0.5", "sigma_px must be a number"),
+        ("solve_square", "sigma_px", None, "sigma_px is required"),
+        ("solve_square_batch", "sigma_px", None, "sigma_px is required"),
+        ("solve_ransac", "threshold", 0.0, "threshold must be finite and > 0"),
+        ("solve_ransac", "confidence", 1.0, "confidence must be in"),
+        ("solve_ransac", "min_inliers", 3, "min_inliers must be at least 4"),
+        ("solve_ransac", "quality", np.ones(3), "quality must have shape"),
+        ("solve_ransac", "quality", np.full(len(OBJ), np.nan), "quality"),
+        ("solve_ransac", "seed", -1, "seed must be a non-negative integer"),
+        ("PoseFilter", "gate_probability", 1.0, "gate_probability must be in"),
+        ("PoseFilter", "angular_acceleration", 0.0, "angular_acceleration"),
+        ("PoseFilter.update", "covariance", np.eye(5), r"covariance must have shape \(6, 6\)"),
+        ("PoseFilter.update", "covariance", -np.eye(6), "not symmetric positive definite"),
+        ("PoseFilter.predict", "dt", -1.0, "dt must be finite and >= 0"),
     ],
 )
 def test_wrong_option_types_name_the_option(name, arg, value, match):

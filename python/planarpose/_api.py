@@ -14,7 +14,11 @@ from ._planarpose import (
     BatchSolution,
     Camera,
     Candidate,
+    FilterOutput,
+    NoConsensusError,
     PlanarPoseError,
+    PoseFilter,
+    RobustSolution,
     Solution,
     estimate,
     homography,
@@ -28,20 +32,26 @@ from ._planarpose import (
     solve,
     solve_batch,
     solve_normalized,
+    solve_ransac,
     solve_square,
     solve_square_batch,
     solve_square_normalized,
     square_object_points,
 )
 
-# A Solution is a read-only sequence of its two Candidates.
+# A Solution (and a RobustSolution) is a read-only sequence of its two Candidates.
 Sequence.register(Solution)
+Sequence.register(RobustSolution)
 
 __all__ = [
     "BatchSolution",
     "Camera",
     "Candidate",
+    "FilterOutput",
+    "NoConsensusError",
     "PlanarPoseError",
+    "PoseFilter",
+    "RobustSolution",
     "Solution",
     "estimate",
     "homography",
@@ -55,6 +65,7 @@ __all__ = [
     "solve",
     "solve_batch",
     "solve_normalized",
+    "solve_ransac",
     "solve_square",
     "solve_square_batch",
     "solve_square_normalized",

@@ -15,7 +15,11 @@ __all__ = [
     "BatchSolution",
     "Camera",
     "Candidate",
+    "FilterOutput",
+    "NoConsensusError",
     "PlanarPoseError",
+    "PoseFilter",
+    "RobustSolution",
     "Solution",
     "_as_points",
     "estimate",
@@ -30,6 +34,7 @@ __all__ = [
     "solve",
     "solve_batch",
     "solve_normalized",
+    "solve_ransac",
     "solve_square",
     "solve_square_batch",
     "solve_square_normalized",
@@ -41,6 +46,10 @@ _CameraLike = Union[Camera, _ArrayLike]
 
 class PlanarPoseError(ValueError):
     """Bad input (the message names it), or a pose that cannot be computed."""
+
+class NoConsensusError(PlanarPoseError):
+    """solve_ransac found no model with enough inliers (too many outliers, or the threshold is
+    too small)."""
 
 @final
 class Candidate:
@@ -65,6 +74,16 @@ class Candidate:
     @property
     def T(self) -> _F64:
         """(4, 4) homogeneous object-to-camera transform."""
+    @property
+    def covariance(self) -> Optional[_F64]:
+        """(6, 6) first-order covariance over (rvec, t) (radians^2, object units^2), centred on
+        this pose; None unless solved with covariance=True."""
+    def covariance_ros(self) -> Dict[str, _F64]:
+        """ROS geometry_msgs/PoseWithCovariance layout: position (3,) = t, orientation (4,)
+        quaternion (x, y, z, w) with w >= 0, rpy (3,) fixed-axis roll, pitch, yaw of
+        R = Rz(yaw) Ry(pitch) Rx(roll), covariance (6, 6) over (x, y, z, roll, pitch, yaw)
+        (.ravel() is the message's row-major float64[36]). Raises PlanarPoseError without a
+        covariance or at pitch +-90 degrees."""
     def to_dict(self) -> Dict[str, Any]: ...
 
 @final
@@ -107,9 +126,93 @@ class BatchSolution:
     def ambiguity(self) -> _F64:
         """(M,) rms2 / rms1 (NaN for failed items)."""
     @property
+    def covariance(self) -> Optional[_F64]:
+        """(M, 2, 6, 6) covariances over (rvec, t) (NaN for failed items), or None without
+        covariance=True."""
+    @property
     def reasons(self) -> List[Optional[str]]:
         """None for solved items, the error message for failed ones."""
     def solution(self, i: int) -> Solution: ...
+
+@final
+class RobustSolution:
+    """solve_ransac's result: the final model's two candidates (best first, RMS over the
+    inliers, pixels), as a sequence like Solution, and its consensus."""
+
+    def __len__(self) -> int: ...
+    def __getitem__(self, key: int, /) -> Candidate: ...
+    @property
+    def solution(self) -> Solution: ...
+    @property
+    def best(self) -> Candidate: ...
+    @property
+    def ambiguity(self) -> float:
+        """rms of the second candidate / rms of the first, over the inliers (>= 1)."""
+    @property
+    def inliers(self) -> _Bools:
+        """(N,) read-only: correspondence i reprojects within the threshold."""
+    @property
+    def num_inliers(self) -> int: ...
+    @property
+    def inlier_ratio(self) -> float:
+        """num_inliers / N."""
+    @property
+    def iterations(self) -> int:
+        """Minimal samples drawn (the stopping rule's count)."""
+    def to_dict(self) -> Dict[str, Any]: ...
+
+@final
+class FilterOutput:
+    """PoseFilter.update's answer: the filtered pose, its covariance and what happened."""
+
+    @property
+    def R(self) -> _F64:
+        """(3, 3) filtered rotation."""
+    @property
+    def t(self) -> _F64:
+        """(3,) filtered translation."""
+    @property
+    def rvec(self) -> _F64:
+        """(3,) filtered rotation vector, radians."""
+    @property
+    def covariance(self) -> _F64:
+        """(6, 6) covariance of the filtered pose over (rvec, t)."""
+    @property
+    def mahalanobis2(self) -> float:
+        """Squared Mahalanobis distance of the frame to the prediction (6 dof; 0 at a start)."""
+    @property
+    def status(self) -> str:
+        """One of "started", "fused", "rejected" (not fused) or "restarted"."""
+
+@final
+class PoseFilter:
+    """Constant-velocity error-state Kalman filter on SO(3) x R^3 fusing per-frame poses with
+    their (6, 6) covariances over (rvec, t), with a chi-square(6) gate."""
+
+    def __new__(
+        cls,
+        *,
+        angular_acceleration: Optional[float] = 0.3,
+        linear_acceleration: Optional[float] = 0.15,
+        gate_probability: Optional[float] = 0.999,
+        restart_after_rejections: Optional[int] = 1,
+        initial_angular_velocity: Optional[float] = 3.141592653589793,
+        initial_linear_velocity: Optional[float] = 2.0,
+    ) -> PoseFilter: ...
+    def predict(self, dt: float) -> None:
+        """Propagates the state by dt seconds at constant velocity."""
+    def update(self, rotation: _ArrayLike, t: _ArrayLike, covariance: _ArrayLike) -> FilterOutput:
+        """Fuses a pose ((3, 3) R or (3,) rvec, (3,) t) with its (6, 6) covariance."""
+    def reset(self) -> None: ...
+    @property
+    def is_started(self) -> bool: ...
+    @property
+    def gate(self) -> float:
+        """The chi-square(6) bound on the squared Mahalanobis distance."""
+    def estimate(self) -> Optional[Tuple[_F64, _F64, _F64]]:
+        """(R (3, 3), t (3,), covariance (6, 6)) of the current estimate, or None."""
+    def velocity(self) -> Optional[Tuple[_F64, _F64]]:
+        """(omega (3,) rad/s, v (3,) units/s), or None."""
 
 @final
 class Camera:
@@ -160,6 +263,8 @@ def solve(
     homography: str = "ho",
     u0: Optional[_ArrayLike] = None,
     refine: bool = False,
+    covariance: bool = False,
+    sigma_px: Optional[float] = None,
 ) -> Solution: ...
 def solve_normalized(
     object_points: _ArrayLike,
@@ -176,6 +281,8 @@ def solve_square(
     dist_coeffs: Optional[_ArrayLike] = None,
     *,
     refine: bool = False,
+    covariance: bool = False,
+    sigma_px: Optional[float] = None,
 ) -> Solution: ...
 def solve_square_normalized(corners: _ArrayLike, side_length: float) -> Solution: ...
 def refine_pose(
@@ -196,13 +303,36 @@ def solve_batch(
     dist_coeffs: Optional[_ArrayLike] = None,
     *,
     homography: str = "ho",
+    refine: bool = False,
+    covariance: bool = False,
+    sigma_px: Optional[float] = None,
 ) -> BatchSolution: ...
 def solve_square_batch(
     corners: Union[_ArrayLike, Sequence[_ArrayLike]],
     side_length: float,
     camera_matrix: _CameraLike,
     dist_coeffs: Optional[_ArrayLike] = None,
+    *,
+    refine: bool = False,
+    covariance: bool = False,
+    sigma_px: Optional[float] = None,
 ) -> BatchSolution: ...
+def solve_ransac(
+    object_points: _ArrayLike,
+    image_points: _ArrayLike,
+    camera_matrix: _CameraLike,
+    dist_coeffs: Optional[_ArrayLike] = None,
+    *,
+    threshold: float = 2.0,
+    confidence: float = 0.9999,
+    max_iterations: int = 10000,
+    seed: int = 0,
+    quality: Optional[_ArrayLike] = None,
+    refine: bool = True,
+    min_inliers: int = 5,
+    covariance: bool = False,
+    sigma_px: Optional[float] = None,
+) -> RobustSolution: ...
 def estimate(
     method: str,
     object_points: _ArrayLike,

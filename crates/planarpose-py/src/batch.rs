@@ -2,8 +2,11 @@
 //! large M, written straight into the structure-of-arrays buffers a `BatchSolution` exposes.
 
 use crate::camera::camera_arg;
-use crate::convert::{bad, batch_points, homography_method, shape_str, side, with_f64, Opt};
+use crate::convert::{bad, batch_points, flag, homography_method, shape_str, side, with_f64, Opt};
+use crate::covariance as cov;
 use crate::types::{BatchBuffers, PyBatchSolution};
+use nalgebra::Matrix6;
+use planarpose::reprojection::Observations;
 use planarpose::{Error, ModelPoints, Result, Solution, SolveOptions};
 use pyo3::prelude::*;
 
@@ -22,8 +25,13 @@ struct Slots<'a> {
     in_front: &'a mut [bool],
     ok: &'a mut [bool],
     ambiguity: &'a mut [f64],
+    /// 72 values per item when covariances are requested, else empty.
+    cov: &'a mut [f64],
     errors: &'a mut [Option<Box<Error>>],
 }
+
+/// One item's result: both candidates and, when requested, their covariances.
+type Item = Result<(Solution, Option<[Matrix6<f64>; 2]>)>;
 
 impl Slots<'_> {
     fn len(&self) -> usize {
@@ -38,6 +46,9 @@ impl Slots<'_> {
         let (f0, f1) = self.in_front.split_at_mut(2 * k);
         let (o0, o1) = self.ok.split_at_mut(k);
         let (a0, a1) = self.ambiguity.split_at_mut(k);
+        let (c0, c1) = self
+            .cov
+            .split_at_mut(if self.cov.is_empty() { 0 } else { 72 * k });
         let (x0, x1) = self.errors.split_at_mut(k);
         (
             Slots {
@@ -48,6 +59,7 @@ impl Slots<'_> {
                 in_front: f0,
                 ok: o0,
                 ambiguity: a0,
+                cov: c0,
                 errors: x0,
             },
             Slots {
@@ -58,14 +70,25 @@ impl Slots<'_> {
                 in_front: f1,
                 ok: o1,
                 ambiguity: a1,
+                cov: c1,
                 errors: x1,
             },
         )
     }
 
-    fn write(&mut self, j: usize, result: Result<Solution>) {
+    fn write(&mut self, j: usize, result: Item) {
         match result {
-            Ok(s) => {
+            Ok((s, cov)) => {
+                if let (Some(cov), false) = (cov, self.cov.is_empty()) {
+                    for (k, m) in cov.iter().enumerate() {
+                        let out = &mut self.cov[72 * j + 36 * k..72 * j + 36 * k + 36];
+                        for a in 0..6 {
+                            for b in 0..6 {
+                                out[6 * a + b] = m[(a, b)];
+                            }
+                        }
+                    }
+                }
                 for (k, c) in s.candidates.iter().enumerate() {
                     let r = &mut self.r[18 * j + 9 * k..18 * j + 9 * k + 9];
                     for a in 0..3 {
@@ -88,6 +111,9 @@ impl Slots<'_> {
                 self.rvec[6 * j..6 * j + 6].fill(f64::NAN);
                 self.rms[2 * j..2 * j + 2].fill(f64::NAN);
                 self.ambiguity[j] = f64::NAN;
+                if !self.cov.is_empty() {
+                    self.cov[72 * j..72 * j + 72].fill(f64::NAN);
+                }
                 // Boxed: a pointer-sized slot per item (None is null) instead of a whole Error.
                 self.errors[j] = Some(Box::new(e));
             }
@@ -99,7 +125,7 @@ impl Slots<'_> {
 /// `TASK_ITEMS` when `parallel`.
 fn fill<F>(mut slots: Slots<'_>, first: usize, solve: &F, parallel: bool)
 where
-    F: Fn(usize) -> Result<Solution> + Sync,
+    F: Fn(usize) -> Item + Sync,
 {
     if parallel && slots.len() > TASK_ITEMS {
         let mid = slots.len() / 2;
@@ -116,9 +142,10 @@ where
 }
 
 /// Runs `solve(i)` for each of `m` items without the GIL; a failed item does not stop the batch.
-fn run<F>(py: Python<'_>, m: usize, solve: F) -> PyResult<PyBatchSolution>
+/// `with_covariance`: the items return covariances, kept in the batch.
+fn run<F>(py: Python<'_>, m: usize, with_covariance: bool, solve: F) -> PyResult<PyBatchSolution>
 where
-    F: Fn(usize) -> Result<Solution> + Sync + Send,
+    F: Fn(usize) -> Item + Sync + Send,
 {
     let mut b = BatchBuffers {
         r: vec![0.0; 18 * m],
@@ -128,6 +155,7 @@ where
         in_front: vec![false; 2 * m],
         ok: vec![false; m],
         ambiguity: vec![0.0; m],
+        covariance: with_covariance.then(|| vec![0.0; 72 * m]),
         failures: Vec::new(),
     };
     let mut errors: Vec<Option<Box<Error>>> = Vec::new();
@@ -140,6 +168,7 @@ where
         in_front: &mut b.in_front,
         ok: &mut b.ok,
         ambiguity: &mut b.ambiguity,
+        cov: b.covariance.as_deref_mut().unwrap_or(&mut []),
         errors: &mut errors,
     };
     py.detach(|| fill(slots, 0, &solve, m >= PARALLEL_BATCH));
@@ -156,13 +185,15 @@ where
 /// ``object_points``: (M, N, 3|2) per-problem points, or (N, 3|2) shared by every problem;
 /// ``image_points``: (M, N, 2) pixels (or a list of M (N, 2) / (N, 1, 2) arrays);
 /// ``camera_matrix``: (3, 3) K or a :class:`Camera`, shared; ``dist_coeffs``: OpenCV
-/// coefficients or None. A bad item does not stop the batch: its outputs are NaN, ``ok[i]`` is
-/// False and ``reasons[i]`` says why.
+/// coefficients or None. ``refine``, ``covariance``, ``sigma_px``: as in :func:`solve`
+/// (covariances in ``covariance``, (M, 2, 6, 6)). A bad item does not stop the batch: its
+/// outputs are NaN, ``ok[i]`` is False and ``reasons[i]`` says why.
 #[pyfunction]
-#[pyo3(signature = (object_points, image_points, camera_matrix, dist_coeffs=None, *, homography=Opt::Absent))]
+#[pyo3(signature = (object_points, image_points, camera_matrix, dist_coeffs=None, *, homography=Opt::Absent, refine=Opt::Absent, covariance=Opt::Absent, sigma_px=Opt::Absent))]
 #[pyo3(
-    text_signature = "(object_points, image_points, camera_matrix, dist_coeffs=None, *, homography='ho')"
+    text_signature = "(object_points, image_points, camera_matrix, dist_coeffs=None, *, homography='ho', refine=False, covariance=False, sigma_px=None)"
 )]
+#[allow(clippy::too_many_arguments)]
 pub fn solve_batch(
     py: Python<'_>,
     object_points: &Bound<'_, PyAny>,
@@ -170,6 +201,9 @@ pub fn solve_batch(
     camera_matrix: &Bound<'_, PyAny>,
     dist_coeffs: Option<&Bound<'_, PyAny>>,
     homography: Opt<'_>,
+    refine: Opt<'_>,
+    covariance: Opt<'_>,
+    sigma_px: Opt<'_>,
 ) -> PyResult<PyBatchSolution> {
     let image = batch_points(image_points, "image_points", None, &[2])?;
     let (m, n) = (image.m, image.n);
@@ -193,41 +227,90 @@ pub fn solve_batch(
     let cam = camera_arg(camera_matrix, dist_coeffs)?;
     let opts = SolveOptions {
         homography: homography.or(SolveOptions::default().homography, homography_method)?,
+        refine: refine.or(false, |o| flag(o, "refine"))?,
         ..SolveOptions::default()
     };
+    let cov_opts = cov::request(&covariance, &sigma_px)?;
+    if let Some(c) = &cov_opts {
+        if n >= 4 {
+            cov::check_dof(c, n)?;
+        }
+    }
     let stride = if shared { 0 } else { n * dim };
     let img = image.data.as_chunks::<2>().0;
-    run(py, m, |i| {
+    run(py, m, cov_opts.is_some(), |i| {
         let o = &obj[i * stride..i * stride + n * dim];
         let model = if dim == 2 {
             ModelPoints::Planar(o.as_chunks::<2>().0)
         } else {
             ModelPoints::Spatial(o.as_chunks::<3>().0)
         };
-        planarpose::solve(model, &img[i * n..(i + 1) * n], &cam, &opts)
+        let points = &img[i * n..(i + 1) * n];
+        let s = planarpose::solve(model, points, &cam, &opts)?;
+        let c = match &cov_opts {
+            Some(c) => {
+                let obs = Observations::Pixels {
+                    camera: &cam,
+                    points,
+                };
+                Some(cov::pair(&s, model, obs, c)?)
+            }
+            None => None,
+        };
+        Ok((s, c))
     })
 }
 
 /// :func:`solve_square` over M markers, on every core for large M.
 ///
 /// ``corners``: (M, 4, 2) pixels, or the tuple of M (1, 4, 2) arrays that
-/// ``ArucoDetector.detectMarkers`` returns (an empty tuple is M = 0).
+/// ``ArucoDetector.detectMarkers`` returns (an empty tuple is M = 0). ``refine``,
+/// ``covariance``, ``sigma_px`` (required with ``covariance``): as in :func:`solve_square`
+/// (covariances in ``covariance``, (M, 2, 6, 6)).
 #[pyfunction]
-#[pyo3(signature = (corners, side_length, camera_matrix, dist_coeffs=None))]
+#[pyo3(signature = (corners, side_length, camera_matrix, dist_coeffs=None, *, refine=Opt::Absent, covariance=Opt::Absent, sigma_px=Opt::Absent))]
+#[pyo3(
+    text_signature = "(corners, side_length, camera_matrix, dist_coeffs=None, *, refine=False, covariance=False, sigma_px=None)"
+)]
+#[allow(clippy::too_many_arguments)]
 pub fn solve_square_batch(
     py: Python<'_>,
     corners: &Bound<'_, PyAny>,
     side_length: &Bound<'_, PyAny>,
     camera_matrix: &Bound<'_, PyAny>,
     dist_coeffs: Option<&Bound<'_, PyAny>>,
+    refine: Opt<'_>,
+    covariance: Opt<'_>,
+    sigma_px: Opt<'_>,
 ) -> PyResult<PyBatchSolution> {
     let quads = batch_points(corners, "corners", Some(4), &[2])?;
     let side = side(side_length)?;
     let cam = camera_arg(camera_matrix, dist_coeffs)?;
+    let refine = refine.or(false, |o| flag(o, "refine"))?;
+    let cov_opts = cov::request(&covariance, &sigma_px)?;
+    if let Some(c) = &cov_opts {
+        cov::check_dof(c, 4)?;
+    }
+    let object = planarpose::square_object_points(side);
     let q = quads.data.as_chunks::<8>().0;
-    run(py, quads.m, |i| {
+    run(py, quads.m, cov_opts.is_some(), |i| {
         let v = &q[i];
         let c = [[v[0], v[1]], [v[2], v[3]], [v[4], v[5]], [v[6], v[7]]];
-        planarpose::solve_square(&c, side, &cam)
+        let s = if refine {
+            planarpose::solve::solve_square_refined(&c, side, &cam)
+        } else {
+            planarpose::solve_square(&c, side, &cam)
+        }?;
+        let cv = match &cov_opts {
+            Some(o) => {
+                let obs = Observations::Pixels {
+                    camera: &cam,
+                    points: &c,
+                };
+                Some(cov::pair(&s, ModelPoints::Spatial(&object), obs, o)?)
+            }
+            None => None,
+        };
+        Ok((s, cv))
     })
 }

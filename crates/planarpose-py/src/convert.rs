@@ -11,7 +11,7 @@
 //! (N, 1, k) or (1, N, k) — e.g. the (1, 4, 2) corners of `ArucoDetector.detectMarkers` — and as
 //! lists or tuples of such arrays; any real dtype (float32 included).
 
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Matrix3, Matrix6, Vector3};
 use numpy::npyffi::flags::NPY_ARRAY_ALIGNED;
 use numpy::{
     IntoPyArray, PyArray1, PyArray2, PyArrayDescrMethods, PyArrayDyn, PyArrayMethods,
@@ -32,9 +32,20 @@ create_exception!(
     "Bad input to planarpose (the message names it), or a pose that cannot be computed."
 );
 
-/// A core error as a `PlanarPoseError`.
+create_exception!(
+    _planarpose,
+    NoConsensusError,
+    PlanarPoseError,
+    "solve_ransac found no model with enough inliers (too many outliers, or the threshold is too small)."
+);
+
+/// A core error as a `PlanarPoseError` (`NoConsensusError`, a subclass, for a robust
+/// estimate without consensus).
 pub fn err(e: Error) -> PyErr {
-    PlanarPoseError::new_err(e.to_string())
+    match e {
+        Error::NoConsensus { .. } => NoConsensusError::new_err(e.to_string()),
+        _ => PlanarPoseError::new_err(e.to_string()),
+    }
 }
 
 /// A `PlanarPoseError` with this message.
@@ -487,6 +498,10 @@ pub fn mat3_out<'py>(py: Python<'py>, m: &Matrix3<f64>) -> Bound<'py, PyArray2<f
     let v = row_major(m);
     numpy::ndarray::arr2(&[[v[0], v[1], v[2]], [v[3], v[4], v[5]], [v[6], v[7], v[8]]])
         .into_pyarray(py)
+}
+
+pub fn mat6_out<'py>(py: Python<'py>, m: &Matrix6<f64>) -> Bound<'py, PyArray2<f64>> {
+    numpy::ndarray::Array2::from_shape_fn((6, 6), |(i, j)| m[(i, j)]).into_pyarray(py)
 }
 
 pub fn vec3_out<'py>(py: Python<'py>, v: &Vector3<f64>) -> Bound<'py, PyArray1<f64>> {

@@ -18,7 +18,14 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyTuple};
 
 /// The options `estimate` understands.
-const ESTIMATE_OPTIONS: [&str; 4] = ["homography", "max_iterations", "seed", "u0"];
+const ESTIMATE_OPTIONS: [&str; 6] = [
+    "covariance",
+    "homography",
+    "max_iterations",
+    "seed",
+    "sigma_px",
+    "u0",
+];
 
 /// Runs any pose method of the family (see :func:`methods`); candidates best first.
 ///
@@ -26,8 +33,11 @@ const ESTIMATE_OPTIONS: [&str; 4] = ["homography", "max_iterations", "seed", "u0
 /// ``object_points``: (N, 3) coplanar or (N, 2) on z = 0. ``image_points``: (N, 2) pixels when
 /// ``camera_matrix`` (a (3, 3) K or a :class:`Camera`) is given, else normalised coordinates.
 /// Options: ``homography`` (estimator of the homography-based methods), ``seed`` (methods that
-/// sample), ``max_iterations`` (iterative methods), ``u0`` (IPPE's expansion point). Unknown
-/// options are errors.
+/// sample), ``max_iterations`` (iterative methods), ``u0`` (IPPE's expansion point),
+/// ``covariance`` / ``sigma_px`` (each candidate's (6, 6) covariance over (rvec, t), centred on
+/// it, as :func:`solve` gives it; the other branch is folded in when the method returns
+/// exactly two candidates; ``sigma_px`` in pixels, or normalised units without a camera).
+/// Unknown options are errors.
 #[pyfunction]
 #[pyo3(signature = (method, object_points, image_points, camera_matrix=None, dist_coeffs=None, **options))]
 pub fn estimate(
@@ -41,6 +51,7 @@ pub fn estimate(
 ) -> PyResult<Vec<PyCandidate>> {
     let method = Method::from_name(&text(method, "method")?).map_err(err)?;
     let mut opts = MethodOptions::default();
+    let (mut covariance, mut sigma_px) = (Opt::Absent, Opt::Absent);
     if let Some(options) = options {
         let mut unknown: Vec<String> = Vec::new();
         for (k, v) in options.iter() {
@@ -50,6 +61,8 @@ pub fn estimate(
                 "seed" => opts.seed = count(&v, "seed")?,
                 "max_iterations" => opts.max_iterations = iterations(&v, "max_iterations")?,
                 "u0" => opts.u0 = u0(Some(&v))?,
+                "covariance" => covariance = Opt::Given(v),
+                "sigma_px" => sigma_px = Opt::Given(v),
                 _ => unknown.push(key),
             }
         }
@@ -69,17 +82,44 @@ pub fn estimate(
         }
         None => None,
     };
-    let cands = py
-        .detach(|| {
-            estimate_method(
-                method,
-                model.model(),
-                observations(cam.as_ref(), &image),
-                &opts,
-            )
-        })
-        .map_err(err)?;
-    Ok(cands.into_iter().map(|c| PyCandidate { c }).collect())
+    let cov_opts = crate::covariance::request(&covariance, &sigma_px)?;
+    if let Some(c) = &cov_opts {
+        if model.n >= 4 && model.n == image.n {
+            crate::covariance::check_dof(c, model.n)?;
+        }
+    }
+    py.detach(|| {
+        let obs = observations(cam.as_ref(), &image);
+        let cands = estimate_method(method, model.model(), obs, &opts)?;
+        let Some(c) = &cov_opts else {
+            return Ok(cands.into_iter().map(PyCandidate::plain).collect());
+        };
+        if let [a, b] = cands[..] {
+            let s = planarpose::Solution { candidates: [a, b] };
+            let [ca, cb] = crate::covariance::pair(&s, model.model(), obs, c)?;
+            return Ok(vec![
+                PyCandidate {
+                    c: a,
+                    cov: Some(ca),
+                },
+                PyCandidate {
+                    c: b,
+                    cov: Some(cb),
+                },
+            ]);
+        }
+        cands
+            .into_iter()
+            .map(|k| {
+                let pc = planarpose::covariance::candidate_covariance(&k, model.model(), obs, c)?;
+                Ok(PyCandidate {
+                    c: k,
+                    cov: Some(pc.covariance),
+                })
+            })
+            .collect()
+    })
+    .map_err(err)
 }
 
 /// Every pose method of this build: dicts with ``name``, ``min_points``, ``max_solutions``,
@@ -208,7 +248,7 @@ pub fn p3p(
             Observations::Normalized(q2),
         );
         if check_finite(&c).is_ok() {
-            out.push(PyCandidate { c });
+            out.push(PyCandidate::plain(c));
         }
     }
     Ok(out)

@@ -8,11 +8,12 @@ use crate::convert::{
     bad, corners4, err, flag, homography_method, iterations, observations, points, side, text, u0,
     vector3, Opt, Points,
 };
+use crate::covariance as cov;
 use crate::geometry::rotation_arg;
 use crate::types::{PyCandidate, PySolution};
 use planarpose::refine::{RefineCost, RefineOptions};
 use planarpose::reprojection::{check_finite, score};
-use planarpose::{Camera, Pose, SolveOptions};
+use planarpose::{Camera, ModelPoints, Pose, SolveOptions};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -44,10 +45,14 @@ const LONG_SOLVE_POINTS: usize = 8;
 /// "stgn" or "four_point" (N = 4). ``u0``: a point on the plane (object coordinates) where IPPE
 /// takes its local transform (default: the centroid, the paper's choice). ``refine``: refine both
 /// candidates on the reprojection error and re-sort them.
+/// ``covariance``: give each candidate its (6, 6) covariance over (rvec, t), centred on it
+/// (σ²(JᵀJ)⁻¹ of the pixel residuals, the other branch folded in where the data cannot exclude
+/// it; calibrated with ``refine=True``, too small for the unrefined IPPE pose); ``sigma_px``:
+/// the per-coordinate image noise in pixels, else estimated from the residuals (needs N ≥ 7).
 #[pyfunction]
-#[pyo3(signature = (object_points, image_points, camera_matrix, dist_coeffs=None, *, homography=Opt::Absent, u0=None, refine=Opt::Absent))]
+#[pyo3(signature = (object_points, image_points, camera_matrix, dist_coeffs=None, *, homography=Opt::Absent, u0=None, refine=Opt::Absent, covariance=Opt::Absent, sigma_px=Opt::Absent))]
 #[pyo3(
-    text_signature = "(object_points, image_points, camera_matrix, dist_coeffs=None, *, homography='ho', u0=None, refine=False)"
+    text_signature = "(object_points, image_points, camera_matrix, dist_coeffs=None, *, homography='ho', u0=None, refine=False, covariance=False, sigma_px=None)"
 )]
 #[allow(clippy::too_many_arguments)]
 pub fn solve(
@@ -59,17 +64,38 @@ pub fn solve(
     homography: Opt<'_>,
     u0: Option<&Bound<'_, PyAny>>,
     refine: Opt<'_>,
+    covariance: Opt<'_>,
+    sigma_px: Opt<'_>,
 ) -> PyResult<PySolution> {
     let model = points(object_points, "object_points", &[2, 3])?;
     let image = points(image_points, "image_points", &[2])?;
     let cam = camera_arg(camera_matrix, dist_coeffs)?;
     let opts = solve_options(&homography, u0, &refine)?;
-    let long = model.n >= LONG_SOLVE_POINTS || opts.refine || !cam.distortion.is_zero();
-    let s = maybe_detach(py, long, || {
-        planarpose::solve(model.model(), image.as_2d(), &cam, &opts)
+    let cov_opts = cov::request(&covariance, &sigma_px)?;
+    if let Some(c) = &cov_opts {
+        if model.n >= 4 && model.n == image.n {
+            cov::check_dof(c, model.n)?;
+        }
+    }
+    let long = model.n >= LONG_SOLVE_POINTS
+        || opts.refine
+        || !cam.distortion.is_zero()
+        || cov_opts.is_some();
+    let (s, cov) = maybe_detach(py, long, || {
+        let s = planarpose::solve(model.model(), image.as_2d(), &cam, &opts)?;
+        let cov = match &cov_opts {
+            Some(c) => Some(cov::pair(
+                &s,
+                model.model(),
+                observations(Some(&cam), &image),
+                c,
+            )?),
+            None => None,
+        };
+        Ok((s, cov))
     })
     .map_err(err)?;
-    Ok(PySolution { s })
+    Ok(PySolution { s, cov })
 }
 
 /// :func:`solve` with (N, 2) undistorted normalised image points (``K⁻¹ [x, y, 1]``); RMS in
@@ -95,7 +121,7 @@ pub fn solve_normalized(
         planarpose::solve_normalized(model.model(), image.as_2d(), &opts)
     })
     .map_err(err)?;
-    Ok(PySolution { s })
+    Ok(PySolution::plain(s))
 }
 
 /// IPPE pose of a square marker from its 4 corners in pixels; both candidates, best first.
@@ -105,9 +131,15 @@ pub fn solve_normalized(
 /// (s/2, −s/2, 0), (−s/2, −s/2, 0). ``side_length``: s > 0, in the units wanted for t.
 /// ``camera_matrix``: (3, 3) K or a :class:`Camera`; ``dist_coeffs``: OpenCV coefficients or
 /// None. ``refine``: refine both candidates on the reprojection error and re-sort them.
+/// ``covariance``: each candidate's (6, 6) covariance over (rvec, t), as :func:`solve` gives
+/// it; a square has 2 residual degrees of freedom, too few to estimate the noise, so
+/// ``sigma_px`` (the corner noise, pixels) is required with it.
 #[pyfunction]
-#[pyo3(signature = (corners, side_length, camera_matrix, dist_coeffs=None, *, refine=Opt::Absent))]
-#[pyo3(text_signature = "(corners, side_length, camera_matrix, dist_coeffs=None, *, refine=False)")]
+#[pyo3(signature = (corners, side_length, camera_matrix, dist_coeffs=None, *, refine=Opt::Absent, covariance=Opt::Absent, sigma_px=Opt::Absent))]
+#[pyo3(
+    text_signature = "(corners, side_length, camera_matrix, dist_coeffs=None, *, refine=False, covariance=False, sigma_px=None)"
+)]
+#[allow(clippy::too_many_arguments)]
 pub fn solve_square(
     py: Python<'_>,
     corners: &Bound<'_, PyAny>,
@@ -115,28 +147,47 @@ pub fn solve_square(
     camera_matrix: &Bound<'_, PyAny>,
     dist_coeffs: Option<&Bound<'_, PyAny>>,
     refine: Opt<'_>,
+    covariance: Opt<'_>,
+    sigma_px: Opt<'_>,
 ) -> PyResult<PySolution> {
     let c = corners4(corners, "corners")?;
     let side = side(side_length)?;
     let refine = refine.or(false, |o| flag(o, "refine"))?;
+    let cov_opts = cov::request(&covariance, &sigma_px)?;
+    if let Some(o) = &cov_opts {
+        cov::check_dof(o, 4)?;
+    }
     // The AR hot path: a Camera object is borrowed, not copied.
     let solve = |cam: &Camera| {
-        // ~0.25 µs of work without distortion: the GIL stays; with distortion or refinement
-        // the work is long enough to release it.
-        maybe_detach(py, refine || !cam.distortion.is_zero(), || {
-            if refine {
+        // ~0.25 µs of work without distortion: the GIL stays; with distortion, refinement or a
+        // covariance the work is long enough to release it.
+        let long = refine || !cam.distortion.is_zero() || cov_opts.is_some();
+        maybe_detach(py, long, || {
+            let s = if refine {
                 planarpose::solve::solve_square_refined(&c, side, cam)
             } else {
                 planarpose::solve_square(&c, side, cam)
-            }
+            }?;
+            let cov = match &cov_opts {
+                Some(o) => {
+                    let object = planarpose::square_object_points(side);
+                    let obs = planarpose::reprojection::Observations::Pixels {
+                        camera: cam,
+                        points: &c,
+                    };
+                    Some(cov::pair(&s, ModelPoints::Spatial(&object), obs, o)?)
+                }
+                None => None,
+            };
+            Ok((s, cov))
         })
     };
-    let s = match camera_matrix.downcast::<crate::camera::PyCamera>() {
+    let (s, cov) = match camera_matrix.downcast::<crate::camera::PyCamera>() {
         Ok(pc) if dist_coeffs.is_none_or(|d| d.is_none()) => solve(&pc.get().camera),
         _ => solve(&camera_arg(camera_matrix, dist_coeffs)?),
     }
     .map_err(err)?;
-    Ok(PySolution { s })
+    Ok(PySolution { s, cov })
 }
 
 /// :func:`solve_square` with (4, 2) corners in undistorted normalised coordinates.
@@ -148,7 +199,7 @@ pub fn solve_square_normalized(
     let c = corners4(corners, "corners")?;
     let side = side(side_length)?;
     let s = planarpose::solve_square_normalized(&c, side).map_err(err)?;
-    Ok(PySolution { s })
+    Ok(PySolution::plain(s))
 }
 
 fn refine_cost(obj: &Bound<'_, PyAny>) -> PyResult<RefineCost> {
@@ -231,5 +282,5 @@ pub fn refine_pose<'py>(
     )?;
     d.set_item("iterations", report.iterations)?;
     d.set_item("converged", report.converged)?;
-    Ok((PyCandidate { c: refined }, d))
+    Ok((PyCandidate::plain(refined), d))
 }

@@ -3,8 +3,8 @@
 //! Results are built once in Rust and never re-derived in Python: a `BatchSolution` owns its
 //! arrays (structure of arrays, read-only views for Python), and `solution(i)` reads them back.
 
-use crate::convert::{bad, mat3_out, row_major, vec3_out};
-use nalgebra::{Matrix3, Vector3};
+use crate::convert::{bad, mat3_out, mat6_out, row_major, vec3_out};
+use nalgebra::{Matrix3, Matrix6, Vector3};
 use numpy::ndarray::{Array1, Array2, Array3, Array4};
 use numpy::npyffi::flags::NPY_ARRAY_WRITEABLE;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyUntypedArrayMethods};
@@ -21,11 +21,22 @@ use pyo3::types::{PyDict, PyList};
 /// ``R`` (3, 3) proper rotation (det +1); ``t`` (3,) translation in object units; ``rvec`` (3,)
 /// Rodrigues vector (radians, correct at 180°); ``rms`` RMS reprojection error
 /// sqrt(mean_i |proj_i − obs_i|²) in pixels (normalised units for the ``*_normalized``
-/// functions); ``in_front`` True when every object point has z > 0; ``T`` (4, 4).
+/// functions); ``in_front`` True when every object point has z > 0; ``T`` (4, 4);
+/// ``covariance`` (6, 6) over (rvec, t) when the solve was asked for it (``covariance=True``),
+/// else None; ``covariance_ros()`` the same in ROS's PoseWithCovariance layout.
 #[pyclass(name = "Candidate", module = "planarpose", frozen)]
 #[derive(Clone, Copy)]
 pub struct PyCandidate {
     pub c: Candidate,
+    /// Covariance over (rvec, t), when requested.
+    pub cov: Option<Matrix6<f64>>,
+}
+
+impl PyCandidate {
+    /// A candidate without a covariance.
+    pub fn plain(c: Candidate) -> Self {
+        PyCandidate { c, cov: None }
+    }
 }
 
 #[pymethods]
@@ -75,7 +86,40 @@ impl PyCandidate {
         m.into_pyarray(py)
     }
 
-    /// A JSON-serialisable dict: R, t, rvec (lists), rms, in_front.
+    /// (6, 6) first-order covariance over (rvec, t) — radians² in the rotation block, the
+    /// object units² in the translation block — centred on this candidate's pose; None unless
+    /// the solve had ``covariance=True``.
+    #[getter]
+    fn covariance<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray2<f64>>> {
+        self.cov.as_ref().map(|m| mat6_out(py, m))
+    }
+
+    /// This pose and its covariance in ROS's ``geometry_msgs/PoseWithCovariance`` layout.
+    ///
+    /// A dict: ``position`` (3,) = t; ``orientation`` (4,) the unit quaternion (x, y, z, w) of R,
+    /// w ≥ 0; ``rpy`` (3,) roll, pitch, yaw in radians, the fixed-axis angles of
+    /// R = Rz(yaw)·Ry(pitch)·Rx(roll) (tf2's RPY); ``covariance`` (6, 6) over
+    /// (x, y, z, roll, pitch, yaw), first order (``.ravel()`` is the message's row-major
+    /// float64[36]). The pose is the object's frame in the camera's optical frame (x right,
+    /// y down, z forward). Raises PlanarPoseError without a covariance, or at pitch ±90°.
+    fn covariance_ros<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let cov = self.cov.as_ref().ok_or_else(|| {
+            bad("this candidate has no covariance: solve with covariance=True (and sigma_px=... for a square marker)")
+        })?;
+        let ros = planarpose::covariance::to_ros(&self.c.pose, cov).map_err(crate::convert::err)?;
+        let d = PyDict::new(py);
+        d.set_item("position", PyArray1::from_slice(py, &ros.position))?;
+        d.set_item("orientation", PyArray1::from_slice(py, &ros.orientation))?;
+        d.set_item("rpy", PyArray1::from_slice(py, &ros.rpy))?;
+        d.set_item(
+            "covariance",
+            mat6_out(py, &Matrix6::from_row_slice(&ros.covariance)),
+        )?;
+        Ok(d)
+    }
+
+    /// A JSON-serialisable dict: R, t, rvec (lists), rms, in_front, and covariance (6 lists of
+    /// 6, over (rvec, t)) when there is one.
     // Python's spelling (`to_dict`), called on a borrowed pyclass.
     #[allow(clippy::wrong_self_convention)]
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
@@ -86,10 +130,16 @@ impl PyCandidate {
         d.set_item("rvec", self.c.pose.rvec().as_slice())?;
         d.set_item("rms", self.c.rms)?;
         d.set_item("in_front", self.c.in_front)?;
+        if let Some(m) = &self.cov {
+            let rows: Vec<Vec<f64>> = (0..6)
+                .map(|i| (0..6).map(|j| m[(i, j)]).collect())
+                .collect();
+            d.set_item("covariance", rows)?;
+        }
         Ok(d)
     }
 
-    fn __repr__(&self) -> String {
+    pub(crate) fn __repr__(&self) -> String {
         let (r, t) = (self.c.pose.rvec(), self.c.pose.t);
         format!(
             "Candidate(rvec=[{:.6}, {:.6}, {:.6}], t=[{:.6}, {:.6}, {:.6}], rms={:.6e}, in_front={})",
@@ -109,10 +159,27 @@ impl PyCandidate {
 
 /// The two IPPE candidates, best (lowest RMS) first: a sequence of 2 Candidates, ``best``,
 /// ``ambiguity`` = rms of the second / rms of the first (≥ 1; near 1 the data cannot tell the
-/// two poses apart), ``to_dict()``.
+/// two poses apart), ``to_dict()``. With ``covariance=True`` each candidate carries its
+/// ``covariance``.
 #[pyclass(name = "Solution", module = "planarpose", frozen, sequence)]
 pub struct PySolution {
     pub s: Solution,
+    /// Both candidates' covariances, when requested.
+    pub cov: Option<[Matrix6<f64>; 2]>,
+}
+
+impl PySolution {
+    /// A solution without covariances.
+    pub fn plain(s: Solution) -> Self {
+        PySolution { s, cov: None }
+    }
+
+    pub fn candidate(&self, k: usize) -> PyCandidate {
+        PyCandidate {
+            c: self.s.candidates[k],
+            cov: self.cov.map(|c| c[k]),
+        }
+    }
 }
 
 #[pymethods]
@@ -128,17 +195,13 @@ impl PySolution {
                 "Solution index out of range (it has 2 candidates)",
             ));
         }
-        Ok(PyCandidate {
-            c: self.s.candidates[k as usize],
-        })
+        Ok(self.candidate(k as usize))
     }
 
     /// The candidate with the lower RMS.
     #[getter]
     fn best(&self) -> PyCandidate {
-        PyCandidate {
-            c: self.s.candidates[0],
-        }
+        self.candidate(0)
     }
 
     /// RMS of the second candidate over RMS of the first (≥ 1; near 1: ambiguous).
@@ -149,11 +212,11 @@ impl PySolution {
 
     /// A JSON-serialisable dict: candidates (best first) and ambiguity.
     #[allow(clippy::wrong_self_convention)]
-    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+    pub(crate) fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
         let list = PyList::empty(py);
-        for c in &self.s.candidates {
-            list.append(PyCandidate { c: *c }.to_dict(py)?)?;
+        for k in 0..2 {
+            list.append(self.candidate(k).to_dict(py)?)?;
         }
         d.set_item("candidates", list)?;
         d.set_item("ambiguity", self.s.ambiguity())?;
@@ -161,7 +224,7 @@ impl PySolution {
     }
 
     fn __repr__(&self) -> String {
-        let [a, b] = self.s.candidates.map(|c| PyCandidate { c }.__repr__());
+        let [a, b] = self.s.candidates.map(|c| PyCandidate::plain(c).__repr__());
         format!(
             "Solution(ambiguity={:.6e},\n  best={a},\n  other={b})",
             self.s.ambiguity()
@@ -176,6 +239,8 @@ impl PySolution {
 /// ``R`` (M, 2, 3, 3), ``t`` (M, 2, 3), ``rvec`` (M, 2, 3), ``rms`` (M, 2) pixels, ``in_front``
 /// (M, 2), ``ambiguity`` (M,), ``ok`` (M,). A failed item has NaN poses and errors, ``ok``
 /// False, ``in_front`` False and its error message in ``reasons`` (None for solved items).
+/// With ``covariance=True``, ``covariance`` (M, 2, 6, 6) over (rvec, t) per candidate (NaN for
+/// failed items; None when not requested).
 /// The arrays are read-only views of the batch's own memory; ``solution(i)`` gives item i as
 /// a :class:`Solution`.
 #[pyclass(name = "BatchSolution", module = "planarpose", frozen)]
@@ -188,6 +253,7 @@ pub struct PyBatchSolution {
     in_front: Py<PyAny>,
     ok: Py<PyAny>,
     ambiguity: Py<PyAny>,
+    covariance: Option<Py<PyAny>>,
     failures: Vec<(usize, String)>,
     reasons: PyOnceLock<Py<PyList>>,
 }
@@ -201,10 +267,12 @@ pub struct BatchBuffers {
     pub in_front: Vec<bool>,
     pub ok: Vec<bool>,
     pub ambiguity: Vec<f64>,
+    /// (M, 2, 6, 6) row-major, when requested.
+    pub covariance: Option<Vec<f64>>,
     pub failures: Vec<(usize, String)>,
 }
 
-fn read_only<'py, T: numpy::Element, D: numpy::ndarray::Dimension>(
+pub(crate) fn read_only<'py, T: numpy::Element, D: numpy::ndarray::Dimension>(
     a: Bound<'py, numpy::PyArray<T, D>>,
 ) -> Py<PyAny> {
     // SAFETY: the array was just created and is referenced only here; clearing WRITEABLE is what
@@ -237,6 +305,12 @@ impl PyBatchSolution {
             ),
             ok: read_only(Array1::from(b.ok).into_pyarray(py)),
             ambiguity: read_only(Array1::from(b.ambiguity).into_pyarray(py)),
+            covariance: match b.covariance {
+                Some(c) => Some(read_only(
+                    shaped((m, 2, 6, 6), c).map(|a: Array4<f64>| a.into_pyarray(py))?,
+                )),
+                None => None,
+            },
             failures: b.failures,
             reasons: PyOnceLock::new(),
         })
@@ -298,6 +372,13 @@ impl PyBatchSolution {
         self.ambiguity.clone_ref(py)
     }
 
+    /// (M, 2, 6, 6) covariances over (rvec, t) of both candidates (NaN for failed items), or
+    /// None when the batch was solved without ``covariance=True``.
+    #[getter]
+    fn covariance(&self, py: Python<'_>) -> Option<Py<PyAny>> {
+        self.covariance.as_ref().map(|c| c.clone_ref(py))
+    }
+
     /// M entries: None for solved items, the error message for failed ones.
     #[getter]
     fn reasons(&self, py: Python<'_>) -> PyResult<Py<PyList>> {
@@ -348,10 +429,19 @@ impl PyBatchSolution {
             rms: rms[(k, j)],
             in_front: inf[(k, j)],
         };
+        let cov = match &self.covariance {
+            Some(c) => {
+                let c = c.bind(py).downcast::<numpy::PyArray4<f64>>()?.readonly();
+                let c = c.as_array();
+                Some([0, 1].map(|j| Matrix6::from_fn(|a, b| c[(k, j, a, b)])))
+            }
+            None => None,
+        };
         Ok(PySolution {
             s: Solution {
                 candidates: [candidate(0), candidate(1)],
             },
+            cov,
         })
     }
 
