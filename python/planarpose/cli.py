@@ -1,6 +1,6 @@
 """The ``planarpose`` command line.
 
-    planarpose solve --camera CAM --object OBJ.csv --image IMG.csv [--square SIDE] [--json]
+    planarpose solve --camera CAM --object OBJ.csv --image IMG.csv [--square SIDE] [--covariance [--sigma-px S]] [--json]
     planarpose demo
     planarpose reproduce ...      (the paper's experiments; needs matplotlib)
     planarpose markers | chessboard | template | track ...   (need OpenCV: planarpose[cv])
@@ -173,6 +173,22 @@ def _is_header_word(field: str) -> bool:
 # ---------------------------------------------------------------------------------------------
 
 
+def _covariance_options(args, n_points: int) -> dict:
+    """The solve options of ``--covariance [--sigma-px S]``: the candidates refined to the ML
+    pose, where the first-order covariance is calibrated, and sigma given or estimated."""
+    if not args.covariance:
+        if args.sigma_px is not None:
+            raise CliError("--sigma-px is used only with --covariance")
+        return {}
+    if args.sigma_px is None and 2 * n_points - 6 < 8:
+        what = "a square marker" if args.square is not None else f"{n_points} points"
+        raise CliError(
+            f"--covariance needs --sigma-px S (the image noise, pixels) for {what}: "
+            f"2N - 6 = {max(0, 2 * n_points - 6)} residual degrees of freedom are too few to estimate it"
+        )
+    return {"refine": True, "covariance": True, "sigma_px": args.sigma_px}
+
+
 def cmd_solve(args) -> int:
     camera = read_camera_file(args.camera, camera=args.camera_name).camera()
     img = read_points(args.image, "image", (2,))
@@ -181,16 +197,19 @@ def cmd_solve(args) -> int:
             raise CliError(
                 f"--square needs exactly 4 image corners, {_files.display_path(args.image)} has {img.shape[0]}"
             )
-        sol = solve_square(img, args.square, camera)
+        sol = solve_square(img, args.square, camera, **_covariance_options(args, 4))
     else:
         if args.object is None:
             raise CliError("give --object OBJ.csv (or --square SIDE for a square marker)")
         obj = read_points(args.object, "object", (2, 3))
-        sol = solve(obj, img, camera, homography=args.homography)
+        sol = solve(obj, img, camera, homography=args.homography, **_covariance_options(args, len(obj)))
     if args.json:
         from .apps.outputs import dumps
 
-        sys.stdout.write(dumps(sol.to_dict(), indent=2) + "\n")
+        record = sol.to_dict()
+        if args.covariance:
+            record["sigma_px"] = args.sigma_px  # null: estimated from the residuals
+        sys.stdout.write(dumps(record, indent=2) + "\n")
         sys.stdout.flush()
         return 0
     ambiguity = "unbounded (the best candidate fits exactly)" if math.isinf(sol.ambiguity) else f"{sol.ambiguity:.6g}"
@@ -202,6 +221,10 @@ def cmd_solve(args) -> int:
         print(f"  t        {np.array2string(c.t, precision=9, separator=', ')}")
         print(f"  RMS      {c.rms:.6g} px")
         print(f"  in front {c.in_front}")
+        if c.covariance is not None:
+            std = np.sqrt(np.diag(c.covariance))
+            print(f"  std rvec {np.array2string(std[:3], precision=3, separator=', ')} rad")
+            print(f"  std t    {np.array2string(std[3:], precision=3, separator=', ')}")
     sys.stdout.flush()
     return 0
 
@@ -254,7 +277,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="pose of a planar target from point correspondences",
         description="Prints both IPPE candidates (rvec, t, RMS in pixels, in front) and the ambiguity. "
         "--json prints the same fields as planarpose.Solution.to_dict(): candidates (R, t, rvec, rms in "
-        "pixels, in_front) and ambiguity (null when unbounded, listed in non_finite).",
+        "pixels, in_front, and with --covariance the 6x6 covariance over (rvec, t)) and ambiguity (null "
+        "when unbounded, listed in non_finite).",
     )
     p.add_argument(
         "--camera",
@@ -271,6 +295,18 @@ def build_parser() -> argparse.ArgumentParser:
         help="square marker of this side: IMG holds its 4 corners in OpenCV's order",
     )
     p.add_argument("--homography", default="ho", help="homography estimator: ho (default), dlt, taubin, mlgn, stgn")
+    p.add_argument(
+        "--covariance",
+        action="store_true",
+        help="refine both candidates to the maximum-likelihood pose and give each its 6x6 covariance over "
+        "(rvec, t) (text: standard deviations; JSON: the matrix)",
+    )
+    p.add_argument(
+        "--sigma-px",
+        type=positive_float,
+        metavar="S",
+        help="image noise for --covariance, pixels (default: estimated from the residuals; required below 7 points)",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON document instead of text")
     p.set_defaults(func=cmd_solve)
 

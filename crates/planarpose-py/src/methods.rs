@@ -100,11 +100,11 @@ pub fn estimate(
             return Ok(vec![
                 PyCandidate {
                     c: a,
-                    cov: Some(ca),
+                    cov: Some(Box::new(ca)),
                 },
                 PyCandidate {
                     c: b,
-                    cov: Some(cb),
+                    cov: Some(Box::new(cb)),
                 },
             ]);
         }
@@ -114,7 +114,7 @@ pub fn estimate(
                 let pc = planarpose::covariance::candidate_covariance(&k, model.model(), obs, c)?;
                 Ok(PyCandidate {
                     c: k,
-                    cov: Some(pc.covariance),
+                    cov: Some(Box::new(pc.covariance)),
                 })
             })
             .collect()

@@ -199,7 +199,7 @@ pub fn solve_ransac(
             py,
             PySolution {
                 s: rs.solution,
-                cov: c,
+                cov: c.map(Box::new),
             },
         )?,
         inliers: read_only(Array1::from(rs.inliers).into_pyarray(py)),

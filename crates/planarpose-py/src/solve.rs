@@ -95,7 +95,10 @@ pub fn solve(
         Ok((s, cov))
     })
     .map_err(err)?;
-    Ok(PySolution { s, cov })
+    Ok(PySolution {
+        s,
+        cov: cov.map(Box::new),
+    })
 }
 
 /// :func:`solve` with (N, 2) undistorted normalised image points (``K⁻¹ [x, y, 1]``); RMS in
@@ -175,7 +178,12 @@ pub fn solve_square(
                         camera: cam,
                         points: &c,
                     };
-                    Some(cov::pair(&s, ModelPoints::Spatial(&object), obs, o)?)
+                    Some(Box::new(cov::pair(
+                        &s,
+                        ModelPoints::Spatial(&object),
+                        obs,
+                        o,
+                    )?))
                 }
                 None => None,
             };

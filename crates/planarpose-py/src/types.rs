@@ -25,11 +25,12 @@ use pyo3::types::{PyDict, PyList};
 /// ``covariance`` (6, 6) over (rvec, t) when the solve was asked for it (``covariance=True``),
 /// else None; ``covariance_ros()`` the same in ROS's PoseWithCovariance layout.
 #[pyclass(name = "Candidate", module = "planarpose", frozen)]
-#[derive(Clone, Copy)]
+#[derive(Clone)]
 pub struct PyCandidate {
     pub c: Candidate,
-    /// Covariance over (rvec, t), when requested.
-    pub cov: Option<Matrix6<f64>>,
+    /// Covariance over (rvec, t), when requested (boxed: the pyclass stays small for the
+    /// common case without one).
+    pub cov: Option<Box<Matrix6<f64>>>,
 }
 
 impl PyCandidate {
@@ -164,8 +165,9 @@ impl PyCandidate {
 #[pyclass(name = "Solution", module = "planarpose", frozen, sequence)]
 pub struct PySolution {
     pub s: Solution,
-    /// Both candidates' covariances, when requested.
-    pub cov: Option<[Matrix6<f64>; 2]>,
+    /// Both candidates' covariances, when requested (boxed: a solution without them stays
+    /// small, which the AR hot path measures).
+    pub cov: Option<Box<[Matrix6<f64>; 2]>>,
 }
 
 impl PySolution {
@@ -177,7 +179,7 @@ impl PySolution {
     pub fn candidate(&self, k: usize) -> PyCandidate {
         PyCandidate {
             c: self.s.candidates[k],
-            cov: self.cov.map(|c| c[k]),
+            cov: self.cov.as_ref().map(|c| Box::new(c[k])),
         }
     }
 }
@@ -433,7 +435,9 @@ impl PyBatchSolution {
             Some(c) => {
                 let c = c.bind(py).downcast::<numpy::PyArray4<f64>>()?.readonly();
                 let c = c.as_array();
-                Some([0, 1].map(|j| Matrix6::from_fn(|a, b| c[(k, j, a, b)])))
+                Some(Box::new(
+                    [0, 1].map(|j| Matrix6::from_fn(|a, b| c[(k, j, a, b)])),
+                ))
             }
             None => None,
         };
