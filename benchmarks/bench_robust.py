@@ -180,6 +180,7 @@ def synthetic(args, lines):
         "|---|---|" + "---|" * len(names) + "---|",
     ]
     targets = []
+    speed_target = None
     for n in args.n:
         for ratio in args.outliers:
             rng = np.random.default_rng(1000 * n + round(100 * ratio))
@@ -210,7 +211,9 @@ def synthetic(args, lines):
             print(lines[-1], file=sys.stderr)
             if "PoseLib" in stats and ratio <= 0.7:
                 ours, theirs = stats["planarpose"], stats["PoseLib"]
-                targets.append(ours[0] >= theirs[0] and ours[1] <= theirs[1])
+                targets.append(ours[0] >= theirs[0] and ours[1] <= theirs[1] and ours[2] <= theirs[2])
+            if "PoseLib" in stats and n == 200 and round(100 * ratio) == 30:
+                speed_target = speed
     lines += [
         "",
         f"{args.trials} seeded scenes per row; each cell: success (rotation error < 1°), median rotation "
@@ -219,8 +222,10 @@ def synthetic(args, lines):
     ]
     if targets:
         lines.append(
-            f"Target (success and median rotation error at least PoseLib's at every outlier ratio up to 70 %): "
-            f"met in {sum(targets)} of {len(targets)} rows."
+            "Targets: success and median rotation and translation errors at least PoseLib's at every outlier "
+            f"ratio up to 70 %: met in {sum(targets)} of {len(targets)} rows"
+            + ("" if speed_target is None else f"; >= 5x faster than PoseLib at n = 200, 30 %: {speed_target:.1f}x")
+            + "."
         )
 
 
