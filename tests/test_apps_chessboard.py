@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 
 from conftest import DATA
+from planarpose import rodrigues
 from planarpose.apps.chessboard import chessboard_pose, object_points, pose_from_corners, subpattern_errors
-from planarpose.apps.geometry import pose_error, rodrigues
+from planarpose.apps.geometry import pose_error
 
 OPENCV = DATA / "opencv_samples_chessboard"
 ZHANG = DATA / "zhang_calibration"
@@ -73,6 +74,11 @@ def zhang_published():
     views = []
     for i in range(5):
         R = np.array(lines[2 + 4 * i : 5 + 4 * i], float)  # row-major (SOURCE.md)
+        # Printed to 6 digits, the published matrices are rotations only to ~2e-6 (|RᵀR - I|),
+        # more than planarpose.rotation_angle accepts: take the nearest rotation (a change of
+        # ~1e-6 rad, 1e-4 degrees, far below the errors measured here).
+        U, _, Vt = np.linalg.svd(R)
+        R = U @ Vt
         t = np.array(lines[5 + 4 * i], float)
         views.append((R, t))
     return K, np.array([k1, k2, 0.0, 0.0]), views

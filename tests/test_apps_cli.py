@@ -12,6 +12,7 @@ import cv2
 import numpy as np
 import pytest
 
+import planarpose
 from conftest import DATA
 from planarpose.apps.boards import BoardSpec
 from planarpose.apps.markers import MarkerDetector
@@ -194,7 +195,7 @@ def test_template_pose_agrees_with_the_markers_printed_on_it():
     template pose (bounds 4° and 4 %)."""
     if not ARUCO.is_dir():
         pytest.skip(f"real data folder {ARUCO} not found (expected /work/shared/data/opencv_contrib_aruco)")
-    from planarpose.apps.geometry import pose_error, rigid_fit, square_object_points
+    from planarpose.apps.geometry import compose, pose_error, rigid_fit
     from planarpose.apps.template import TemplateMatcher, window_errors
 
     fs = cv2.FileStorage(str(ARUCO / "tutorial_camera_charuco.yml"), cv2.FILE_STORAGE_READ)
@@ -210,8 +211,8 @@ def test_template_pose_agrees_with_the_markers_printed_on_it():
     worst_r = worst_t = 0.0
     for m in det.poses(*det.detect(photo)):
         k = list(t_ids).index(m.id)
-        Rbm, tbm = rigid_fit(square_object_points(1.0), matcher.to_object(t_corners[k]))
-        R_ref, t_ref = rec.pose.R @ Rbm, rec.pose.R @ tbm + rec.pose.t
+        marker_in_template = rigid_fit(planarpose.square_object_points(1.0), matcher.to_object(t_corners[k]))
+        R_ref, t_ref = compose(rec.pose.R, rec.pose.t, *marker_in_template)
         e = pose_error(m.candidates[0].R, m.candidates[0].t, R_ref, t_ref)
         worst_r, worst_t = max(worst_r, e["rotation_deg"]), max(worst_t, e["translation_pct"])
     print(f"\ntemplate vs markers: rotation max {worst_r:.2f} deg, translation max {worst_t:.2f} %")

@@ -15,7 +15,7 @@ import planarpose
 from conftest import DATA
 from planarpose.apps import BoardSpec, MarkerDetector, detect_markers, get_dictionary, parse_board, to_jsonable
 from planarpose.apps.boards import dictionary_names
-from planarpose.apps.geometry import Camera, pose_error, rotation_angle_deg
+from planarpose.apps.geometry import pose_error, rotation_deg
 from planarpose.apps.render import board_scene, corner_truth, look_at_pose, marker_truth, render
 
 ARUCO = DATA / "opencv_contrib_aruco"
@@ -123,7 +123,7 @@ def test_synthetic_board_poses_match_ground_truth():
     truth, corners = marker_truth(board, R, t), corner_truth(board, R, t, K)
     for m in rec.markers:
         assert np.sqrt(np.mean(np.sum((m.corners - corners[m.id]) ** 2, 1))) < 0.5
-        near = min(rotation_angle_deg(c.R, truth[m.id][0]) for c in m.candidates)
+        near = min(rotation_deg(c.R, truth[m.id][0]) for c in m.candidates)
         assert near < 3.0
     e = pose_error(rec.board.pose.R, rec.board.pose.t, R, t)
     assert e["rotation_deg"] < 0.5 and e["translation_pct"] < 1.5
@@ -173,4 +173,3 @@ def test_custom_dictionary_gridboard_photo():
     assert sorted(m.id for m in rec.markers) == list(range(35))
     print(f"\ngboriginal board rms {rec.board.pose.rms:.2f} px")
     assert rec.board.pose.rms < 3.0
-    assert Camera(K, D).to_dict()["camera_matrix"].shape == (3, 3)

@@ -5,8 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from planarpose import rodrigues
 from planarpose.apps.boards import BoardSpec
-from planarpose.apps.geometry import CandidateRecord, rodrigues, rotation_angle_deg
+from planarpose.apps.geometry import CandidateRecord, rotation_deg
 from planarpose.apps.markers import MarkerDetector
 from planarpose.apps.render import board_scene, look_at_pose, marker_truth, render
 from planarpose.apps.tracking import Tracker, TrackerConfig
@@ -38,7 +39,7 @@ def test_tracker_never_flips_where_best_rms_does():
         markers = det.poses(*det.detect(img))
         assert len(markers) == 1 and markers[0].id == 0, f"frame {f}"
         m = markers[0]
-        err = [rotation_angle_deg(c.R, R_true) for c in m.candidates]
+        err = [rotation_deg(c.R, R_true) for c in m.candidates]
         tp = tracker.update(f, markers)[0]
         naive_wrong += err[0] > err[1] + 5.0
         tracker_wrong += err[tp.choice] > err[1 - tp.choice] + 5.0
@@ -75,7 +76,7 @@ def test_undecidable_first_frame_is_flagged_and_later_corrected():
         if tp.switched and switched_at is None:
             switched_at = f
     assert switched_at is not None and switched_at < 15
-    assert rotation_angle_deg(tp.pose.R, R) < 1e-9
+    assert rotation_deg(tp.pose.R, R) < 1e-9
 
 
 def test_coinciding_candidates_are_not_ambiguous_and_margin_decides():
@@ -97,7 +98,7 @@ def test_hold_keeps_the_branch_through_an_undecided_frame():
     # Equal RMS, mirror listed first: motion keeps the true branch.
     tp = tracker.update_candidates(3, 10, [cand(M, 0.3), cand(R, 0.3)])
     assert tp.choice == 1 and tp.predicted
-    assert rotation_angle_deg(tp.pose.R, R) < 1e-9
+    assert rotation_deg(tp.pose.R, R) < 1e-9
     assert tp.prediction_deg[1] < 1.0 < 50.0 < tp.prediction_deg[0]
     # A long gap restarts the track.
     tp = tracker.update_candidates(3, 100, [cand(M, 0.3), cand(R, 0.31)])

@@ -27,7 +27,6 @@ from typing import Any
 _EXPORTS = {
     "BoardRecord": "markers",
     "BoardSpec": "boards",
-    "Camera": "geometry",
     "CandidateRecord": "geometry",
     "ChessboardRecord": "chessboard",
     "FrameRecord": "video",
@@ -50,7 +49,7 @@ _EXPORTS = {
     "load_image": "media",
     "parse_board": "boards",
     "pose_error": "geometry",
-    "rotation_angle_deg": "geometry",
+    "rotation_deg": "geometry",
     "subpattern_errors": "chessboard",
     "template_pose": "template",
     "to_jsonable": "outputs",

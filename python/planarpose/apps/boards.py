@@ -38,7 +38,7 @@ import planarpose
 
 from .._files import BOARD_FILE_LIMIT, display_path, read_text_file
 from .._yaml import YamlError, load_yaml, parse_decimal
-from .geometry import rigid_fit, square_object_points
+from .geometry import compose, rigid_fit
 from .validation import flag, integer, positive_finite, text
 
 #: Markers (GridBoard) or squares (ChArUco) along one side of a board, at most.
@@ -205,7 +205,12 @@ class BoardSpec:
     def marker_in_board(self, marker_id: int) -> tuple[np.ndarray, np.ndarray]:
         """(R, t) mapping the marker's own frame (as used by solve_square) into the board frame."""
         corners = self.marker_corners()[int(marker_id)]
-        return rigid_fit(square_object_points(self.marker_length), corners)
+        return rigid_fit(planarpose.square_object_points(self.marker_length), corners)
+
+    def marker_pose(self, marker_id: int, R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The camera pose of a marker's own frame (as solve_square gives it) when the board is
+        at (R, t)."""
+        return compose(R, t, *self.marker_in_board(marker_id))
 
     def chessboard_corners(self) -> np.ndarray | None:
         if self.kind != "charuco":

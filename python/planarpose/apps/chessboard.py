@@ -20,7 +20,7 @@ import numpy as np
 
 import planarpose
 
-from .geometry import Camera, CandidateRecord, ambiguity_of, as_camera, candidates_of
+from .geometry import CandidateRecord, as_camera, candidates_of
 from .media import InputError, check_image, to_gray
 from .outputs import REFINED_POSE_COLUMNS, refined_pose_cells
 from .protocol import PAPER_METHODS, check_methods, score_methods
@@ -108,14 +108,15 @@ def csv_rows(record: dict) -> list[dict]:
 
 def pose_from_corners(
     corners: np.ndarray, obj: np.ndarray, camera: Any, *, refine: bool = True, homography: str = "ho"
-) -> tuple[list[CandidateRecord], CandidateRecord | None]:
-    """(IPPE candidates best first, refined best pose or None) from given correspondences."""
+) -> tuple[planarpose.Solution, CandidateRecord | None]:
+    """(IPPE Solution: both candidates best first and the ambiguity; refined best pose or None)
+    from given correspondences."""
     cam = as_camera(camera)
-    sol = planarpose.solve(obj, corners, cam.K, cam.dist, homography=homography)
+    sol = planarpose.solve(obj, corners, cam, homography=homography)
     refined = None
     if refine:
-        refined = CandidateRecord.from_candidate(planarpose.solve(obj, corners, cam.K, cam.dist, refine=True).best)
-    return candidates_of(sol), refined
+        refined = CandidateRecord.from_candidate(planarpose.solve(obj, corners, cam, refine=True).best)
+    return sol, refined
 
 
 def chessboard_pose(
@@ -141,9 +142,9 @@ def chessboard_pose(
                 f"{source}{'' if frame is None else f' frame {frame}'}: no {pat[0]}x{pat[1]} chessboard found"
             )
     obj = object_points(pat, square)
-    cands, refined = pose_from_corners(corners, obj, camera, refine=refine)
+    sol, refined = pose_from_corners(corners, obj, camera, refine=refine)
     return ChessboardRecord(
-        source, frame, pat, float(square), np.asarray(corners, float), cands, ambiguity_of(cands), refined
+        source, frame, pat, float(square), np.asarray(corners, float), candidates_of(sol), sol.ambiguity, refined
     )
 
 
@@ -163,15 +164,15 @@ def subpattern_errors(
     ``gold`` defaults to the refined pose from all corners. Returns one row per (sub-pattern,
     method): source, m, i0, j0, n, method, rotation_deg, translation_pct (None on failure).
     """
-    cam: Camera = as_camera(camera)
+    cam = as_camera(camera)
     cols, rows = parse_pattern(pattern)
     obj = object_points((cols, rows), square)
     corners = np.asarray(corners, float).reshape(-1, 2)
     if len(corners) != cols * rows:
         raise planarpose.PlanarPoseError(f"a {cols}x{rows} pattern has {cols * rows} corners, got {len(corners)}")
     if gold is None:
-        cands, refined = pose_from_corners(corners, obj, cam, refine=True)
-        gold = refined or cands[0]
+        sol, refined = pose_from_corners(corners, obj, cam, refine=True)
+        gold = refined or CandidateRecord.from_candidate(sol.best)
     methods = check_methods(methods)
     largest = min(cols, rows)
     sizes = [integer(m, "sub-pattern size", 2, largest) for m in sizes] if sizes else list(range(2, largest + 1))
@@ -181,7 +182,7 @@ def subpattern_errors(
         for i0 in range(rows - m + 1):
             for j0 in range(cols - m + 1):
                 idx = grid[i0 : i0 + m, j0 : j0 + m].ravel()
-                res = score_methods(methods, obj[idx], corners[idx], cam.K, cam.dist, gold)
+                res = score_methods(methods, obj[idx], corners[idx], cam, gold)
                 for meth, e in res.items():
                     out.append(
                         {

@@ -316,13 +316,11 @@ def require_opencv(command: str) -> None:
         ) from None
 
 
-def _camera(args):
+def _camera(args) -> planarpose.Camera:
     from planarpose.camera_io import read_camera_file
 
-    from .geometry import Camera
-
     K, dist = read_camera_file(args.camera, camera=args.camera_name).opencv()
-    return Camera(K, dist)
+    return planarpose.Camera(K, dist)
 
 
 def _progress(args):
@@ -708,6 +706,7 @@ def cmd_chessboard(args) -> int:
             p.t,
             axis_length=3 * args.square,
             lines=[f"{Path(rec.source).name}: rms {p.rms:.3f} px, ambiguity {rec.ambiguity:.1f}"],
+            in_front=p.in_front,
         )
 
     with run.sink(lines=False, csv_name="chessboard.csv", csv_fields=CSV_FIELDS, csv_rows=csv_rows) as sink:
@@ -770,6 +769,7 @@ def cmd_template(args) -> int:
             axis_length=0.3 * min(args.template_size),
             outline=matcher.outline(),
             lines=[f"{rec.n_inliers}/{rec.n_matches} inliers, rms {p.rms:.2f} px"],
+            in_front=p.in_front,
         )
 
     with run.sink(lines=False, csv_name="template.csv", csv_fields=CSV_FIELDS, csv_rows=csv_rows) as sink:

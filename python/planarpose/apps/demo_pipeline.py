@@ -17,9 +17,11 @@ from typing import TextIO
 
 import numpy as np
 
+import planarpose
+
 from .boards import BoardSpec
 from .draw import draw_marker_record
-from .geometry import Camera, pose_error, rotation_angle_deg
+from .geometry import pose_error, rotation_deg
 from .markers import MarkerDetector
 from .media import write_image
 from .outputs import OutputError, json_record, write_text_atomic
@@ -37,7 +39,7 @@ def scene():
     R, t = look_at_pose(
         0.55, tilt_deg=35.0, tilt_axis_deg=25.0, roll_deg=12.0, centre=(w / 2, h / 2, 0.0), offset=(0.02, -0.01)
     )
-    return board, Camera(K, np.zeros(0)), R, t
+    return board, planarpose.Camera(K), R, t
 
 
 def run(out_dir: Path | None = None, stream: TextIO | None = None) -> dict:
@@ -55,7 +57,7 @@ def run(out_dir: Path | None = None, stream: TextIO | None = None) -> dict:
     for m in rec.markers:
         Rg, tg = truth[m.id]
         ippe = pose_error(m.candidates[0].R, m.candidates[0].t, Rg, tg)
-        alt = rotation_angle_deg(m.candidates[1].R, Rg)
+        alt = rotation_deg(m.candidates[1].R, Rg)
         row = {
             "id": m.id,
             "ambiguity": m.ambiguity,

@@ -7,7 +7,8 @@ from typing import Any, Sequence
 import cv2
 import numpy as np
 
-from .geometry import Camera, project
+import planarpose
+
 from .media import to_bgr
 
 GREEN = (40, 200, 40)
@@ -34,15 +35,38 @@ def text(img: np.ndarray, s: str, org, color=WHITE, scale: float | None = None) 
     cv2.putText(img, s, (x, y), cv2.FONT_HERSHEY_SIMPLEX, scale, color, th, cv2.LINE_AA)
 
 
-def axes(img: np.ndarray, camera: Camera, R, t, length: float, thickness: int = 2, origin=(0.0, 0.0, 0.0)) -> None:
-    """x red, y green, z blue, from ``origin`` (object frame) — only if in front of the camera."""
-    o = np.asarray(origin, float)
-    pts3 = np.array([o, o + [length, 0, 0], o + [0, length, 0], o + [0, 0, length]])
-    cam_z = (pts3 @ np.asarray(R, float).T + np.asarray(t, float))[:, 2]
-    if np.any(cam_z <= 0):
-        return
-    p = project(pts3, R, t, camera.K, camera.dist)
+def project(camera: planarpose.Camera, points: Any, R, t) -> np.ndarray | None:
+    """Pixels (N, 2) of object points under (R, t) (:meth:`planarpose.Camera.project_points`),
+    or None when they cannot be drawn: a point on the camera plane, or a projection that is not
+    finite or lies absurdly far outside any image."""
+    try:
+        p = camera.project_points(points, R, t)
+    except planarpose.PlanarPoseError:
+        return None
     if not np.all(np.isfinite(p)) or np.any(np.abs(p) > 1e5):
+        return None
+    return p
+
+
+def axes(
+    img: np.ndarray,
+    camera: planarpose.Camera,
+    R,
+    t,
+    length: float,
+    thickness: int = 2,
+    origin=(0.0, 0.0, 0.0),
+    *,
+    in_front: bool = True,
+) -> None:
+    """x red, y green, z blue, from ``origin`` (object frame). Nothing is drawn for a pose whose
+    target is not in front of the camera (``in_front``, the candidate's flag) or whose axes do
+    not project (see :func:`project`)."""
+    if not in_front:
+        return
+    o = np.asarray(origin, float)
+    p = project(camera, np.array([o, o + [length, 0, 0], o + [0, length, 0], o + [0, 0, length]]), R, t)
+    if p is None:
         return
     for k, col in ((1, (0, 0, 255)), (2, (0, 255, 0)), (3, (255, 0, 0))):
         cv2.line(img, _pt(p[0]), _pt(p[k]), col, thickness, cv2.LINE_AA)
@@ -53,7 +77,9 @@ def polygon(img: np.ndarray, pts: np.ndarray, color=GREEN, thickness: int = 2, c
     cv2.polylines(img, [p], closed, color, thickness, cv2.LINE_AA)
 
 
-def draw_marker_record(image: np.ndarray, rec: Any, camera: Camera, *, ambiguous_below: float = 1.5) -> np.ndarray:
+def draw_marker_record(
+    image: np.ndarray, rec: Any, camera: planarpose.Camera, *, ambiguous_below: float = 1.5
+) -> np.ndarray:
     """Markers: outline, id, axes of the best candidate (the alternative too, thin, when the
     ambiguity rms2/rms1 is below ``ambiguous_below``); the board axes when there is a board."""
     out = to_bgr(image)
@@ -64,14 +90,15 @@ def draw_marker_record(image: np.ndarray, rec: Any, camera: Camera, *, ambiguous
         cv2.circle(out, _pt(m.corners[0]), 3, RED, -1, cv2.LINE_AA)
         if m.candidates:
             c = m.refined or m.candidates[0]
-            axes(out, camera, c.R, c.t, L * 0.75, 2)
+            axes(out, camera, c.R, c.t, L * 0.75, 2, in_front=c.in_front)
             if ambiguous:
-                axes(out, camera, m.candidates[1].R, m.candidates[1].t, L * 0.5, 1)
+                other = m.candidates[1]
+                axes(out, camera, other.R, other.t, L * 0.5, 1, in_front=other.in_front)
         label = f"{m.id}{'?' if ambiguous else ''}"
         text(out, label, m.corners[0] + [-4, -4], YELLOW if ambiguous else WHITE)
     if rec.board is not None:
         b = rec.board.pose
-        axes(out, camera, b.R, b.t, 3 * L, 3)
+        axes(out, camera, b.R, b.t, 3 * L, 3, in_front=b.in_front)
         text(
             out,
             f"board: {len(rec.board.marker_ids)} markers, {rec.board.n_points} pts, rms {b.rms:.2f}px",
@@ -89,7 +116,7 @@ def draw_points(img: np.ndarray, pts: np.ndarray, color=GREEN, r: int = 2) -> No
 
 def draw_reprojection(
     image: np.ndarray,
-    camera: Camera,
+    camera: planarpose.Camera,
     object_points: np.ndarray,
     image_points: np.ndarray,
     R,
@@ -98,14 +125,18 @@ def draw_reprojection(
     axis_length: float,
     outline: Sequence | None = None,
     lines: Sequence[str] = (),
+    in_front: bool = True,
 ) -> np.ndarray:
     """Detected points (green), reprojected points (red), axes, an outline and text lines."""
     out = to_bgr(image)
     draw_points(out, image_points, GREEN, 3)
-    draw_points(out, project(object_points, R, t, camera.K, camera.dist), RED, 1)
-    if outline is not None:
-        polygon(out, project(np.asarray(outline, float), R, t, camera.K, camera.dist), CYAN, 2)
-    axes(out, camera, R, t, axis_length, 3)
+    reprojected = project(camera, object_points, R, t)
+    if reprojected is not None:
+        draw_points(out, reprojected, RED, 1)
+    drawn_outline = None if outline is None else project(camera, outline, R, t)
+    if drawn_outline is not None:
+        polygon(out, drawn_outline, CYAN, 2)
+    axes(out, camera, R, t, axis_length, 3, in_front=in_front)
     for k, s in enumerate(lines):
         text(out, s, (10, 22 + 20 * k), CYAN)
     return out

@@ -24,15 +24,7 @@ import numpy as np
 import planarpose
 
 from .boards import BoardSpec, get_dictionary, parse_board
-from .geometry import (
-    Camera,
-    CandidateRecord,
-    ambiguity_of,
-    as_camera,
-    candidates_of,
-    pose_error,
-    project,
-)
+from .geometry import CandidateRecord, as_camera, batch_candidates, candidates_of, pose_error
 from .media import InputError, check_image, to_gray
 from .outputs import vector_cells, vector_columns
 from .validation import positive_finite
@@ -152,7 +144,7 @@ class MarkerDetector:
         detector_params: cv2.aruco.DetectorParameters | None = None,
         reject_px: float = 3.0,
     ):
-        self.camera: Camera = as_camera(camera)
+        self.camera = as_camera(camera)
         self.board: BoardSpec | None = None
         if board is not None:
             self.board = parse_board(board, dictionary if isinstance(dictionary, str) else None)
@@ -206,10 +198,9 @@ class MarkerDetector:
 
     def poses(self, corners: np.ndarray, ids: np.ndarray) -> list[MarkerRecord]:
         """Both IPPE candidates of every marker (and the refined pose when ``refine``)."""
-        K, dist = self.camera.K, self.camera.dist
         if len(ids) == 0:
             return []
-        batch = planarpose.solve_square_batch(corners, self.marker_length, K, dist)
+        batch = planarpose.solve_square_batch(corners, self.marker_length, self.camera)
         records = []
         for m in range(len(ids)):
             if not bool(batch.ok[m]):
@@ -217,17 +208,10 @@ class MarkerDetector:
                     MarkerRecord(int(ids[m]), corners[m], [], float("nan"), error="pose failed (degenerate corners)")
                 )
                 continue
-            cands = [
-                CandidateRecord.from_arrays(
-                    batch.R[m, k], batch.t[m, k], batch.rvec[m, k], batch.rms[m, k], batch.in_front[m, k]
-                )
-                for k in range(2)
-            ]
-            cands.sort(key=lambda c: c.rms)
-            rec = MarkerRecord(int(ids[m]), corners[m], cands, ambiguity_of(cands))
+            rec = MarkerRecord(int(ids[m]), corners[m], batch_candidates(batch, m), float(batch.ambiguity[m]))
             if self.refine:
                 try:
-                    sol = planarpose.solve_square(corners[m], self.marker_length, K, dist, refine=True)
+                    sol = planarpose.solve_square(corners[m], self.marker_length, self.camera, refine=True)
                     rec.refined = CandidateRecord.from_candidate(sol.best)
                 except planarpose.PlanarPoseError as e:
                     rec.error = f"refinement failed: {e}"
@@ -240,7 +224,6 @@ class MarkerDetector:
         has fewer than one usable marker."""
         if self.board is None:
             return None
-        K, dist = self.camera.K, self.camera.dist
         layout = self.board.marker_corners()
         used = [m for m in markers if m.id in layout and m.candidates]
         for m in markers:
@@ -263,8 +246,8 @@ class MarkerDetector:
         def solve(ms):
             obj = np.concatenate([layout[m.id] for m in ms] + [extra_obj])
             img = np.concatenate([m.corners for m in ms] + [extra_img])
-            initial = planarpose.solve(obj, img, K, dist)
-            refined = planarpose.solve(obj, img, K, dist, refine=True)
+            initial = planarpose.solve(obj, img, self.camera)
+            refined = planarpose.solve(obj, img, self.camera, refine=True)
             return initial, refined, len(obj)
 
         initial, refined, n_points = solve(used)
@@ -273,7 +256,7 @@ class MarkerDetector:
             best = refined.best
             per = []
             for m in used:
-                p = project(layout[m.id], np.asarray(best.R), np.asarray(best.t), K, dist)
+                p = self.camera.project_points(layout[m.id], best.R, best.t)
                 per.append(float(np.sqrt(np.mean(np.sum((p - m.corners) ** 2, 1)))))
             per = np.array(per)
             bound = max(self.reject_px, 5.0 * float(np.median(per)))
@@ -295,14 +278,12 @@ class MarkerDetector:
             n_charuco,
             init,
             pose,
-            ambiguity_of(init),
+            initial.ambiguity,
         )
 
     def marker_error(self, marker: MarkerRecord, board_pose: CandidateRecord) -> dict:
         """Errors of a single-marker pose against the pose implied by the board (§5.3)."""
-        Rbm, tbm = self.board.marker_in_board(marker.id)
-        R_ref = board_pose.R @ Rbm
-        t_ref = board_pose.R @ tbm + board_pose.t
+        R_ref, t_ref = self.board.marker_pose(marker.id, board_pose.R, board_pose.t)
         best = marker.candidates[0]
         err = pose_error(best.R, best.t, R_ref, t_ref)
         other = marker.candidates[1] if len(marker.candidates) > 1 else None

@@ -40,10 +40,10 @@ def check_methods(methods: Iterable[str]) -> list[str]:
     return list(dict.fromkeys(names))
 
 
-def best_pose(method: str, obj: np.ndarray, img: np.ndarray, K, dist) -> CandidateRecord | None:
+def best_pose(method: str, obj: np.ndarray, img: np.ndarray, camera: planarpose.Camera) -> CandidateRecord | None:
     """The best candidate of ``method`` on these correspondences (None when it fails)."""
     try:
-        cands = planarpose.estimate(method, obj, img, K, dist)
+        cands = planarpose.estimate(method, obj, img, camera)
     except (planarpose.PlanarPoseError, ValueError, RuntimeError):
         return None
     if not cands:
@@ -51,11 +51,11 @@ def best_pose(method: str, obj: np.ndarray, img: np.ndarray, K, dist) -> Candida
     return CandidateRecord.from_candidate(cands[0])
 
 
-def score_methods(methods: Sequence[str], obj, img, K, dist, gold: CandidateRecord) -> dict:
+def score_methods(methods: Sequence[str], obj, img, camera: planarpose.Camera, gold: CandidateRecord) -> dict:
     """Rotation (deg) and translation (%) errors of each method against the gold standard."""
     out = {}
     for m in methods:
-        c = best_pose(m, obj, img, K, dist)
+        c = best_pose(m, obj, img, camera)
         if c is None:
             out[m] = None
         else:

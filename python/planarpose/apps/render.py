@@ -18,8 +18,10 @@ from typing import Sequence
 import cv2
 import numpy as np
 
+import planarpose
+
 from .boards import BoardSpec, get_dictionary
-from .geometry import project, rodrigues
+from .geometry import compose
 
 
 @dataclass
@@ -100,6 +102,7 @@ def render(
     ss = int(supersample)
     # Low-res pixel centre u ↔ high-res pixel centre ss·u + (ss − 1)/2.
     S = np.array([[ss, 0, (ss - 1) / 2.0], [0, ss, (ss - 1) / 2.0], [0, 0, 1.0]])
+    # The plane-to-image homography K·[r1 r2 t] of the z = 0 plane, only to warp the texture.
     P = np.asarray(K, float) @ np.c_[np.asarray(R, float)[:, :2], np.asarray(t, float).reshape(3)]
     Hm = S @ P @ scene.texture_to_plane()
     hi = cv2.warpPerspective(
@@ -133,21 +136,17 @@ def look_at_pose(
     fronto-parallel)."""
     a = math.radians(tilt_axis_deg)
     axis = np.array([math.cos(a), math.sin(a), 0.0])
-    R = rodrigues(axis * math.radians(tilt_deg)) @ rodrigues([0, 0, math.radians(roll_deg)])
-    c = np.asarray(centre, float)
-    t = np.array([offset[0], offset[1], distance]) - R @ c
-    return R, t
+    R = planarpose.rodrigues(axis * math.radians(tilt_deg)) @ planarpose.rodrigues([0, 0, math.radians(roll_deg)])
+    # X -> R·(X - centre) + (offset, distance): the centre lands at the given camera point.
+    return compose(R, [offset[0], offset[1], distance], np.eye(3), -np.asarray(centre, float))
 
 
 def marker_truth(board: BoardSpec, R: np.ndarray, t: np.ndarray) -> dict[int, tuple[np.ndarray, np.ndarray]]:
     """Ground-truth poses, in solve_square's marker frame, of every marker of a board at (R, t)."""
-    out = {}
-    for mid in board.marker_corners():
-        Rbm, tbm = board.marker_in_board(mid)
-        out[mid] = (R @ Rbm, R @ tbm + t)
-    return out
+    return {mid: board.marker_pose(mid, R, t) for mid in board.marker_corners()}
 
 
 def corner_truth(board: BoardSpec, R, t, K) -> dict[int, np.ndarray]:
-    """Ground-truth image corners (4, 2) of every marker."""
-    return {mid: project(c, R, t, K) for mid, c in board.marker_corners().items()}
+    """Ground-truth image corners (4, 2) of every marker (K: a 3x3 matrix or a planarpose.Camera)."""
+    camera = K if isinstance(K, planarpose.Camera) else planarpose.Camera(K)
+    return {mid: camera.project_points(c, R, t) for mid, c in board.marker_corners().items()}

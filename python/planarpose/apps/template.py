@@ -25,7 +25,7 @@ import numpy as np
 
 import planarpose
 
-from .geometry import Camera, CandidateRecord, ambiguity_of, as_camera, candidates_of
+from .geometry import CandidateRecord, as_camera, candidates_of
 from .media import InputError, check_image, to_gray
 from .outputs import REFINED_POSE_COLUMNS, refined_pose_cells
 from .protocol import PAPER_METHODS, check_methods, score_methods
@@ -99,7 +99,7 @@ class TemplateMatcher:
         seed: int = 0,
     ):
         template = check_image(template, "template")
-        self.camera: Camera = as_camera(camera)
+        self.camera = as_camera(camera)
         if not isinstance(template_size, (tuple, list)) or len(template_size) != 2:
             raise planarpose.PlanarPoseError(f"template size must be (width, height), got {template_size!r}")
         W, H = (positive_finite(v, f"template {name}") for v, name in zip(template_size, ("width", "height")))
@@ -171,11 +171,10 @@ class TemplateMatcher:
     def pose(self, image: np.ndarray, source: str = "<image>", frame: int | None = None) -> TemplateRecord:
         t_px, img_px, n_kp, n_good, H = self.match(image, source)
         obj = self.to_object(t_px)
-        K, dist = self.camera.K, self.camera.dist
-        sol = planarpose.solve(obj, img_px, K, dist)
+        sol = planarpose.solve(obj, img_px, self.camera)
         refined = None
         if self.refine:
-            refined = CandidateRecord.from_candidate(planarpose.solve(obj, img_px, K, dist, refine=True).best)
+            refined = CandidateRecord.from_candidate(planarpose.solve(obj, img_px, self.camera, refine=True).best)
         cands = candidates_of(sol)
         return TemplateRecord(
             source,
@@ -186,7 +185,7 @@ class TemplateMatcher:
             len(obj),
             H,
             cands,
-            ambiguity_of(cands),
+            sol.ambiguity,
             refined,
             obj,
             img_px,
@@ -240,7 +239,7 @@ def window_errors(
     obj = np.asarray(object_points, float).reshape(-1, 3)
     img = np.asarray(image_points, float).reshape(-1, 2)
     if gold is None:
-        gold = CandidateRecord.from_candidate(planarpose.solve(obj, img, cam.K, cam.dist, refine=True).best)
+        gold = CandidateRecord.from_candidate(planarpose.solve(obj, img, cam, refine=True).best)
     methods = check_methods(methods)
     radii = [positive_finite(r, "window radius") for r in radii]
     centres = np.arange(len(obj))
@@ -256,7 +255,7 @@ def window_errors(
             idx = np.flatnonzero(d[row] <= r)
             if len(idx) < 4:
                 continue
-            res = score_methods(methods, obj[idx], img[idx], cam.K, cam.dist, gold)
+            res = score_methods(methods, obj[idx], img[idx], cam, gold)
             for meth, e in res.items():
                 out.append(
                     {

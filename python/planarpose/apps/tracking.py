@@ -46,9 +46,9 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
-from planarpose import PlanarPoseError
+from planarpose import PlanarPoseError, rodrigues, rotation_to_rvec
 
-from .geometry import CandidateRecord, rodrigues, rotation_angle_deg, rotation_log
+from .geometry import CandidateRecord, rotation_deg
 from .validation import flag, integer, nonnegative_finite, positive_finite
 
 
@@ -175,9 +175,9 @@ class Tracker:
             rms_ll = [-n_points * c.rms**2 / (2.0 * cfg.sigma_px**2) for c in cands]
             scores = list(rms_ll)
             if R_pred is not None:
-                dists = [rotation_angle_deg(R_pred, c.R) for c in cands]
+                dists = [rotation_deg(R_pred, c.R) for c in cands]
                 scores = [s - d**2 / (2.0 * cfg.sigma_deg**2 * gap) for s, d in zip(scores, dists)]
-            sep = rotation_angle_deg(cands[0].R, cands[1].R)
+            sep = rotation_deg(cands[0].R, cands[1].R)
             top = int(np.argmax(scores))
             held = False
             if sep < cfg.min_separation_deg:
@@ -202,7 +202,7 @@ class Tracker:
         if tr is None or switched:
             self._tracks[mid] = _Track(Rc, int(frame))
         else:
-            r = rotation_log(Rc @ R_pred.T)
+            r = rotation_to_rvec(Rc @ R_pred.T)
             w = 1.0 if len(cands) < 2 else min(1.0, (sep / cfg.coast_below_deg) ** 2)
             tr.R = rodrigues(cfg.alpha * w * r) @ R_pred
             tr.frame = int(frame)
@@ -231,7 +231,7 @@ def naive_choice(candidates: Sequence[CandidateRecord]) -> int:
 
 def count_flips(rotations: Sequence[np.ndarray], threshold_deg: float) -> int:
     """Number of consecutive-frame jumps of the chosen rotation larger than ``threshold_deg``."""
-    return sum(1 for a, b in zip(rotations, rotations[1:]) if rotation_angle_deg(a, b) > threshold_deg)
+    return sum(1 for a, b in zip(rotations, rotations[1:]) if rotation_deg(a, b) > threshold_deg)
 
 
 __all__ = ["TrackedPose", "Tracker", "TrackerConfig", "count_flips", "naive_choice"]

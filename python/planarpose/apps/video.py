@@ -156,7 +156,7 @@ def draw_frame(image: np.ndarray, rec: FrameRecord, detector: MarkerDetector) ->
     for m in rec.markers:
         col = YELLOW if m.ambiguous else (40, 200, 40)
         polygon(out, m.corners, col, 1)
-        axes(out, detector.camera, m.pose.R, m.pose.t, 0.75 * L, 2)
+        axes(out, detector.camera, m.pose.R, m.pose.t, 0.75 * L, 2, in_front=m.pose.in_front)
         label = f"{m.id}{'?' if m.ambiguous else ''}{' S' if m.switched else ''}"
         text(out, label, m.corners.mean(0) + [-8, -8], RED if m.switched else col)
     text(out, f"frame {rec.frame}", (10, 22), CYAN)
