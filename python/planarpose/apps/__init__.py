@@ -4,14 +4,16 @@ OpenCV (cv2, the ``planarpose[cv]`` extra) does detection only (markers, checker
 SIFT matches); every pose comes from planarpose. Each command line tool has a Python function
 returning plain data that serialises to the same JSON (:func:`planarpose.apps.outputs.json_record`):
 
-* markers: :func:`detect_markers`, :func:`analyse_markers`, :class:`MarkerDetector` (§5.3)
+* markers: :func:`detect_markers`, :func:`analyse_markers`, :class:`MarkerDetector` (§5.3);
+  boards of any layout (:class:`LayoutBoard`), ChArUco diamonds (:class:`DiamondSpec`), the
+  board pose that rejects wrong markers (:func:`marker_consensus`, :func:`fit_board`)
 * chessboard: :func:`chessboard_pose`, :func:`subpattern_errors` (§5.2)
 * template: :func:`template_pose`, :class:`TemplateMatcher`, :func:`window_errors` (§5.1)
 * video: :class:`Tracker` (branch selection without flips), :func:`track_video`
 * :mod:`planarpose.apps.demo_pipeline`: the whole pipeline on a rendered board with ground truth
 
 Modules: ``media`` (image and video files), ``outputs`` (JSON, CSV, output names), ``parallel``
-(ordered thread-pool map), ``validation`` (checks of user values), ``geometry``, ``tracking``,
+(ordered thread-pool map), ``validation`` (checks of user values), ``geometry``, ``fusion``, ``tracking``,
 ``protocol``, ``draw``, ``render``, and one per application.
 
 Names are imported on first use, so the parts that need only numpy (:class:`Tracker`,
@@ -29,8 +31,11 @@ _EXPORTS = {
     "BoardSpec": "boards",
     "CandidateRecord": "geometry",
     "ChessboardRecord": "chessboard",
+    "DiamondRecord": "markers",
+    "DiamondSpec": "boards",
     "FrameRecord": "video",
     "InputError": "media",
+    "LayoutBoard": "boards",
     "MarkerDetector": "markers",
     "MarkerImageRecord": "markers",
     "MarkerRecord": "markers",
@@ -44,9 +49,11 @@ _EXPORTS = {
     "chessboard_pose": "chessboard",
     "detect_markers": "markers",
     "dictionary_names": "boards",
+    "fit_board": "fusion",
     "get_dictionary": "boards",
     "json_record": "outputs",
     "load_image": "media",
+    "marker_consensus": "fusion",
     "parse_board": "boards",
     "pose_error": "geometry",
     "rotation_deg": "geometry",

@@ -1,4 +1,5 @@
-"""ArUco dictionaries and marker boards (GridBoard, ChArUco) for the marker application.
+"""ArUco dictionaries and marker boards for the marker application: OpenCV's GridBoard and
+ChArUco boards, boards of any marker layout, and ChArUco diamonds.
 
 A board is described either by a small JSON/YAML file::
 
@@ -10,16 +11,34 @@ A board is described either by a small JSON/YAML file::
     dictionary: DICT_6X6_250   # optional      dictionary: DICT_6X6_250
     first_id: 0                # optional      legacy: false         # optional
 
+    # any layout: marker id -> its 4 corners   # ChArUco diamond (3x3 squares, 4 markers)
+    type: layout                               type: diamond
+    dictionary: DICT_6X6_250   # optional      square_length: 0.04
+    markers:                                   marker_length: 0.024
+      0: [[0, 0], [0.04, 0], [0.04, 0.04], [0, 0.04]]        ids: [45, 68, 28, 74]  # optional
+      7: [[0.1, 0, 0], [0.14, 0, 0], [0.14, 0.04, 0], [0.1, 0.04, 0]]
+
 or by OpenCV's parameters in one string: ``grid:5x7:0.04:0.01[:first_id]`` (markers x×y, marker
-length, separation) or ``charuco:5x7:0.04:0.02[:legacy]`` (squares x×y, square length, marker
-length). Board coordinates are OpenCV's: origin at the board's top-left, x right, y down,
-z into the board; lengths in the user's unit (the poses' translations come out in that unit).
+length, separation), ``charuco:5x7:0.04:0.02[:legacy]`` (squares x×y, square length, marker
+length) or ``diamond:0.04:0.024[:45,68,28,74]`` (square length, marker length, the four marker
+ids of one diamond; without them every diamond found). Board coordinates are OpenCV's: origin
+at the board's top-left, x right, y down, z into the board; lengths in the user's unit (the
+poses' translations come out in that unit).
+
+A layout's corners are ``[x, y]`` (on z = 0) or ``[x, y, z]`` in board units, in ArUco's corner
+order (the printed marker's top-left, top-right, bottom-right, bottom-left); ``markers`` may
+also be a list of ``{id: 0, corners: [...]}``. It is validated when read: ids are whole numbers
+without duplicates, each marker has 4 distinct corners forming a convex quadrilateral in the
+same winding as every other marker, and all corners lie on one plane (the core's coplanarity
+rule, relative to their spread). ``marker_length`` (optional) is the side used for
+single-marker poses of markers that are not on the board; a marker on the board is posed with
+its own mean side.
 
 Everything is checked before anything is allocated: sizes are whole numbers of at most
 1000 markers or squares a side, lengths finite and positive, the ids within the dictionary;
 board and dictionary files are read with a size cap by the strict YAML reader of
-:mod:`planarpose._yaml` (no tags, no aliases) or as JSON, and a wrong type is an error naming
-the entry, never coerced.
+:mod:`planarpose._yaml` (no tags, no aliases, no duplicate keys) or as JSON (duplicate keys
+refused too), and a wrong type is an error naming the entry, never coerced.
 """
 
 from __future__ import annotations
@@ -39,7 +58,7 @@ import planarpose
 from .._files import BOARD_FILE_LIMIT, display_path, read_text_file
 from .._yaml import YamlError, load_yaml, parse_decimal
 from .geometry import compose, rigid_fit
-from .validation import flag, integer, positive_finite, text
+from .validation import finite, flag, integer, positive_finite, text
 
 #: Markers (GridBoard) or squares (ChArUco) along one side of a board, at most.
 MAX_BOARD_SIDE = 1000
@@ -101,7 +120,7 @@ def _read_mapping(path: Any, what: str) -> dict:
     text_ = read_text_file(path, what, BOARD_FILE_LIMIT)
     if text_.lstrip().startswith("{"):
         try:
-            data = json.loads(text_)
+            data = json.loads(text_, object_pairs_hook=_unique_keys)
         except (ValueError, RecursionError) as e:
             raise planarpose.PlanarPoseError(f"{what} {shown}: invalid JSON: {e}") from None
     else:
@@ -112,6 +131,16 @@ def _read_mapping(path: Any, what: str) -> dict:
     if not isinstance(data, dict):
         raise planarpose.PlanarPoseError(f"{what} {shown}: expected a mapping of named entries")
     return data
+
+
+def _unique_keys(pairs: list[tuple[str, Any]]) -> dict:
+    """A JSON object, refusing a key given twice (json.loads would keep the last silently)."""
+    out: dict = {}
+    for key, value in pairs:
+        if key in out:
+            raise ValueError(f"duplicate key {key!r}")
+        out[key] = value
+    return out
 
 
 @dataclass
@@ -202,10 +231,13 @@ class BoardSpec:
         pts = np.asarray(b.getObjPoints(), dtype=float).reshape(-1, 4, 3)
         return {int(i): p for i, p in zip(ids, pts)}
 
+    def marker_side(self, marker_id: int) -> float:
+        """Side of a marker of the board (every marker of a GridBoard or ChArUco has the same)."""
+        return float(self.marker_length)
+
     def marker_in_board(self, marker_id: int) -> tuple[np.ndarray, np.ndarray]:
         """(R, t) mapping the marker's own frame (as used by solve_square) into the board frame."""
-        corners = self.marker_corners()[int(marker_id)]
-        return rigid_fit(planarpose.square_object_points(self.marker_length), corners)
+        return _square_in_board(self.marker_corners()[int(marker_id)], self.marker_side(marker_id))
 
     def marker_pose(self, marker_id: int, R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The camera pose of a marker's own frame (as solve_square gives it) when the board is
@@ -228,9 +260,248 @@ class BoardSpec:
         )
 
 
-def parse_board(spec: Any, dictionary: str | None = None) -> BoardSpec:
-    """A :class:`BoardSpec` from a BoardSpec, a dict, a JSON/YAML file or a parameter string."""
-    if isinstance(spec, BoardSpec):
+#: Markers of a layout board, at most (a 1 MiB board file holds about 10 000).
+MAX_LAYOUT_MARKERS = 100_000
+
+#: A layout marker's corners must be this far apart, relative to the marker's size, and each of
+#: its four corner triangles this large, relative to its longest edge squared (a square: 0.5).
+_DISTINCT_CORNERS = 1e-6
+_CORNER_TRIANGLE = 1e-3
+
+
+def _square_in_board(corners: np.ndarray, side: float) -> tuple[np.ndarray, np.ndarray]:
+    """(R, t) of a square marker's own frame (solve_square's) in the board frame, from its four
+    board corners in ArUco order."""
+    return rigid_fit(planarpose.square_object_points(side), corners)
+
+
+def _mean_side(corners: np.ndarray) -> float:
+    """Mean edge length of a quadrilateral (4, 3)."""
+    return float(np.mean(np.linalg.norm(corners - np.roll(corners, -1, axis=0), axis=1)))
+
+
+@dataclass
+class LayoutBoard:
+    """A planar board of any marker layout: the board-frame corners (4, 3) of each marker, by id,
+    in ArUco corner order (see the module documentation for the file format and the checks)."""
+
+    markers: dict[int, np.ndarray]
+    dictionary: str = "DICT_6X6_250"
+    marker_length: float | None = None
+    kind: str = field(default="layout", init=False)
+    _cv: Any = field(default=None, repr=False, compare=False)
+
+    def __post_init__(self):
+        if not isinstance(self.markers, dict) or not self.markers:
+            raise planarpose.PlanarPoseError("a layout board needs markers: a mapping of marker id -> 4 corners")
+        if len(self.markers) > MAX_LAYOUT_MARKERS:
+            raise planarpose.PlanarPoseError(f"a layout board holds at most {MAX_LAYOUT_MARKERS} markers")
+        markers = {}
+        for key, corners in self.markers.items():
+            marker_id = _marker_id(key)
+            if marker_id in markers:
+                raise planarpose.PlanarPoseError(f"marker {marker_id} is given twice")
+            markers[marker_id] = _layout_corners(corners, f"marker {marker_id}")
+        self.markers = dict(sorted(markers.items()))
+        self.dictionary = text(self.dictionary, "dictionary")
+        if self.marker_length is not None:
+            self.marker_length = positive_finite(self.marker_length, "marker_length")
+        _check_layout(self.markers)
+        if self.marker_length is None:
+            self.marker_length = float(np.median([_mean_side(c) for c in self.markers.values()]))
+
+    def marker_count(self) -> int:
+        return len(self.markers)
+
+    def to_dict(self) -> dict:
+        return {
+            "type": "layout",
+            "dictionary": self.dictionary,
+            "marker_length": self.marker_length,
+            "markers": {str(i): c.tolist() for i, c in self.markers.items()},
+        }
+
+    def cv_board(self, dictionary: Any = None) -> cv2.aruco.Board:
+        """OpenCV's custom Board of this layout (built once; the ids must be in the dictionary)."""
+        if self._cv is None:
+            d = get_dictionary(dictionary if dictionary is not None else self.dictionary)
+            capacity = int(d.bytesList.shape[0])
+            largest = max(self.markers)
+            if largest >= capacity:
+                raise planarpose.PlanarPoseError(
+                    f"the layout board uses marker id {largest}, but the dictionary has {capacity} markers"
+                )
+            ids = np.array(list(self.markers), dtype=np.int32)
+            obj = [c.astype(np.float32) for c in self.markers.values()]
+            self._cv = cv2.aruco.Board(obj, d, ids)
+        return self._cv
+
+    def marker_corners(self) -> dict[int, np.ndarray]:
+        """Board-frame corners (4, 3) of every marker, by id, in ArUco corner order."""
+        return self.markers
+
+    def marker_side(self, marker_id: int) -> float:
+        """The mean side of a marker of the layout (a printed board may be slightly anisotropic)."""
+        return _mean_side(self.markers[int(marker_id)])
+
+    def marker_in_board(self, marker_id: int) -> tuple[np.ndarray, np.ndarray]:
+        """(R, t) mapping the marker's own frame (as used by solve_square) into the board frame:
+        the best rigid fit of a square of the marker's mean side to its corners."""
+        return _square_in_board(self.markers[int(marker_id)], self.marker_side(marker_id))
+
+    def marker_pose(self, marker_id: int, R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The camera pose of a marker's own frame (as solve_square gives it) when the board is
+        at (R, t)."""
+        return compose(R, t, *self.marker_in_board(marker_id))
+
+    def chessboard_corners(self) -> None:
+        return None
+
+    def extent(self) -> tuple[float, float]:
+        """Width and height (x and y ranges) of the markers' corners, in board units."""
+        pts = np.concatenate(list(self.markers.values()))
+        span = pts.max(0) - pts.min(0)
+        return float(span[0]), float(span[1])
+
+
+def _marker_id(key: Any) -> int:
+    """A marker id from a mapping key or an ``id`` entry: a whole number (YAML and JSON keys are
+    text), 0 … 1 000 000."""
+    if isinstance(key, str) and key.strip().isdigit():
+        key = int(key.strip())
+    return integer(key, f"marker id {key!r}", 0, 1_000_000)
+
+
+def _layout_corners(corners: Any, what: str) -> np.ndarray:
+    """(4, 3) board-frame corners from 4 entries [x, y] or [x, y, z] of finite numbers."""
+    if not isinstance(corners, (list, tuple)) or len(corners) != 4:
+        raise planarpose.PlanarPoseError(f"{what}: expected 4 corners [x, y] or [x, y, z], got {corners!r:.80}")
+    out = np.zeros((4, 3))
+    for k, corner in enumerate(corners):
+        if not isinstance(corner, (list, tuple)) or len(corner) not in (2, 3):
+            raise planarpose.PlanarPoseError(f"{what}: corner {k} must be [x, y] or [x, y, z], got {corner!r:.60}")
+        out[k, : len(corner)] = [finite(v, f"{what}: corner {k}") for v in corner]
+    return out
+
+
+def _check_layout(markers: dict[int, np.ndarray]) -> None:
+    """Distinct corners per marker, every marker a non-degenerate convex quadrilateral of the
+    same winding as the others (in a view of the plane), and one plane for all of them (the
+    core's coplanarity rule: the view is solved)."""
+    for marker_id, c in markers.items():
+        d = np.linalg.norm(c[:, None] - c[None], axis=2)
+        i, j = np.triu_indices(4, 1)
+        k = int(np.argmin(d[i, j]))
+        if not d[i[k], j[k]] > _DISTINCT_CORNERS * d.max():
+            raise planarpose.PlanarPoseError(f"marker {marker_id}: corners {i[k]} and {j[k]} coincide")
+    ids = list(markers)
+    points = np.concatenate([markers[i] for i in ids])
+    image = _plane_view(points)
+    windings = []
+    for n, marker_id in enumerate(ids):
+        q = image[4 * n : 4 * n + 4]
+        edges = np.roll(q, -1, axis=0) - q
+        # Signed areas (×2) of the triangles at each corner: one sign for a convex quadrilateral.
+        turns = edges[:, 0] * np.roll(edges, -1, axis=0)[:, 1] - edges[:, 1] * np.roll(edges, -1, axis=0)[:, 0]
+        scale = float(np.max(np.sum(edges**2, axis=1)))
+        if not np.min(np.abs(turns)) > 2 * _CORNER_TRIANGLE * scale or not (np.all(turns > 0) or np.all(turns < 0)):
+            raise planarpose.PlanarPoseError(
+                f"marker {marker_id}: its corners do not form a convex quadrilateral (three are in a line, "
+                "or they are not in ArUco's order around the marker)"
+            )
+        windings.append(np.sign(turns[0]))
+    majority = 1.0 if windings.count(1.0) >= windings.count(-1.0) else -1.0
+    wrong = [marker_id for marker_id, w in zip(ids, windings) if w != majority]
+    if wrong:
+        raise planarpose.PlanarPoseError(
+            f"marker {wrong[0]}: its corners go round the other way from the other markers' (ArUco's order is "
+            "top-left, top-right, bottom-right, bottom-left of the printed marker)"
+        )
+    try:
+        planarpose.solve(points, image, np.eye(3))
+    except planarpose.PlanarPoseError as e:
+        raise planarpose.PlanarPoseError(f"the markers' corners are not a plane target: {e}") from None
+
+
+def _plane_view(points: np.ndarray) -> np.ndarray:
+    """Normalised image points of a synthetic view of the layout by the core's projection: the
+    camera 3 radii from the centroid, looking along whichever board axis sees the plane best
+    (the view straight along z for a flat z = const layout)."""
+    centre = points.mean(0)
+    radius = float(np.max(np.linalg.norm(points - centre, axis=1)))
+    camera = planarpose.Camera(np.eye(3))
+    best, best_area = None, -1.0
+    for rvec in ([0.0, 0.0, 0.0], [np.pi / 2, 0.0, 0.0], [0.0, np.pi / 2, 0.0]):
+        R = planarpose.rodrigues(rvec)
+        view = camera.project_points(points, *compose(R, [0.0, 0.0, 3.0 * radius], np.eye(3), -centre))
+        # How open the view is: the determinant of the image points' covariance (0 edge-on).
+        area = float(np.linalg.det(np.cov(view.T)))
+        if area > best_area:
+            best, best_area = view, area
+    return best
+
+
+@dataclass
+class DiamondSpec:
+    """A ChArUco diamond: 3×3 chessboard squares of ``square_length`` with 4 markers of
+    ``marker_length`` in the white squares. ``ids``: the four marker ids of the one diamond
+    wanted (in OpenCV's order), or None for every diamond found. A diamond's pose is that of
+    its centre square, in solve_square's frame (corners in ArUco order, side ``square_length``)."""
+
+    square_length: float
+    marker_length: float
+    dictionary: str = "DICT_6X6_250"
+    ids: tuple[int, int, int, int] | None = None
+    kind: str = field(default="diamond", init=False)
+    _cv: Any = field(default=None, repr=False, compare=False)
+
+    def __post_init__(self):
+        self.square_length = positive_finite(self.square_length, "square_length")
+        self.marker_length = positive_finite(self.marker_length, "marker_length")
+        if not self.square_length > self.marker_length:
+            raise planarpose.PlanarPoseError(
+                f"diamonds need square_length > marker_length, got {self.square_length:g} and {self.marker_length:g}"
+            )
+        self.dictionary = text(self.dictionary, "dictionary")
+        if self.ids is not None:
+            if not isinstance(self.ids, (list, tuple)) or len(self.ids) != 4:
+                raise planarpose.PlanarPoseError(f"diamond ids must be 4 marker ids, got {self.ids!r}")
+            self.ids = tuple(integer(v, "diamond id", 0, 1_000_000) for v in self.ids)
+
+    def to_dict(self) -> dict:
+        return {
+            "type": "diamond",
+            "square_length": self.square_length,
+            "marker_length": self.marker_length,
+            "dictionary": self.dictionary,
+            "ids": None if self.ids is None else list(self.ids),
+        }
+
+    def cv_board(self, dictionary: Any = None) -> cv2.aruco.CharucoBoard:
+        """The 3×3 ChArUco board OpenCV's diamond detector needs (built once)."""
+        if self._cv is None:
+            d = get_dictionary(dictionary if dictionary is not None else self.dictionary)
+            capacity = int(d.bytesList.shape[0])
+            if self.ids is not None and max(self.ids) >= capacity:
+                raise planarpose.PlanarPoseError(
+                    f"diamond id {max(self.ids)} is not in the dictionary, which has {capacity} markers"
+                )
+            ids = np.arange(4, dtype=np.int32) if self.ids is None else np.array(self.ids, dtype=np.int32)
+            self._cv = cv2.aruco.CharucoBoard((3, 3), self.square_length, self.marker_length, d, ids)
+        return self._cv
+
+    def diamond_in_board(self) -> tuple[np.ndarray, np.ndarray]:
+        """(R, t) of the diamond's frame (its centre square, as solve_square poses it) in the frame
+        of the 3×3 ChArUco board (origin at the top-left of the outer squares)."""
+        s = self.square_length
+        centre_square = np.array([[s, s, 0.0], [2 * s, s, 0.0], [2 * s, 2 * s, 0.0], [s, 2 * s, 0.0]])
+        return _square_in_board(centre_square, s)
+
+
+def parse_board(spec: Any, dictionary: str | None = None) -> BoardSpec | LayoutBoard | DiamondSpec:
+    """A board from a BoardSpec, LayoutBoard or DiamondSpec, a dict, a JSON/YAML file or a
+    parameter string (``grid:…``, ``charuco:…``, ``diamond:…``)."""
+    if isinstance(spec, (BoardSpec, LayoutBoard, DiamondSpec)):
         return spec
     if isinstance(spec, dict):
         return _board_from_dict(spec, dictionary)
@@ -245,18 +516,28 @@ def parse_board(spec: Any, dictionary: str | None = None) -> BoardSpec:
             return _board_from_dict(data, dictionary)
         except planarpose.PlanarPoseError as e:
             raise planarpose.PlanarPoseError(f"board file {display_path(spec)}: {e}") from None
+    dict_name = dictionary or "DICT_6X6_250"
+    m = re.fullmatch(r"\s*diamond\s*:([^:]+):([^:]+)(?::([^:]*))?\s*", s)
+    if m is not None:
+        square, marker = (_length(v, f"board {s!r}") for v in m.groups()[:2])
+        ids = None
+        if m.group(3) is not None:
+            fields = [v.strip() for v in m.group(3).split(",")]
+            if len(fields) != 4 or not all(v.isdigit() for v in fields):
+                raise planarpose.PlanarPoseError(f"board {s!r}: the diamond ids must be 4 whole numbers a,b,c,d")
+            ids = tuple(int(v) for v in fields)
+        return DiamondSpec(square, marker, dictionary=dict_name, ids=ids)
     m = re.fullmatch(
         r"\s*(grid|charuco)\s*:\s*([0-9]{1,6})\s*[xX]\s*([0-9]{1,6})\s*:([^:]+):([^:]+)(?::([^:]*))?\s*", s
     )
     if m is None:
         raise planarpose.PlanarPoseError(
-            f"cannot parse board {s!r}: give a JSON/YAML file, 'grid:5x7:0.04:0.01[:first_id]' or "
-            "'charuco:5x7:0.04:0.02[:legacy]'"
+            f"cannot parse board {s!r}: give a JSON/YAML file, 'grid:5x7:0.04:0.01[:first_id]', "
+            "'charuco:5x7:0.04:0.02[:legacy]' or 'diamond:0.04:0.024[:id0,id1,id2,id3]'"
         )
     kind, nx, ny, a, b, extra = m.groups()
     first, second = (_length(v, f"board {s!r}") for v in (a, b))
     size = (int(nx), int(ny))
-    dict_name = dictionary or "DICT_6X6_250"
     if kind == "grid":
         first_id = 0
         if extra:
@@ -293,19 +574,30 @@ _BOARD_KEYS = {
     "first_id",
     "legacy",
 }
+_LAYOUT_KEYS = {"type", "kind", "dictionary", "marker_length", "markers"}
+_DIAMOND_KEYS = {"type", "kind", "dictionary", "square_length", "marker_length", "ids"}
 
 
-def _board_from_dict(d: dict, dictionary: str | None) -> BoardSpec:
+def _board_from_dict(d: dict, dictionary: str | None) -> BoardSpec | LayoutBoard | DiamondSpec:
     d = {str(k).lower(): v for k, v in d.items()}
-    unknown = sorted(set(d) - _BOARD_KEYS)
-    if unknown:
-        raise planarpose.PlanarPoseError(
-            f"unknown board entry {unknown[0]!r} (known: {', '.join(sorted(_BOARD_KEYS))})"
-        )
     kind = d.get("type", d.get("kind"))
     if kind is None:
-        raise planarpose.PlanarPoseError("board description needs type: grid or charuco")
+        raise planarpose.PlanarPoseError("board description needs type: grid, charuco, layout or diamond")
     kind = text(kind, "board type").lower()
+    known = {"layout": _LAYOUT_KEYS, "diamond": _DIAMOND_KEYS}.get(kind, _BOARD_KEYS)
+    unknown = sorted(set(d) - known)
+    if unknown:
+        raise planarpose.PlanarPoseError(f"unknown board entry {unknown[0]!r} (known: {', '.join(sorted(known))})")
+    dict_name = d.get("dictionary") if d.get("dictionary") is not None else (dictionary or "DICT_6X6_250")
+    if kind == "layout":
+        return LayoutBoard(
+            _layout_markers(d.get("markers")), dictionary=dict_name, marker_length=d.get("marker_length")
+        )
+    if kind == "diamond":
+        for key in ("square_length", "marker_length"):
+            if key not in d:
+                raise planarpose.PlanarPoseError(f"diamond description is missing {key!r}")
+        return DiamondSpec(d["square_length"], d["marker_length"], dictionary=dict_name, ids=d.get("ids"))
     size = d.get("size")
     if size is None:
         keys = ("squares_x", "squares_y") if kind == "charuco" else ("markers_x", "markers_y")
@@ -314,7 +606,6 @@ def _board_from_dict(d: dict, dictionary: str | None) -> BoardSpec:
         size = [d[keys[0]], d[keys[1]]]
     if not isinstance(size, (list, tuple)) or len(size) != 2:
         raise planarpose.PlanarPoseError(f"board size must be [x, y], got {size!r}")
-    dict_name = d.get("dictionary") if d.get("dictionary") is not None else (dictionary or "DICT_6X6_250")
     if "marker_length" not in d:
         raise planarpose.PlanarPoseError("board description is missing 'marker_length'")
     if kind == "charuco":
@@ -340,4 +631,21 @@ def _board_from_dict(d: dict, dictionary: str | None) -> BoardSpec:
             dictionary=dict_name,
             first_id=d.get("first_id", 0),
         )
-    raise planarpose.PlanarPoseError(f"board type must be grid or charuco, not {kind!r}")
+    raise planarpose.PlanarPoseError(f"board type must be grid, charuco, layout or diamond, not {kind!r}")
+
+
+def _layout_markers(markers: Any) -> dict:
+    """The ``markers`` entry of a layout: {id: corners} or [{id: …, corners: …}, …]."""
+    if isinstance(markers, dict):
+        return markers
+    if isinstance(markers, list):
+        out: dict = {}
+        for k, entry in enumerate(markers):
+            if not isinstance(entry, dict) or set(entry) != {"id", "corners"}:
+                raise planarpose.PlanarPoseError(f"markers[{k}] must be a mapping with id and corners")
+            marker_id = _marker_id(entry["id"])
+            if marker_id in out:
+                raise planarpose.PlanarPoseError(f"marker {marker_id} is given twice")
+            out[marker_id] = entry["corners"]
+        return out
+    raise planarpose.PlanarPoseError("a layout board needs markers: a mapping of marker id -> 4 corners (or a list)")

@@ -79,14 +79,23 @@ def register(subparsers) -> None:
         help="pose of square markers (ArUco/AprilTag) and boards",
         description="Detects square markers (any OpenCV dictionary, AprilTag families included) with "
         "sub-pixel corners and gives both IPPE pose candidates of every marker with their RMS "
-        "reprojection errors and the ambiguity rms2/rms1. With --board, also the board pose from all "
-        "its markers (IPPE, then refinement) and each marker's error against it (the paper's §5.3).",
+        "reprojection errors and the ambiguity rms2/rms1. With --board, also the board pose from its "
+        "markers, wrong ones rejected by a consensus over the markers' poses (each marker's RMS residual "
+        "under the board pose, in pixels, and its inlier flag are in the records), then refined; and each "
+        "marker's error against it (the paper's §5.3). With a diamond board, the pose of every ChArUco "
+        "diamond found.",
         epilog=_COMMON_EPILOG
         + """
-boards: a JSON/YAML file (type: grid|charuco, size: [x, y], marker_length, separation |
-square_length, dictionary, first_id | legacy) or OpenCV's parameters as a string:
-grid:5x7:0.04:0.01[:first_id] (markers, marker length, separation) or
-charuco:5x7:0.04:0.02[:legacy] (squares, square length, marker length). At most 1000 a side.
+boards: a JSON/YAML file, or OpenCV's parameters as a string:
+  grid:5x7:0.04:0.01[:first_id]        GridBoard: markers x, y, marker length, separation
+  charuco:5x7:0.04:0.02[:legacy]       ChArUco: squares x, y, square length, marker length
+  diamond:0.04:0.024[:45,68,28,74]     ChArUco diamonds: square length, marker length, the ids
+                                       of one diamond (else every diamond found)
+files: type: grid|charuco (size: [x, y], marker_length, separation | square_length, dictionary,
+first_id | legacy), type: layout (any layout: markers: {id: [[x, y], [x, y], [x, y], [x, y]]},
+the 4 corners of each marker on the board plane in board units, in ArUco's order; [x, y, z] for
+a plane other than z = 0; dictionary, marker_length optional) or type: diamond (square_length,
+marker_length, ids). At most 1000 markers or squares a side.
 
 example:
   planarpose markers photos/ --camera cam.yml --dictionary DICT_APRILTAG_36h11 --marker-length 0.16 --out out/
@@ -107,7 +116,19 @@ example:
         help="side of the markers' black square, in the unit wanted for translations "
         "(required unless --board gives it)",
     )
-    p.add_argument("--board", default=None, help="board description file or parameter string (see below)")
+    p.add_argument(
+        "--board",
+        default=None,
+        metavar="FILE|grid:...|charuco:...|diamond:...",
+        help="board or diamond: a description file or a parameter string (see below)",
+    )
+    p.add_argument(
+        "--reject-px",
+        type=positive_float,
+        default=3.0,
+        help="a board marker whose corners' RMS residual under the board pose exceeds this many pixels "
+        "(or 5x the inliers' median) is rejected (default: %(default)s)",
+    )
     p.add_argument("--refine", action="store_true", help="also refine each marker's best pose")
     p.add_argument(
         "--corner-refinement",
@@ -592,6 +613,7 @@ def cmd_markers(args) -> int:
         args.board,
         refine=args.refine,
         corner_refinement=args.corner_refinement,
+        reject_px=args.reject_px,
     )
     run = _Run(
         args,

@@ -80,13 +80,16 @@ def polygon(img: np.ndarray, pts: np.ndarray, color=GREEN, thickness: int = 2, c
 def draw_marker_record(
     image: np.ndarray, rec: Any, camera: planarpose.Camera, *, ambiguous_below: float = 1.5
 ) -> np.ndarray:
-    """Markers: outline, id, axes of the best candidate (the alternative too, thin, when the
-    ambiguity rms2/rms1 is below ``ambiguous_below``); the board axes when there is a board."""
+    """Markers: outline (red for a board marker the board pose rejected), id, axes of the best
+    candidate (the alternative too, thin, when the ambiguity rms2/rms1 is below
+    ``ambiguous_below``); the board axes when there is a board; each diamond's centre square
+    and axes."""
     out = to_bgr(image)
     L = rec.marker_length
     for m in rec.markers:
         ambiguous = bool(np.isfinite(m.ambiguity) and m.ambiguity < ambiguous_below)
-        polygon(out, m.corners, YELLOW if ambiguous else GREEN, 1)
+        colour = RED if m.board_inlier is False else (YELLOW if ambiguous else GREEN)
+        polygon(out, m.corners, colour, 2 if m.board_inlier is False else 1)
         cv2.circle(out, _pt(m.corners[0]), 3, RED, -1, cv2.LINE_AA)
         if m.candidates:
             c = m.refined or m.candidates[0]
@@ -94,17 +97,24 @@ def draw_marker_record(
             if ambiguous:
                 other = m.candidates[1]
                 axes(out, camera, other.R, other.t, L * 0.5, 1, in_front=other.in_front)
-        label = f"{m.id}{'?' if ambiguous else ''}"
-        text(out, label, m.corners[0] + [-4, -4], YELLOW if ambiguous else WHITE)
+        label = f"{m.id}{'?' if ambiguous else ''}{' out' if m.board_inlier is False else ''}"
+        text(out, label, m.corners[0] + [-4, -4], RED if m.board_inlier is False else (YELLOW if ambiguous else WHITE))
     if rec.board is not None:
         b = rec.board.pose
         axes(out, camera, b.R, b.t, 3 * L, 3, in_front=b.in_front)
+        rejected = f", {len(rec.board.rejected_ids)} rejected" if rec.board.rejected_ids else ""
         text(
             out,
-            f"board: {len(rec.board.marker_ids)} markers, {rec.board.n_points} pts, rms {b.rms:.2f}px",
+            f"board: {len(rec.board.marker_ids)} markers{rejected}, {rec.board.n_points} pts, rms {b.rms:.2f}px",
             (10, 22),
             CYAN,
         )
+    for d in rec.diamonds or []:
+        polygon(out, d.corners, CYAN, 2)
+        if d.candidates:
+            c = d.refined or d.candidates[0]
+            axes(out, camera, c.R, c.t, L, 2, in_front=c.in_front)
+        text(out, "_".join(str(i) for i in d.ids), d.corners[0] + [-4, -8], CYAN)
     return out
 
 

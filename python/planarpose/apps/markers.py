@@ -1,15 +1,21 @@
-"""Square fiducial markers (ArUco, ArUco MIP, AprilTag families via OpenCV) and boards: §5.3.
+"""Square fiducial markers (ArUco, ArUco MIP, AprilTag families via OpenCV), boards and ChArUco
+diamonds: §5.3.
 
 OpenCV finds the markers and refines their corners (``CORNER_REFINE_SUBPIX`` by default);
 every pose comes from planarpose:
 
 * each marker: both IPPE candidates from its four corners (``solve_square_batch``), with their
   RMS reprojection errors and the ambiguity rms2/rms1; optionally the refined best pose;
-* with a board: the board pose from all of its detected markers (and, for ChArUco, the
-  interpolated chessboard corners) — IPPE start, then refinement — and every marker's error
-  against that pose, as in the paper's §5.3 protocol (the board pose is the gold standard, each
-  marker's single-marker pose is compared with it: rotation error, translation error and depth
-  error of the marker centre).
+* with a board (GridBoard, ChArUco or any layout, :mod:`~planarpose.apps.boards`): the board
+  pose from its detected markers with wrong ones rejected (a consensus over the markers' IPPE
+  poses, :mod:`~planarpose.apps.fusion`), then from the inliers' corners (and, for ChArUco,
+  the chessboard corners OpenCV interpolates from the inlier markers) solved together and
+  refined; every marker's RMS residual under that pose and its inlier flag; and every marker's
+  error against that pose, as in the paper's §5.3 protocol (the board pose is the gold
+  standard, each marker's single-marker pose is compared with it: rotation error, translation
+  error and depth error of the marker centre);
+* with a diamond: every ChArUco diamond OpenCV finds (``CharucoDetector.detectDiamonds``), both
+  IPPE candidates of its centre square.
 """
 
 from __future__ import annotations
@@ -23,7 +29,8 @@ import numpy as np
 
 import planarpose
 
-from .boards import BoardSpec, get_dictionary, parse_board
+from .boards import BoardSpec, DiamondSpec, LayoutBoard, get_dictionary, parse_board
+from .fusion import fit_board, marker_consensus
 from .geometry import CandidateRecord, as_camera, batch_candidates, candidates_of, pose_error
 from .media import InputError, check_image, to_gray
 from .outputs import vector_cells, vector_columns
@@ -40,7 +47,9 @@ REFINE_METHODS = {
 @dataclass
 class MarkerRecord:
     """One detected marker: corners (4, 2) in ArUco order, both IPPE candidates best first,
-    ambiguity = rms2/rms1, the refined pose (if asked) and its error against the board pose."""
+    ambiguity = rms2/rms1, the refined pose (if asked); with a board, its RMS residual under the
+    board pose (pixels), whether the board pose used it (``board_inlier``) and its error against
+    the board pose."""
 
     id: int
     corners: np.ndarray
@@ -48,6 +57,8 @@ class MarkerRecord:
     ambiguity: float
     refined: CandidateRecord | None = None
     in_board: bool = False
+    board_rms: float | None = None
+    board_inlier: bool | None = None
     board_error: dict | None = None
     error: str | None = None
 
@@ -58,8 +69,9 @@ class MarkerRecord:
 
 @dataclass
 class BoardRecord:
-    """The board pose from all its detected points: the IPPE candidates (start) and the refined
-    ``pose``, with the ids used and the ids rejected as outliers."""
+    """The board pose from its inlier markers: the IPPE candidates (start) and the refined
+    ``pose``, the inlier ids, the ids rejected as outliers (their corners disagree with the
+    others' by more than ``inlier_bound_px``, RMS in pixels), the points used."""
 
     kind: str
     marker_ids: list[int]
@@ -69,6 +81,20 @@ class BoardRecord:
     initial: list[CandidateRecord]
     pose: CandidateRecord
     ambiguity: float
+    inlier_bound_px: float = float("nan")
+
+
+@dataclass
+class DiamondRecord:
+    """One ChArUco diamond: its four marker ids (OpenCV's order), the corners (4, 2) of its
+    centre square in ArUco order, both IPPE candidates of that square (side ``square_length``)
+    best first, ambiguity rms2/rms1, the refined pose (if asked)."""
+
+    ids: list[int]
+    corners: np.ndarray
+    candidates: list[CandidateRecord]
+    ambiguity: float
+    refined: CandidateRecord | None = None
 
 
 @dataclass
@@ -82,6 +108,7 @@ class MarkerImageRecord:
     marker_length: float
     markers: list[MarkerRecord] = field(default_factory=list)
     board: BoardRecord | None = None
+    diamonds: list[DiamondRecord] | None = None
     status: str = "ok"
 
 
@@ -90,35 +117,62 @@ def _candidate_columns(k: int) -> list[str]:
 
 
 #: Columns of the markers CSV: one row per marker, in image order then marker id order;
-#: candidate 0 is the best RMS, 1 the other branch; board_* when a board is given (rotation in
-#: degrees, translation in % of the distance, depth error in board units).
+#: candidate 0 is the best RMS, 1 the other branch; board_* when a board is given (the marker's
+#: RMS residual under the board pose in pixels and whether the board pose used it; rotation in
+#: degrees, translation in % of the distance, depth error in board units). Diamonds get one row
+#: each after the markers, ``id`` holding their four marker ids as ``a_b_c_d``.
 CSV_FIELDS = (
     ["source", "frame", "id", "ambiguity"]
     + _candidate_columns(0)
     + _candidate_columns(1)
-    + ["board_rotation_deg", "board_translation_pct", "board_depth_error", "branch_correct"]
+    + [
+        "board_rms_px",
+        "board_inlier",
+        "board_rotation_deg",
+        "board_translation_pct",
+        "board_depth_error",
+        "branch_correct",
+    ]
 )
 
 
+def _candidate_cells(row: dict, candidates: list) -> None:
+    for k in range(2):
+        c = candidates[k] if k < len(candidates) else {}
+        row.update(vector_cells(f"rvec{k}", c.get("rvec")))
+        row.update(vector_cells(f"t{k}", c.get("t")))
+        row.update({f"rms{k}": c.get("rms"), f"in_front{k}": c.get("in_front")})
+
+
 def csv_rows(record: dict) -> list[dict]:
-    """CSV rows (one per marker) of a marker image record in its JSON form."""
+    """CSV rows (one per marker, then one per diamond) of a marker image record in its JSON form."""
     rows = []
     for m in record.get("markers", []):
         row = {"source": record["source"], "frame": record["frame"], "id": m["id"], "ambiguity": m["ambiguity"]}
-        for k in range(2):
-            c = m["candidates"][k] if k < len(m["candidates"]) else {}
-            row.update(vector_cells(f"rvec{k}", c.get("rvec")))
-            row.update(vector_cells(f"t{k}", c.get("t")))
-            row.update({f"rms{k}": c.get("rms"), f"in_front{k}": c.get("in_front")})
+        _candidate_cells(row, m["candidates"])
         err = m.get("board_error") or {}
         row.update(
             {
+                "board_rms_px": m.get("board_rms"),
+                "board_inlier": m.get("board_inlier"),
                 "board_rotation_deg": err.get("rotation_deg"),
                 "board_translation_pct": err.get("translation_pct"),
                 "board_depth_error": err.get("depth_error"),
                 "branch_correct": err.get("branch_correct"),
             }
         )
+        rows.append(row)
+    for d in record.get("diamonds") or []:
+        row = dict.fromkeys(CSV_FIELDS)
+        row.update(
+            {
+                "source": record["source"],
+                "frame": record["frame"],
+                "id": "_".join(str(i) for i in d["ids"]),
+                "ambiguity": d["ambiguity"],
+            }
+        )
+        _candidate_cells(row, d["candidates"])
         rows.append(row)
     return rows
 
@@ -128,8 +182,12 @@ class MarkerDetector:
 
     ``dictionary``: a name such as ``DICT_6X6_250`` / ``DICT_APRILTAG_36h11``, a dictionary file
     or a cv2 Dictionary. ``marker_length``: side of the black square, in the unit wanted for the
-    translations (taken from the board when a board is given). ``refine``: also the refined pose
-    of each marker. ``corner_refinement``: subpix (default), contour, apriltag or none.
+    translations (taken from the board when a board is given; a layout board's markers are posed
+    with their own sides). ``board``: a GridBoard, ChArUco or layout board, or a ChArUco diamond
+    (anything :func:`~planarpose.apps.boards.parse_board` reads). ``refine``: also the refined
+    pose of each marker. ``corner_refinement``: subpix (default), contour, apriltag or none.
+    ``reject_px``: a board's markers agree with a board pose when the RMS of their corners'
+    reprojection errors is at most this many pixels (see :mod:`~planarpose.apps.fusion`).
     """
 
     def __init__(
@@ -145,11 +203,16 @@ class MarkerDetector:
         reject_px: float = 3.0,
     ):
         self.camera = as_camera(camera)
-        self.board: BoardSpec | None = None
+        self.board: BoardSpec | LayoutBoard | None = None
+        self.diamond: DiamondSpec | None = None
         if board is not None:
-            self.board = parse_board(board, dictionary if isinstance(dictionary, str) else None)
-            dictionary = self.board.dictionary
-            marker_length = self.board.marker_length
+            spec = parse_board(board, dictionary if isinstance(dictionary, str) else None)
+            if isinstance(spec, DiamondSpec):
+                self.diamond = spec
+            else:
+                self.board = spec
+            dictionary = spec.dictionary
+            marker_length = spec.marker_length
         if marker_length is None:
             raise planarpose.PlanarPoseError(
                 "marker_length is needed (the side of a marker's black square), or a board"
@@ -157,8 +220,9 @@ class MarkerDetector:
         marker_length = positive_finite(marker_length, "marker_length")
         self.dictionary_name = dictionary if isinstance(dictionary, str) else "custom"
         self.dictionary = get_dictionary(dictionary)
-        if self.board is not None:
-            self.board.cv_board(self.dictionary)
+        for spec in (self.board, self.diamond):
+            if spec is not None:
+                spec.cv_board(self.dictionary)
         self.marker_length = float(marker_length)
         self.refine = refine
         self.reject_px = positive_finite(reject_px, "reject_px")
@@ -178,10 +242,10 @@ class MarkerDetector:
             self._local.det = det
         return det
 
-    def _charuco(self) -> cv2.aruco.CharucoDetector:
+    def _charuco(self, spec: BoardSpec | DiamondSpec) -> cv2.aruco.CharucoDetector:
         det = getattr(self._local, "charuco", None)
         if det is None:
-            det = cv2.aruco.CharucoDetector(self.board.cv_board(self.dictionary))
+            det = cv2.aruco.CharucoDetector(spec.cv_board(self.dictionary))
             self._local.charuco = det
         return det
 
@@ -196,90 +260,90 @@ class MarkerDetector:
         order = np.lexsort((c[:, 0, 0], i))
         return c[order], i[order]
 
+    def marker_side(self, marker_id: int) -> float:
+        """The side a marker is posed with: its board's (a layout's markers may differ), else
+        ``marker_length``."""
+        if self.board is not None and int(marker_id) in self.board.marker_corners():
+            return self.board.marker_side(marker_id)
+        return self.marker_length
+
     def poses(self, corners: np.ndarray, ids: np.ndarray) -> list[MarkerRecord]:
         """Both IPPE candidates of every marker (and the refined pose when ``refine``)."""
         if len(ids) == 0:
             return []
-        batch = planarpose.solve_square_batch(corners, self.marker_length, self.camera)
-        records = []
-        for m in range(len(ids)):
-            if not bool(batch.ok[m]):
-                records.append(
-                    MarkerRecord(int(ids[m]), corners[m], [], float("nan"), error="pose failed (degenerate corners)")
-                )
-                continue
-            rec = MarkerRecord(int(ids[m]), corners[m], batch_candidates(batch, m), float(batch.ambiguity[m]))
-            if self.refine:
-                try:
-                    sol = planarpose.solve_square(corners[m], self.marker_length, self.camera, refine=True)
-                    rec.refined = CandidateRecord.from_candidate(sol.best)
-                except planarpose.PlanarPoseError as e:
-                    rec.error = f"refinement failed: {e}"
-            records.append(rec)
+        sides = np.array([self.marker_side(i) for i in ids])
+        records: list[MarkerRecord | None] = [None] * len(ids)
+        for side in np.unique(sides):
+            members = np.flatnonzero(sides == side)
+            batch = planarpose.solve_square_batch(corners[members], float(side), self.camera)
+            for k, m in enumerate(members):
+                records[m] = self._marker_record(int(ids[m]), corners[m], float(side), batch, k)
         return records
 
+    def _marker_record(self, marker_id, corners, side, batch, k) -> MarkerRecord:
+        if not bool(batch.ok[k]):
+            return MarkerRecord(marker_id, corners, [], float("nan"), error="pose failed (degenerate corners)")
+        rec = MarkerRecord(marker_id, corners, batch_candidates(batch, k), float(batch.ambiguity[k]))
+        if self.refine:
+            try:
+                sol = planarpose.solve_square(corners, side, self.camera, refine=True)
+                rec.refined = CandidateRecord.from_candidate(sol.best)
+            except planarpose.PlanarPoseError as e:
+                rec.error = f"refinement failed: {e}"
+        return rec
+
     def board_pose(self, image: np.ndarray | None, markers: Sequence[MarkerRecord]) -> BoardRecord | None:
-        """Board pose from all detected markers of the board (IPPE start, then refinement), and
-        each marker's error against it (fills ``MarkerRecord.board_error``). None if the board
-        has fewer than one usable marker."""
+        """Board pose from the detected markers of the board, wrong ones rejected (see
+        :mod:`~planarpose.apps.fusion`), and each marker's residual, inlier flag and error
+        against it (fills ``MarkerRecord.board_*``). None without a board marker."""
         if self.board is None:
             return None
         layout = self.board.marker_corners()
-        used = [m for m in markers if m.id in layout and m.candidates]
         for m in markers:
             m.in_board = m.id in layout
+        used = [m for m in markers if m.in_board]
         if not used:
             return None
-        n_charuco = 0
-        extra_obj = np.zeros((0, 3))
-        extra_img = np.zeros((0, 2))
-        if self.board.kind == "charuco" and image is not None:
-            mc = [m.corners.reshape(1, 4, 2).astype(np.float32) for m in used]
-            mi = np.array([[m.id] for m in used], dtype=np.int32)
-            ch_corners, ch_ids, _, _ = self._charuco().detectBoard(to_gray(image), markerCorners=mc, markerIds=mi)
-            if ch_ids is not None and len(ch_ids) >= 4:
-                allc = self.board.chessboard_corners()
-                extra_obj = allc[np.asarray(ch_ids).ravel()]
-                extra_img = np.asarray(ch_corners, dtype=float).reshape(-1, 2)
-                n_charuco = len(extra_img)
-
-        def solve(ms):
-            obj = np.concatenate([layout[m.id] for m in ms] + [extra_obj])
-            img = np.concatenate([m.corners for m in ms] + [extra_img])
-            initial = planarpose.solve(obj, img, self.camera)
-            refined = planarpose.solve(obj, img, self.camera, refine=True)
-            return initial, refined, len(obj)
-
-        initial, refined, n_points = solve(used)
-        rejected: list[int] = []
-        if len(used) >= 3:
-            best = refined.best
-            per = []
-            for m in used:
-                p = self.camera.project_points(layout[m.id], best.R, best.t)
-                per.append(float(np.sqrt(np.mean(np.sum((p - m.corners) ** 2, 1)))))
-            per = np.array(per)
-            bound = max(self.reject_px, 5.0 * float(np.median(per)))
-            keep = [m for m, e in zip(used, per) if e <= bound]
-            if len(keep) < len(used) and keep:
-                rejected = sorted(m.id for m, e in zip(used, per) if e > bound)
-                used = keep
-                initial, refined, n_points = solve(used)
-        pose = CandidateRecord.from_candidate(refined.best)
-        init = candidates_of(initial)
-        for m in markers:
-            if m.in_board and m.candidates:
+        board_corners = np.stack([layout[m.id] for m in used])
+        image_corners = np.stack([np.asarray(m.corners, float) for m in used])
+        consensus = marker_consensus(self.camera, board_corners, image_corners, self.reject_px)
+        if consensus is None:
+            return None
+        inliers = consensus.inliers
+        extra_obj, extra_img = self._charuco_points(image, [m for m, keep in zip(used, inliers) if keep])
+        fit = fit_board(self.camera, board_corners, image_corners, inliers, self.reject_px, extra_obj, extra_img)
+        pose = CandidateRecord.from_candidate(fit.refined.best)
+        for m, rms, keep in zip(used, fit.marker_rms, fit.marker_inliers):
+            m.board_rms = float(rms)
+            m.board_inlier = bool(keep)
+            if m.candidates:
                 m.board_error = self.marker_error(m, pose)
         return BoardRecord(
             self.board.kind,
-            [m.id for m in used],
-            rejected,
-            n_points,
-            n_charuco,
-            init,
+            [m.id for m, keep in zip(used, fit.marker_inliers) if keep],
+            sorted(m.id for m, keep in zip(used, fit.marker_inliers) if not keep),
+            fit.n_points,
+            int(np.count_nonzero(fit.point_inliers)),
+            candidates_of(fit.initial),
             pose,
-            initial.ambiguity,
+            fit.initial.ambiguity,
+            fit.bound_px,
         )
+
+    def _charuco_points(
+        self, image: np.ndarray | None, inliers: Sequence[MarkerRecord]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """ChArUco's chessboard corners (board frame, pixels) interpolated by OpenCV from the
+        inlier markers only; none for other boards or fewer than 4."""
+        none = np.zeros((0, 3)), np.zeros((0, 2))
+        if self.board is None or self.board.kind != "charuco" or image is None or not inliers:
+            return none
+        mc = [m.corners.reshape(1, 4, 2).astype(np.float32) for m in inliers]
+        mi = np.array([[m.id] for m in inliers], dtype=np.int32)
+        ch_corners, ch_ids, _, _ = self._charuco(self.board).detectBoard(to_gray(image), markerCorners=mc, markerIds=mi)
+        if ch_ids is None or len(ch_ids) < 4:
+            return none
+        return self.board.chessboard_corners()[np.asarray(ch_ids).ravel()], np.asarray(ch_corners, float).reshape(-1, 2)
 
     def marker_error(self, marker: MarkerRecord, board_pose: CandidateRecord) -> dict:
         """Errors of a single-marker pose against the pose implied by the board (§5.3)."""
@@ -303,8 +367,38 @@ class MarkerDetector:
         err["reference_t"] = t_ref
         return err
 
+    def diamonds(self, image: np.ndarray, corners: np.ndarray, ids: np.ndarray) -> list[DiamondRecord]:
+        """Every ChArUco diamond of the markers found (those of ``ids`` only when the diamond
+        specification names them), both IPPE candidates of each, in detection order."""
+        if self.diamond is None or len(ids) == 0:
+            return []
+        mc = [c.reshape(1, 4, 2).astype(np.float32) for c in corners]
+        mi = np.asarray(ids, dtype=np.int32).reshape(-1, 1)
+        d_corners, d_ids, _, _ = self._charuco(self.diamond).detectDiamonds(
+            to_gray(image), markerCorners=mc, markerIds=mi
+        )
+        if d_ids is None or len(d_ids) == 0:
+            return []
+        d_corners = np.asarray(d_corners, float).reshape(-1, 4, 2)
+        d_ids = np.asarray(d_ids).reshape(-1, 4).astype(int)
+        if self.diamond.ids is not None:
+            keep = np.all(d_ids == np.array(self.diamond.ids), axis=1)
+            d_corners, d_ids = d_corners[keep], d_ids[keep]
+            if len(d_ids) == 0:
+                return []
+        side = self.diamond.square_length
+        batch = planarpose.solve_square_batch(d_corners, side, self.camera)
+        out = []
+        for k in range(len(d_ids)):
+            marker = self._marker_record(-1, d_corners[k], side, batch, k)
+            out.append(
+                DiamondRecord(d_ids[k].tolist(), d_corners[k], marker.candidates, marker.ambiguity, marker.refined)
+            )
+        return out
+
     def analyse(self, image: np.ndarray, source: str = "<image>", frame: int | None = None) -> MarkerImageRecord:
-        """Detection, per-marker poses and (with a board) the board pose of one image.
+        """Detection, per-marker poses and (with a board) the board pose, or (with a diamond)
+        the diamonds, of one image.
 
         Raises :class:`InputError` for an empty image and when no marker is found.
         """
@@ -322,6 +416,10 @@ class MarkerDetector:
             rec.board = self.board_pose(image, rec.markers)
             if rec.board is None:
                 rec.status = "no_board_markers"
+        if self.diamond is not None:
+            rec.diamonds = self.diamonds(image, corners, ids)
+            if not rec.diamonds:
+                rec.status = "no_diamonds"
         return rec
 
 

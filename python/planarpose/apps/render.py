@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Any, Sequence
 
 import cv2
 import numpy as np
@@ -71,16 +71,30 @@ def markers_scene(
     return PlanarScene(tex, units_per_px, (x0, y0))
 
 
-def board_scene(board: BoardSpec, *, px_per_marker: int = 120, margin_markers: float = 0.5) -> PlanarScene:
-    """Texture of a GridBoard (markers at their board positions)."""
-    if board.kind != "grid":
-        raise ValueError("board_scene draws GridBoards")
-    s = board.marker_length / px_per_marker
-    places = []
-    for mid, c in board.marker_corners().items():
-        places.append((mid, float(c[:, 0].min()), float(c[:, 1].min()), board.marker_length))
-    margin = round(margin_markers * px_per_marker) * s
-    return markers_scene(board.dictionary, places, units_per_px=s, margin=margin)
+def board_scene(board: Any, *, px_per_marker: int = 120, margin_markers: float = 0.5) -> PlanarScene:
+    """Texture of a board: a GridBoard (markers at their board positions), a ChArUco board or a
+    ChArUco diamond (OpenCV's own drawing of it), with a white margin of ``margin_markers``
+    marker sides. A ChArUco square must come out a whole number of texture pixels."""
+    if board.kind == "grid":
+        s = board.marker_length / px_per_marker
+        places = []
+        for mid, c in board.marker_corners().items():
+            places.append((mid, float(c[:, 0].min()), float(c[:, 1].min()), board.marker_length))
+        margin = round(margin_markers * px_per_marker) * s
+        return markers_scene(board.dictionary, places, units_per_px=s, margin=margin)
+    if board.kind not in ("charuco", "diamond"):
+        raise ValueError(f"board_scene draws GridBoards, ChArUco boards and diamonds, not {board.kind} boards")
+    cv_board = board.cv_board()
+    nx, ny = cv_board.getChessboardSize()
+    px_per_square = px_per_marker * board.square_length / board.marker_length
+    if abs(px_per_square - round(px_per_square)) > 1e-6:
+        raise ValueError("px_per_marker must make a ChArUco square a whole number of pixels")
+    px_per_square = round(px_per_square)
+    margin = round(margin_markers * px_per_marker)
+    drawing = cv_board.generateImage((nx * px_per_square, ny * px_per_square), marginSize=0, borderBits=1)
+    texture = np.pad(drawing, margin, constant_values=255)
+    s = board.square_length / px_per_square
+    return PlanarScene(texture, s, (-margin * s, -margin * s))
 
 
 def render(
