@@ -213,7 +213,7 @@ def cmd_demo(args) -> int:
         out = args.out
         if os.path.exists(os.fsencode(out)) and not os.path.isdir(os.fsencode(out)):
             raise CliError(f"--out {_files.display_path(out)} is a file, not a folder")
-    return run(trials=args.trials, seed=args.seed, out=args.out, timing=not args.no_timing)
+    return run(trials=args.trials, seed=args.seed, out=args.out, timing=not args.no_timing, quick=args.quick)
 
 
 def _register_optional(sub, module: str, commands: List[str], extra: str) -> None:
@@ -286,6 +286,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--out", default="planarpose_demo", help="folder for the annotated pipeline image (default planarpose_demo)"
     )
     p.add_argument("--no-timing", action="store_true", help="skip the timing against OpenCV")
+    p.add_argument("--quick", action="store_true", help="the same checks on 40 scenes and short timing (seconds)")
     p.set_defaults(func=cmd_demo)
 
     _register_optional(sub, "planarpose.experiments.cli", ["reproduce"], "cv")

@@ -19,6 +19,10 @@ import numpy as np
 
 from ._api import Camera, PlanarPoseError, rodrigues, rotation_angle, solve, solve_square
 
+#: ``--quick``: scenes per configuration, and timing blocks (repeats, calls per block).
+QUICK_TRIALS = 40
+QUICK_TIMING = (3, 100)
+
 #: The demo camera: 1280x720, f = 1000 px, with mild barrel distortion for the keypoint scene.
 K = np.array([[1000.0, 0.0, 640.0], [0.0, 1000.0, 360.0], [0.0, 0.0, 1.0]])
 WIDTH, HEIGHT = 1280, 720
@@ -139,35 +143,51 @@ def _median_time(f: Callable[[], object], repeats: int = 7, number: int = 300) -
     return float(np.median(times))
 
 
-def time_against_opencv(seed: int, stream) -> None:
+def time_against_opencv(seed: int, stream, blocks: Tuple[int, int] = (7, 300)) -> None:
     try:
         import cv2  # type: ignore
     except ImportError:
         print("\nTiming against OpenCV skipped: OpenCV is not installed (pip install 'planarpose[cv]').", file=stream)
         return
     rng = np.random.default_rng(seed)
-    print("\nTime per call, median of 7 blocks (this run, this machine; OpenCV", cv2.__version__ + "):", file=stream)
+    repeats, number = blocks
+    print(
+        f"\nTime per call, median of {repeats} blocks (this run, this machine; OpenCV",
+        cv2.__version__ + "):",
+        file=stream,
+    )
     print(f"  {'problem':<28}{'planarpose':>12}{'OpenCV':>12}{'ratio':>8}", file=stream)
     R, t = random_pose(rng, (0.3, 0.6), 50)
     marker = _marker(0.05)(rng)
     corners = project(marker, R, t)
-    tp = _median_time(lambda: solve_square(corners, 0.05, K))
-    tc = _median_time(lambda: cv2.solvePnPGeneric(marker, corners, K, None, flags=cv2.SOLVEPNP_IPPE_SQUARE))
+    tp = _median_time(lambda: solve_square(corners, 0.05, K), repeats, number)
+    tc = _median_time(
+        lambda: cv2.solvePnPGeneric(marker, corners, K, None, flags=cv2.SOLVEPNP_IPPE_SQUARE), repeats, number
+    )
     print(f"  {'square marker (IPPE_SQUARE)':<28}{tp * 1e6:>10.2f}us{tc * 1e6:>10.2f}us{tc / tp:>7.1f}x", file=stream)
     for n in (10, 100):
         obj = _keypoints(n, 0.3, 0.2)(rng)
         px = project(obj, R, t) + rng.normal(0, 0.5, (n, 2))
-        tp = _median_time(lambda: solve(obj, px, K))
-        tc = _median_time(lambda: cv2.solvePnPGeneric(obj, px, K, None, flags=cv2.SOLVEPNP_IPPE))
+        tp = _median_time(lambda: solve(obj, px, K), repeats, number)
+        tc = _median_time(lambda: cv2.solvePnPGeneric(obj, px, K, None, flags=cv2.SOLVEPNP_IPPE), repeats, number)
         print(f"  {f'n = {n} points (IPPE)':<28}{tp * 1e6:>10.2f}us{tc * 1e6:>10.2f}us{tc / tp:>7.1f}x", file=stream)
 
 
 def run(
-    trials: int = 500, seed: int = 2014, out: Optional[str] = "planarpose_demo", timing: bool = True, stream=None
+    trials: int = 500,
+    seed: int = 2014,
+    out: Optional[str] = "planarpose_demo",
+    timing: bool = True,
+    stream=None,
+    quick: bool = False,
 ) -> int:
+    """The demo; ``quick``: the same scenes, checks and sections on ``QUICK_TRIALS`` scenes per
+    configuration and shorter timing blocks (a few seconds)."""
     stream = stream or sys.stdout
     if trials < 1:
         raise PlanarPoseError(f"--trials must be >= 1, got {trials}")
+    if quick:
+        trials = min(trials, QUICK_TRIALS)
     print(
         f"planarpose demo: {trials} seeded scenes per configuration (seed {seed}), K f = 1000 px, {WIDTH}x{HEIGHT}",
         file=stream,
@@ -201,7 +221,7 @@ def run(
                 file=stream,
             )
     if timing:
-        time_against_opencv(seed, stream)
+        time_against_opencv(seed, stream, QUICK_TIMING if quick else (7, 300))
     try:
         from .apps import demo_pipeline  # type: ignore
     except ImportError as e:

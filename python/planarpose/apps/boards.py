@@ -50,13 +50,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import cv2
 import numpy as np
 
 import planarpose
 
 from .._files import BOARD_FILE_LIMIT, display_path, read_text_file
 from .._yaml import YamlError, load_yaml, parse_decimal
+from ._opencv import cv2
 from .geometry import compose, rigid_fit
 from .validation import finite, flag, integer, positive_finite, text
 

@@ -15,11 +15,11 @@ import re
 from dataclasses import dataclass, field
 from typing import Any, Sequence
 
-import cv2
 import numpy as np
 
 import planarpose
 
+from ._opencv import cv2
 from .geometry import CandidateRecord, as_camera, candidates_of
 from .media import InputError, check_image, to_gray
 from .outputs import REFINED_POSE_COLUMNS, refined_pose_cells

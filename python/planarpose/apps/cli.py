@@ -325,16 +325,13 @@ def _output_args(p):
 
 
 def require_opencv(command: str) -> None:
-    """CliError in one line when OpenCV (the ``[cv]`` extra) is missing."""
-    try:
-        import cv2
+    """CliError in one line when OpenCV (the ``[cv]`` extra, or the user's own) is missing."""
+    from ._opencv import OpenCVMissing, import_cv2
 
-        cv2.aruco  # noqa: B018 - the applications need the aruco module (OpenCV >= 4.7)
-    except (ImportError, AttributeError) as e:
-        raise CliError(
-            f"planarpose {command} needs OpenCV >= 4.7 ({e}): pip install 'planarpose[cv]' "
-            "(or use your own opencv-python / opencv-contrib-python)"
-        ) from None
+    try:
+        import_cv2(f"planarpose {command}")
+    except OpenCVMissing as e:
+        raise CliError(str(e)) from None
 
 
 def _camera(args) -> planarpose.Camera:

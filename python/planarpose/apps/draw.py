@@ -4,11 +4,11 @@ from __future__ import annotations
 
 from typing import Any, Sequence
 
-import cv2
 import numpy as np
 
 import planarpose
 
+from ._opencv import cv2
 from .media import to_bgr
 
 GREEN = (40, 200, 40)

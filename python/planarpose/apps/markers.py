@@ -24,11 +24,11 @@ import threading
 from dataclasses import dataclass, field
 from typing import Any, Sequence
 
-import cv2
 import numpy as np
 
 import planarpose
 
+from ._opencv import cv2
 from .boards import BoardSpec, DiamondSpec, LayoutBoard, get_dictionary, parse_board
 from .fusion import fit_board, marker_consensus
 from .geometry import CandidateRecord, as_camera, batch_candidates, candidates_of, pose_error

@@ -15,11 +15,11 @@ import math
 from dataclasses import dataclass
 from typing import Any, Sequence
 
-import cv2
 import numpy as np
 
 import planarpose
 
+from ._opencv import cv2
 from .boards import BoardSpec, get_dictionary
 from .geometry import compose
 
