@@ -17,7 +17,7 @@ from typing import Callable, List, Optional, Tuple
 
 import numpy as np
 
-from ._api import Camera, PlanarPoseError, rodrigues, rotation_angle, solve, solve_square
+from ._api import Camera, PlanarPoseError, rodrigues, rotation_angle, solve, solve_square, square_object_points
 
 #: ``--quick``: scenes per configuration, and timing blocks (repeats, calls per block).
 QUICK_TRIALS = 40
@@ -69,8 +69,7 @@ class Scene:
 
 
 def _marker(side: float):
-    h = side / 2
-    pts = np.array([[-h, h, 0], [h, h, 0], [h, -h, 0], [-h, -h, 0]], dtype=np.float64)
+    pts = square_object_points(side)
     return lambda rng: pts
 
 
