@@ -334,3 +334,19 @@ def test_the_fusion_needs_no_opencv():
     )
     r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
     assert r.stdout.strip() == "[True, True, False, True] True", r.stderr
+
+
+def test_a_fisheye_camera_goes_through_the_whole_fusion():
+    """The applications take any camera model the core has: a fisheye calibration (inline here)
+    becomes the detector's camera, and the consensus and the fit work through its projection."""
+    det = MarkerDetector("fisheye:420,420,319.5,239.5,0.05,-0.01,0.002,-0.0005", board="grid:4x3:0.04:0.01")
+    assert det.camera.model == "fisheye"
+    obj = np.stack(list(det.board.marker_corners().values()))
+    R_true, t_true = compose(planarpose.rodrigues([2.6, 0.5, -0.3]), [0.02, 0.01, 0.35], np.eye(3), -obj.mean((0, 1)))
+    img = det.camera.project_points(obj.reshape(-1, 3), R_true, t_true).reshape(-1, 4, 2)
+    img[4] += [0.0, 30.0]
+    consensus = marker_consensus(det.camera, obj, img, det.reject_px)
+    fit = fit_board(det.camera, obj, img, consensus.inliers)
+    assert fit.marker_inliers.tolist() == [k != 4 for k in range(12)]
+    assert planarpose.rotation_angle(fit.refined.best.R, R_true) < 1e-9
+    assert np.linalg.norm(fit.refined.best.t - t_true) < 1e-9 * np.linalg.norm(t_true)

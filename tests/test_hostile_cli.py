@@ -244,12 +244,8 @@ CASES = [
         2,
         "no camera 'cam9'",
     ),
-    _case(
-        "camera-fisheye-refused",
-        SV.replace("{ws}/cam.json", str(CAMERAS / "ros_equidistant.yaml")),
-        2,
-        "fisheye calibration",
-    ),
+    # Since Camera(model="fisheye") (main 029df80), solve takes a fisheye calibration.
+    _case("camera-fisheye-accepted", SV.replace("{ws}/cam.json", str(CAMERAS / "ros_equidistant.yaml")), 0),
     # Point CSVs (item 13).
     _case("csv-quoted", SV.replace("img.csv", "img_quoted.csv"), 2, "quoted number; write it without quotes"),
     _case("csv-underscore", SV.replace("img.csv", "img_underscore.csv"), 2, "digit separators"),

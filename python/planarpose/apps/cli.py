@@ -337,8 +337,7 @@ def require_opencv(command: str) -> None:
 def _camera(args) -> planarpose.Camera:
     from planarpose.camera_io import read_camera_file
 
-    K, dist = read_camera_file(args.camera, camera=args.camera_name).opencv()
-    return planarpose.Camera(K, dist)
+    return read_camera_file(args.camera, camera=args.camera_name).camera()
 
 
 def _progress(args):

@@ -102,16 +102,16 @@ def rigid_fit(src: np.ndarray, dst: np.ndarray) -> tuple[np.ndarray, np.ndarray]
 
 
 def as_camera(camera: Any) -> planarpose.Camera:
-    """A :class:`planarpose.Camera` from a Camera, a (K, dist) pair, a bare K, or a calibration
-    file path (or inline ``fx,fy,cx,cy`` string), read with
-    :func:`planarpose.camera_io.load_camera`, which knows every supported calibration format."""
+    """A :class:`planarpose.Camera` from a Camera, a (K, dist) pair (OpenCV's model), a bare K,
+    or a calibration file path (or inline ``[fisheye:]fx,fy,cx,cy`` string), read with
+    :func:`planarpose.camera_io.load_camera`, which knows every supported calibration format and
+    both models (OpenCV's and fisheye)."""
     if isinstance(camera, planarpose.Camera):
         return camera
     if isinstance(camera, (str, os.PathLike)):
         from planarpose.camera_io import load_camera
 
-        K, dist = load_camera(camera)
-        return planarpose.Camera(K, dist)
+        return load_camera(camera)
     if isinstance(camera, (tuple, list)) and len(camera) == 2:
         K, dist = camera
     else:
