@@ -149,7 +149,7 @@ def test_camera_getters_equality_hash_repr_and_pickle():
         (dict(K=np.diag([800.0, 0.0, 1.0])), "camera_matrix is invalid"),
         (dict(K=K, dist=np.zeros(3)), "4, 5, 8, 12 or 14"),
         (dict(K=K, dist=[0.1, np.nan, 0, 0]), "non-finite"),
-        (dict(K=K, model="fisheye"), 'unknown camera model "fisheye"'),
+        (dict(K=K, model="omnidir"), 'unknown camera model "omnidir"'),  # fisheye is a model since main 029df80
         (dict(K=K, model=3), "model must be a string"),
         (dict(K=K, image_size=(640,)), "image_size"),
         (dict(K=K, image_size=(0, 480)), "image_size"),
