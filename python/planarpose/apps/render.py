@@ -13,13 +13,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Any, Sequence
 
-import cv2
 import numpy as np
 
+import planarpose
+
+from ._opencv import cv2
 from .boards import BoardSpec, get_dictionary
-from .geometry import project, rodrigues
+from .geometry import compose
 
 
 @dataclass
@@ -69,16 +71,30 @@ def markers_scene(
     return PlanarScene(tex, units_per_px, (x0, y0))
 
 
-def board_scene(board: BoardSpec, *, px_per_marker: int = 120, margin_markers: float = 0.5) -> PlanarScene:
-    """Texture of a GridBoard (markers at their board positions)."""
-    if board.kind != "grid":
-        raise ValueError("board_scene draws GridBoards")
-    s = board.marker_length / px_per_marker
-    places = []
-    for mid, c in board.marker_corners().items():
-        places.append((mid, float(c[:, 0].min()), float(c[:, 1].min()), board.marker_length))
-    margin = round(margin_markers * px_per_marker) * s
-    return markers_scene(board.dictionary, places, units_per_px=s, margin=margin)
+def board_scene(board: Any, *, px_per_marker: int = 120, margin_markers: float = 0.5) -> PlanarScene:
+    """Texture of a board: a GridBoard (markers at their board positions), a ChArUco board or a
+    ChArUco diamond (OpenCV's own drawing of it), with a white margin of ``margin_markers``
+    marker sides. A ChArUco square must come out a whole number of texture pixels."""
+    if board.kind == "grid":
+        s = board.marker_length / px_per_marker
+        places = []
+        for mid, c in board.marker_corners().items():
+            places.append((mid, float(c[:, 0].min()), float(c[:, 1].min()), board.marker_length))
+        margin = round(margin_markers * px_per_marker) * s
+        return markers_scene(board.dictionary, places, units_per_px=s, margin=margin)
+    if board.kind not in ("charuco", "diamond"):
+        raise ValueError(f"board_scene draws GridBoards, ChArUco boards and diamonds, not {board.kind} boards")
+    cv_board = board.cv_board()
+    nx, ny = cv_board.getChessboardSize()
+    px_per_square = px_per_marker * board.square_length / board.marker_length
+    if abs(px_per_square - round(px_per_square)) > 1e-6:
+        raise ValueError("px_per_marker must make a ChArUco square a whole number of pixels")
+    px_per_square = round(px_per_square)
+    margin = round(margin_markers * px_per_marker)
+    drawing = cv_board.generateImage((nx * px_per_square, ny * px_per_square), marginSize=0, borderBits=1)
+    texture = np.pad(drawing, margin, constant_values=255)
+    s = board.square_length / px_per_square
+    return PlanarScene(texture, s, (-margin * s, -margin * s))
 
 
 def render(
@@ -100,6 +116,7 @@ def render(
     ss = int(supersample)
     # Low-res pixel centre u ↔ high-res pixel centre ss·u + (ss − 1)/2.
     S = np.array([[ss, 0, (ss - 1) / 2.0], [0, ss, (ss - 1) / 2.0], [0, 0, 1.0]])
+    # The plane-to-image homography K·[r1 r2 t] of the z = 0 plane, only to warp the texture.
     P = np.asarray(K, float) @ np.c_[np.asarray(R, float)[:, :2], np.asarray(t, float).reshape(3)]
     Hm = S @ P @ scene.texture_to_plane()
     hi = cv2.warpPerspective(
@@ -133,21 +150,17 @@ def look_at_pose(
     fronto-parallel)."""
     a = math.radians(tilt_axis_deg)
     axis = np.array([math.cos(a), math.sin(a), 0.0])
-    R = rodrigues(axis * math.radians(tilt_deg)) @ rodrigues([0, 0, math.radians(roll_deg)])
-    c = np.asarray(centre, float)
-    t = np.array([offset[0], offset[1], distance]) - R @ c
-    return R, t
+    R = planarpose.rodrigues(axis * math.radians(tilt_deg)) @ planarpose.rodrigues([0, 0, math.radians(roll_deg)])
+    # X -> R·(X - centre) + (offset, distance): the centre lands at the given camera point.
+    return compose(R, [offset[0], offset[1], distance], np.eye(3), -np.asarray(centre, float))
 
 
 def marker_truth(board: BoardSpec, R: np.ndarray, t: np.ndarray) -> dict[int, tuple[np.ndarray, np.ndarray]]:
     """Ground-truth poses, in solve_square's marker frame, of every marker of a board at (R, t)."""
-    out = {}
-    for mid in board.marker_corners():
-        Rbm, tbm = board.marker_in_board(mid)
-        out[mid] = (R @ Rbm, R @ tbm + t)
-    return out
+    return {mid: board.marker_pose(mid, R, t) for mid in board.marker_corners()}
 
 
 def corner_truth(board: BoardSpec, R, t, K) -> dict[int, np.ndarray]:
-    """Ground-truth image corners (4, 2) of every marker."""
-    return {mid: project(c, R, t, K) for mid, c in board.marker_corners().items()}
+    """Ground-truth image corners (4, 2) of every marker (K: a 3x3 matrix or a planarpose.Camera)."""
+    camera = K if isinstance(K, planarpose.Camera) else planarpose.Camera(K)
+    return {mid: camera.project_points(c, R, t) for mid, c in board.marker_corners().items()}
