@@ -9,7 +9,9 @@ returning plain data that serialises to the same JSON (:func:`planarpose.apps.ou
   board pose that rejects wrong markers (:func:`marker_consensus`, :func:`fit_board`)
 * chessboard: :func:`chessboard_pose`, :func:`subpattern_errors` (§5.2)
 * template: :func:`template_pose`, :class:`TemplateMatcher`, :func:`window_errors` (§5.1)
-* video: :class:`Tracker` (branch selection without flips), :func:`track_video`
+* video: :class:`Tracker` (branch selection without flips; ``smooth=True`` filters the poses),
+  :func:`track_video`, :func:`plot_track`; rendered video with ground truth: :class:`Motion`,
+  :func:`moving_marker_frames`
 * :mod:`planarpose.apps.demo_pipeline`: the whole pipeline on a rendered board with ground truth
 
 Modules: ``media`` (image and video files), ``outputs`` (JSON, CSV, output names), ``parallel``
@@ -39,6 +41,8 @@ _EXPORTS = {
     "MarkerDetector": "markers",
     "MarkerImageRecord": "markers",
     "MarkerRecord": "markers",
+    "Motion": "render",
+    "SmoothedPose": "tracking",
     "TemplateMatcher": "template",
     "TemplateRecord": "template",
     "TrackedPose": "tracking",
@@ -54,7 +58,9 @@ _EXPORTS = {
     "json_record": "outputs",
     "load_image": "media",
     "marker_consensus": "fusion",
+    "moving_marker_frames": "render",
     "parse_board": "boards",
+    "plot_track": "video",
     "pose_error": "geometry",
     "rotation_deg": "geometry",
     "subpattern_errors": "chessboard",

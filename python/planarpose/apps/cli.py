@@ -131,6 +131,19 @@ example:
     )
     p.add_argument("--refine", action="store_true", help="also refine each marker's best pose")
     p.add_argument(
+        "--covariance",
+        action="store_true",
+        help="both candidates of every marker (and the board pose) refined to the maximum-likelihood pose, "
+        "each with its 6x6 covariance over (rvec, t) in the JSON records (needs --sigma-px)",
+    )
+    p.add_argument(
+        "--sigma-px",
+        type=positive_float,
+        default=None,
+        metavar="S",
+        help="corner noise for --covariance, pixels (four corners are too few to estimate it)",
+    )
+    p.add_argument(
         "--corner-refinement",
         default="subpix",
         choices=["subpix", "contour", "apriltag", "none"],
@@ -175,9 +188,11 @@ example:
         "template",
         formatter_class=fmt,
         help="pose of a textured planar template (SIFT)",
-        description="Matches SIFT keypoints of a template image with each image (Lowe's ratio test), keeps "
-        "the inliers of a RANSAC homography and gives the template's pose from them (IPPE+HO, refined). "
-        "--windows runs the paper's §5.1 protocol of circular sub-windows.",
+        description="Matches SIFT keypoints of a template image with each image (Lowe's ratio test), finds "
+        "the template's pose among the matches robustly (planarpose.solve_ransac: LO-MSAC around the "
+        "4-point homography + IPPE, threshold in pixels through the camera model) and gives it from the "
+        "inliers (IPPE+HO, refined); the records count the matches and inliers. --windows runs the "
+        "paper's §5.1 protocol of circular sub-windows.",
         epilog=_COMMON_EPILOG
         + """
 template frame: origin at the template's top-left, x right, y down, z into the template; the
@@ -205,7 +220,8 @@ example:
         "--ransac-threshold",
         type=positive_float,
         default=5.0,
-        help="RANSAC inlier threshold, pixels (default: %(default)s, as in the paper)",
+        help="inlier threshold of the robust pose, reprojection error in pixels (default: %(default)s, "
+        "the paper's RANSAC threshold)",
     )
     p.add_argument(
         "--min-inliers", type=positive_int, default=12, help="fewer inliers = not found, >= 4 (default: %(default)s)"
@@ -230,14 +246,22 @@ example:
     p = subparsers.add_parser(
         "track",
         formatter_class=fmt,
-        help="track markers in a video without pose flips",
+        help="track markers in a video without pose flips (and smooth them)",
         description="Detects markers in every frame, keeps both IPPE candidates of each, and chooses the "
         "branch consistent with the recent frames (constant-velocity prediction + RMS likelihood; see "
-        "planarpose.apps.tracking). When the branch cannot be decided the record says ambiguous=true.",
+        "planarpose.apps.tracking). When the branch cannot be decided the record says ambiguous=true. "
+        "--smooth also fuses each marker's chosen pose and its covariance (corner noise --sigma-px) with a "
+        "constant-velocity Kalman filter on SE(3) (planarpose.PoseFilter): the records gain 'smoothed' "
+        "(R, t, rvec, covariance, status: started, fused, rejected, restarted or coasting). --plot draws "
+        "the most-tracked marker's raw vs smoothed (vs --truth) rotation and translation.",
         epilog=_COMMON_EPILOG
         + """
+truth CSV (for --plot): a header line frame,rvec_x,rvec_y,rvec_z,t_x,t_y,t_z and one row per frame,
+the marker's true pose (planarpose.apps.video.write_truth_csv writes it for rendered video).
+
 example:
   planarpose track clip.mp4 --camera cam.yml --dictionary DICT_6X6_250 --marker-length 0.05 --json > poses.jsonl
+  planarpose track clip.mp4 --camera cam.yml --marker-length 0.05 --smooth --fps 30 --plot track.png --out out/
 """,
     )
     p.add_argument("inputs", nargs="+", metavar="VIDEO", help="video file(s)")
@@ -249,7 +273,7 @@ example:
         "--sigma-px",
         type=positive_float,
         default=0.5,
-        help="corner noise for the RMS likelihood, px, > 0 (default: %(default)s)",
+        help="corner noise for the RMS likelihood and the covariances of --smooth, px, > 0 (default: %(default)s)",
     )
     p.add_argument(
         "--sigma-deg",
@@ -272,6 +296,15 @@ example:
     p.add_argument(
         "--max-gap", type=nonnegative_int, default=10, help="frames a marker may be missing before its track restarts"
     )
+    p.add_argument("--smooth", action="store_true", help="fuse each marker's poses with a constant-velocity filter")
+    p.add_argument(
+        "--fps",
+        type=positive_float,
+        default=30.0,
+        help="frames per second of the video, for the smoothing filter's time step (default: %(default)s)",
+    )
+    p.add_argument("--plot", default=None, metavar="FILE", help="one video: a PNG of raw vs smoothed vs truth poses")
+    p.add_argument("--truth", default=None, metavar="CSV", help="ground-truth poses for --plot (see below)")
     p.add_argument("--step", type=positive_int, default=1, help="process every STEP-th frame")
     p.add_argument("--max-frames", type=positive_int, default=None, help="stop after this many processed frames")
     p.add_argument("--no-video", action="store_true", help="with --out, do not write the annotated video")
@@ -601,6 +634,12 @@ def cmd_markers(args) -> int:
             "--marker-length is required (the side of a marker's black square, in the unit wanted for "
             "translations), unless --board gives it"
         )
+    if args.covariance and args.sigma_px is None:
+        raise CliError(
+            "--covariance needs --sigma-px S (the corner noise, pixels): four corners are too few to estimate it"
+        )
+    if args.sigma_px is not None and not args.covariance:
+        raise CliError("--sigma-px is used only with --covariance")
     cam = _camera(args)
     det = MarkerDetector(
         cam,
@@ -610,6 +649,8 @@ def cmd_markers(args) -> int:
         refine=args.refine,
         corner_refinement=args.corner_refinement,
         reject_px=args.reject_px,
+        covariance=args.covariance,
+        sigma_px=args.sigma_px,
     )
     run = _Run(
         args,
@@ -803,10 +844,20 @@ def cmd_track(args) -> int:
     from .markers import MarkerDetector
     from .media import InputError, VideoOutput, iter_video, video_frame_count
     from .tracking import Tracker, TrackerConfig
-    from .video import CSV_FIELDS, csv_rows, draw_frame, track_frames
+    from .video import CSV_FIELDS, SMOOTHED_CSV_FIELDS, csv_rows, draw_frame, plot_track, read_truth_csv, track_frames
 
     cam = _camera(args)
-    det = MarkerDetector(cam, args.dictionary, args.marker_length, corner_refinement=args.corner_refinement)
+    if args.truth is not None and args.plot is None:
+        raise CliError("--truth is used only with --plot")
+    truth = read_truth_csv(args.truth) if args.truth is not None else None
+    det = MarkerDetector(
+        cam,
+        args.dictionary,
+        args.marker_length,
+        corner_refinement=args.corner_refinement,
+        covariance=args.smooth,
+        sigma_px=args.sigma_px if args.smooth else None,
+    )
     config = TrackerConfig(
         sigma_px=args.sigma_px,
         sigma_deg=args.sigma_deg,
@@ -814,16 +865,34 @@ def cmd_track(args) -> int:
         hold=not args.no_hold,
         velocity=not args.no_velocity,
         max_gap=args.max_gap,
+        smooth=args.smooth,
+        fps=args.fps,
     )
     run = _Run(
-        args, "track", videos_ok=True, protected=_file_inputs(args.camera, args.dictionary), reserved=["track.csv"]
+        args,
+        "track",
+        videos_ok=True,
+        protected=_file_inputs(args.camera, args.dictionary, args.truth),
+        reserved=["track.csv"],
     )
+    if args.plot is not None:
+        if len(run.videos) != 1:
+            raise CliError(f"--plot draws one video's track; {len(run.videos)} videos were given")
+        plot_path = Path(os.fsdecode(args.plot))
+        if plot_path.suffix.lower() != ".png":
+            raise CliError(f"--plot {display_path(plot_path)}: the plot is a PNG file (name it .png)")
+        if any(
+            plot_path.resolve() == Path(os.fsdecode(v)).resolve() for v in [*run.videos, args.camera, args.truth] if v
+        ):
+            raise CliError(f"--plot {display_path(plot_path)} would write over an input")
+    plotted: list[dict] = []
+    fields = CSV_FIELDS + (SMOOTHED_CSV_FIELDS if args.smooth else [])
     for image in run.images:
         run.rep.error(f"{display_path(image)}: not a video (track reads video files)")
     annotate = run.images_wanted and not args.no_video
     suffixes = [".jsonl"] + ([".tracked.avi"] if annotate else [])
     paths = run.claim(run.videos, suffixes)
-    with run.sink(lines=True, csv_name="track.csv", csv_fields=CSV_FIELDS, csv_rows=csv_rows) as sink:
+    with run.sink(lines=True, csv_name="track.csv", csv_fields=fields, csv_rows=csv_rows) as sink:
         for v in run.videos:
             if v not in paths:
                 continue
@@ -832,6 +901,7 @@ def cmd_track(args) -> int:
             stored = run.stored_records(v, paths[v], ".jsonl")
             if stored is not None:
                 _replay(run, sink, stored)
+                plotted.extend(stored)
                 continue
             tracker = Tracker(config)
             video_out = VideoOutput(files[".tracked.avi"]) if annotate and files else None
@@ -853,6 +923,8 @@ def cmd_track(args) -> int:
                     data = json_record(rec)
                     lines.write(data)
                     sink.emit(data)
+                    if args.plot is not None:
+                        plotted.append(data)
                     if video_out is not None:
                         video_out.write(draw_frame(image, rec, det))
             except InputError as e:
@@ -875,6 +947,9 @@ def cmd_track(args) -> int:
             lines.commit()
             run.rep.ok()
             run.rep.info(f"{shown}: {n_frames} frames, markers in {n_found}, {n_ambiguous} ambiguous marker poses")
+    if args.plot is not None and any(r.get("markers") for r in plotted):
+        marker = plot_track(plotted, plot_path, truth=truth)
+        run.rep.info(f"plot of marker {marker}: {display_path(plot_path)}")
     run.rep.summary()
     return run.rep.exit_code
 

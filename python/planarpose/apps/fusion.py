@@ -178,8 +178,13 @@ def fit_board(
     threshold_px: float = 3.0,
     extra_object: np.ndarray | None = None,
     extra_image: np.ndarray | None = None,
+    *,
+    covariance: bool = False,
+    sigma_px: float | None = None,
 ) -> BoardFit:
-    """Step 4 of the module documentation, from the consensus ``inliers`` (M,) bool."""
+    """Step 4 of the module documentation, from the consensus ``inliers`` (M,) bool.
+    ``covariance``: the refined candidates carry their (6, 6) covariance over (rvec, t), for
+    corner noise ``sigma_px`` (pixels; None: estimated from the residuals)."""
     board_corners = np.asarray(board_corners, float).reshape(-1, 4, 3)
     image_corners = np.asarray(image_corners, float).reshape(-1, 4, 2)
     extra_object = np.zeros((0, 3)) if extra_object is None else np.asarray(extra_object, float).reshape(-1, 3)
@@ -200,5 +205,7 @@ def fit_board(
         if round_ == MAX_ROUNDS - 1:
             break  # no fixed point: report the sets the last fit used
         members, points = new_members, new_points
+    if covariance:
+        refined = planarpose.solve(obj, img, camera, refine=True, covariance=True, sigma_px=sigma_px)
     initial = planarpose.solve(obj, img, camera)
     return BoardFit(initial, refined, members, rms, points, bound, len(obj))

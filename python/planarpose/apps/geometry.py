@@ -22,27 +22,37 @@ import planarpose
 class CandidateRecord:
     """One pose hypothesis, with the names of :class:`planarpose.Candidate`: rotation ``R``
     (3, 3), translation ``t`` (3,) in object units, rotation vector ``rvec`` (3,) in radians,
-    ``rms`` reprojection error in pixels, ``in_front`` (every point has z > 0)."""
+    ``rms`` reprojection error in pixels, ``in_front`` (every point has z > 0), and
+    ``covariance`` (6, 6) over (rvec, t) when the solve computed one (else None)."""
 
     R: np.ndarray
     t: np.ndarray
     rvec: np.ndarray
     rms: float
     in_front: bool
+    covariance: np.ndarray | None = None
 
     @classmethod
     def from_candidate(cls, c: Any) -> CandidateRecord:
-        return cls.from_arrays(c.R, c.t, c.rvec, c.rms, c.in_front)
+        return cls.from_arrays(c.R, c.t, c.rvec, c.rms, c.in_front, getattr(c, "covariance", None))
 
     @classmethod
-    def from_arrays(cls, R, t, rvec, rms, in_front) -> CandidateRecord:
+    def from_arrays(cls, R, t, rvec, rms, in_front, covariance=None) -> CandidateRecord:
         return cls(
             R=np.asarray(R, float).reshape(3, 3),
             t=np.asarray(t, float).reshape(3),
             rvec=np.asarray(rvec, float).reshape(3),
             rms=float(rms),
             in_front=bool(in_front),
+            covariance=None if covariance is None else np.asarray(covariance, float).reshape(6, 6),
         )
+
+    def to_dict(self) -> dict:
+        """The fields of :meth:`planarpose.Candidate.to_dict`: the covariance only when there is one."""
+        d = {"R": self.R, "t": self.t, "rvec": self.rvec, "rms": self.rms, "in_front": self.in_front}
+        if self.covariance is not None:
+            d["covariance"] = self.covariance
+        return d
 
 
 def candidates_of(solution: Any) -> list[CandidateRecord]:
@@ -52,9 +62,15 @@ def candidates_of(solution: Any) -> list[CandidateRecord]:
 
 def batch_candidates(batch: planarpose.BatchSolution, i: int) -> list[CandidateRecord]:
     """Both candidates of item ``i`` of a BatchSolution, best first."""
+    cov = batch.covariance
     return [
         CandidateRecord.from_arrays(
-            batch.R[i, k], batch.t[i, k], batch.rvec[i, k], batch.rms[i, k], batch.in_front[i, k]
+            batch.R[i, k],
+            batch.t[i, k],
+            batch.rvec[i, k],
+            batch.rms[i, k],
+            batch.in_front[i, k],
+            None if cov is None else cov[i, k],
         )
         for k in range(2)
     ]

@@ -34,7 +34,7 @@ from .fusion import fit_board, marker_consensus
 from .geometry import CandidateRecord, as_camera, batch_candidates, candidates_of, pose_error
 from .media import InputError, check_image, to_gray
 from .outputs import vector_cells, vector_columns
-from .validation import positive_finite
+from .validation import flag, positive_finite
 
 REFINE_METHODS = {
     "subpix": cv2.aruco.CORNER_REFINE_SUBPIX,
@@ -188,6 +188,9 @@ class MarkerDetector:
     pose of each marker. ``corner_refinement``: subpix (default), contour, apriltag or none.
     ``reject_px``: a board's markers agree with a board pose when the RMS of their corners'
     reprojection errors is at most this many pixels (see :mod:`~planarpose.apps.fusion`).
+    ``covariance``: both candidates of every marker refined to the maximum-likelihood pose, each
+    with its (6, 6) covariance over (rvec, t) for corner noise ``sigma_px`` (pixels, required:
+    four corners are too few to estimate it); the board pose too.
     """
 
     def __init__(
@@ -201,6 +204,8 @@ class MarkerDetector:
         corner_refinement: str = "subpix",
         detector_params: cv2.aruco.DetectorParameters | None = None,
         reject_px: float = 3.0,
+        covariance: bool = False,
+        sigma_px: float | None = None,
     ):
         self.camera = as_camera(camera)
         self.board: BoardSpec | LayoutBoard | None = None
@@ -226,6 +231,12 @@ class MarkerDetector:
         self.marker_length = float(marker_length)
         self.refine = refine
         self.reject_px = positive_finite(reject_px, "reject_px")
+        self.covariance = flag(covariance, "covariance")
+        self.sigma_px = None if sigma_px is None else positive_finite(sigma_px, "sigma_px")
+        if self.covariance and self.sigma_px is None:
+            raise planarpose.PlanarPoseError(
+                "covariance=True needs sigma_px (the corner noise, pixels): four corners are too few to estimate it"
+            )
         if corner_refinement not in REFINE_METHODS:
             raise planarpose.PlanarPoseError(f"corner refinement must be one of {', '.join(REFINE_METHODS)}")
         if detector_params is None:
@@ -275,16 +286,26 @@ class MarkerDetector:
         records: list[MarkerRecord | None] = [None] * len(ids)
         for side in np.unique(sides):
             members = np.flatnonzero(sides == side)
-            batch = planarpose.solve_square_batch(corners[members], float(side), self.camera)
+            batch = self._solve_squares(corners[members], float(side))
             for k, m in enumerate(members):
                 records[m] = self._marker_record(int(ids[m]), corners[m], float(side), batch, k)
         return records
+
+    def _solve_squares(self, corners: np.ndarray, side: float) -> planarpose.BatchSolution:
+        """Both candidates of each marker; refined, with covariances, under ``covariance``."""
+        if not self.covariance:
+            return planarpose.solve_square_batch(corners, side, self.camera)
+        return planarpose.solve_square_batch(
+            corners, side, self.camera, refine=True, covariance=True, sigma_px=self.sigma_px
+        )
 
     def _marker_record(self, marker_id, corners, side, batch, k) -> MarkerRecord:
         if not bool(batch.ok[k]):
             return MarkerRecord(marker_id, corners, [], float("nan"), error="pose failed (degenerate corners)")
         rec = MarkerRecord(marker_id, corners, batch_candidates(batch, k), float(batch.ambiguity[k]))
-        if self.refine:
+        if self.refine and self.covariance:
+            rec.refined = rec.candidates[0]  # the candidates are refined already
+        elif self.refine:
             try:
                 sol = planarpose.solve_square(corners, side, self.camera, refine=True)
                 rec.refined = CandidateRecord.from_candidate(sol.best)
@@ -311,7 +332,17 @@ class MarkerDetector:
             return None
         inliers = consensus.inliers
         extra_obj, extra_img = self._charuco_points(image, [m for m, keep in zip(used, inliers) if keep])
-        fit = fit_board(self.camera, board_corners, image_corners, inliers, self.reject_px, extra_obj, extra_img)
+        fit = fit_board(
+            self.camera,
+            board_corners,
+            image_corners,
+            inliers,
+            self.reject_px,
+            extra_obj,
+            extra_img,
+            covariance=self.covariance,
+            sigma_px=self.sigma_px,
+        )
         pose = CandidateRecord.from_candidate(fit.refined.best)
         for m, rms, keep in zip(used, fit.marker_rms, fit.marker_inliers):
             m.board_rms = float(rms)
@@ -387,7 +418,7 @@ class MarkerDetector:
             if len(d_ids) == 0:
                 return []
         side = self.diamond.square_length
-        batch = planarpose.solve_square_batch(d_corners, side, self.camera)
+        batch = self._solve_squares(d_corners, side)
         out = []
         for k in range(len(d_ids)):
             marker = self._marker_record(-1, d_corners[k], side, batch, k)

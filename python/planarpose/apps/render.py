@@ -3,7 +3,13 @@
 Marker images come from ``cv2.aruco.generateImageMarker``; they are pasted at exact pixel
 positions into a texture, and the texture is warped with the exact plane-to-image homography
 ``K·[r1 r2 t]`` into the image. Rendering is supersampled (default 4×, then area-averaged) for
-sub-pixel-exact geometry, then mildly blurred and noised with a seeded generator.
+sub-pixel-exact geometry, then mildly blurred and noised with a seeded generator. Optionally the
+geometry itself is jittered (``corner_noise_px``: the images of chosen plane points move by a
+seeded Gaussian, sub-pixel, and the warp follows them) and motion-blurred (the average of the
+warps over the exposure).
+
+Video with ground truth: :class:`Motion` (constant angular and linear velocity, then an abrupt
+stop) and :func:`moving_marker_frames`, a marker moving along it, frame by frame.
 
 Plane frame: OpenCV's board frame (x right, y down, z into the plane); the scene is seen from its
 front when the plane's z axis points away from the camera.
@@ -13,7 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any, Iterator, Sequence
 
 import numpy as np
 
@@ -109,29 +115,57 @@ def render(
     noise_sigma: float = 2.0,
     background: int = 90,
     rng: np.random.Generator | None = None,
+    corner_noise_px: float = 0.0,
+    noise_points: np.ndarray | None = None,
+    exposure: Sequence[tuple[np.ndarray, np.ndarray]] | None = None,
 ) -> np.ndarray:
     """Gray uint8 image (h, w) = ``size`` (w, h) of the scene under pose (R, t) and intrinsics K
-    (no lens distortion)."""
+    (no lens distortion).
+
+    ``corner_noise_px``: the images of ``noise_points`` ((k ≥ 4, 2) plane points; default the
+    texture's corners) move by independent Gaussian offsets of this standard deviation (pixels,
+    drawn from ``rng``) and the warp is the homography through the moved points: for a marker's
+    own corners, its corners are rendered that far off their true places. ``exposure``: the poses
+    (R, t) the scene passes through while the shutter is open; the image is the mean of their
+    warps (motion blur), and (R, t) is only used without it."""
     w, h = int(size[0]), int(size[1])
     ss = int(supersample)
+    rng = rng if rng is not None else np.random.default_rng(0)
     # Low-res pixel centre u ↔ high-res pixel centre ss·u + (ss − 1)/2.
     S = np.array([[ss, 0, (ss - 1) / 2.0], [0, ss, (ss - 1) / 2.0], [0, 0, 1.0]])
-    # The plane-to-image homography K·[r1 r2 t] of the z = 0 plane, only to warp the texture.
-    P = np.asarray(K, float) @ np.c_[np.asarray(R, float)[:, :2], np.asarray(t, float).reshape(3)]
-    Hm = S @ P @ scene.texture_to_plane()
-    hi = cv2.warpPerspective(
-        scene.texture,
-        Hm,
-        (w * ss, h * ss),
-        flags=cv2.INTER_LINEAR,
-        borderMode=cv2.BORDER_CONSTANT,
-        borderValue=int(background),
-    )
-    img = cv2.resize(hi, (w, h), interpolation=cv2.INTER_AREA).astype(np.float64)
+    poses = list(exposure) if exposure else [(R, t)]
+    offsets = None
+    if corner_noise_px > 0:
+        if noise_points is None:
+            th, tw = scene.texture.shape
+            corners = np.array(
+                [[-0.5, -0.5, 1.0], [tw - 0.5, -0.5, 1.0], [tw - 0.5, th - 0.5, 1.0], [-0.5, th - 0.5, 1.0]]
+            )
+            noise_points = (corners @ scene.texture_to_plane().T)[:, :2]
+        noise_points = np.asarray(noise_points, float).reshape(-1, 2)
+        offsets = rng.normal(0.0, corner_noise_px, noise_points.shape)
+    camera = planarpose.Camera(K)
+    acc = None
+    for Rk, tk in poses:
+        # The plane-to-image homography K·[r1 r2 t] of the z = 0 plane, only to warp the texture.
+        P = np.asarray(K, float) @ np.c_[np.asarray(Rk, float)[:, :2], np.asarray(tk, float).reshape(3)]
+        if offsets is not None:
+            moved = camera.project_points(noise_points, Rk, tk) + offsets
+            P, _ = cv2.findHomography(noise_points, moved)
+        Hm = S @ P @ scene.texture_to_plane()
+        hi = cv2.warpPerspective(
+            scene.texture,
+            Hm,
+            (w * ss, h * ss),
+            flags=cv2.INTER_LINEAR,
+            borderMode=cv2.BORDER_CONSTANT,
+            borderValue=int(background),
+        ).astype(np.float32)
+        acc = hi if acc is None else acc + hi
+    img = cv2.resize(acc / len(poses), (w, h), interpolation=cv2.INTER_AREA).astype(np.float64)
     if blur_sigma > 0:
         img = cv2.GaussianBlur(img, (0, 0), blur_sigma)
     if noise_sigma > 0:
-        rng = rng if rng is not None else np.random.default_rng(0)
         img = img + rng.normal(0.0, noise_sigma, img.shape)
     return np.clip(np.round(img), 0, 255).astype(np.uint8)
 
@@ -164,3 +198,85 @@ def corner_truth(board: BoardSpec, R, t, K) -> dict[int, np.ndarray]:
     """Ground-truth image corners (4, 2) of every marker (K: a 3x3 matrix or a planarpose.Camera)."""
     camera = K if isinstance(K, planarpose.Camera) else planarpose.Camera(K)
     return {mid: camera.project_points(c, R, t) for mid, c in board.marker_corners().items()}
+
+
+@dataclass
+class Motion:
+    """A pose moving at constant velocity, then (from ``stop`` seconds) at rest:
+    ``R(τ) = exp([ω·min(τ, stop)]ₓ)·R0``, ``t(τ) = t0 + v·min(τ, stop)`` — the object turns at
+    ``angular_velocity`` ω (rad/s, camera frame, about its own origin) while its origin moves at
+    ``velocity`` v (units/s): the constant-velocity model of :class:`planarpose.PoseFilter`."""
+
+    R0: np.ndarray
+    t0: np.ndarray
+    angular_velocity: np.ndarray
+    velocity: np.ndarray
+    stop: float = math.inf
+
+    def pose(self, time: float) -> tuple[np.ndarray, np.ndarray]:
+        tau = min(float(time), self.stop)
+        R = planarpose.rodrigues(np.asarray(self.angular_velocity, float) * tau) @ np.asarray(self.R0, float)
+        return R, np.asarray(self.t0, float) + np.asarray(self.velocity, float) * tau
+
+
+def moving_marker_frames(
+    motion: Motion,
+    frames: int,
+    K: np.ndarray,
+    *,
+    fps: float = 30.0,
+    marker_length: float = 0.05,
+    marker_id: int = 0,
+    dictionary: Any = "DICT_6X6_250",
+    size: tuple[int, int] = (640, 480),
+    corner_noise_px: float = 0.0,
+    noise_sigma: float = 2.0,
+    blur_sigma: float = 0.6,
+    exposure: float = 0.0,
+    exposure_samples: int = 5,
+    supersample: int = 4,
+    seed: int = 0,
+) -> Iterator[tuple[int, np.ndarray, np.ndarray, np.ndarray]]:
+    """Frames ``(index, image, R, t)`` of one marker whose own frame (as :func:`planarpose.solve_square`
+    gives it) follows ``motion``, sampled at ``fps``; (R, t) is its true pose at the frame's time.
+
+    ``corner_noise_px``: the marker's corners are rendered off their true places by a seeded
+    Gaussian of this standard deviation per frame (sub-pixel detection noise with a known level).
+    ``exposure``: the fraction of the frame time the shutter is open; > 0 blurs the motion over
+    ``exposure_samples`` poses centred on the frame's time."""
+    board = BoardSpec(
+        "grid",
+        (1, 1),
+        marker_length=marker_length,
+        separation=marker_length / 5,
+        dictionary=dictionary,
+        first_id=marker_id,
+    )
+    scene = board_scene(board, px_per_marker=160, margin_markers=0.4)
+    # The board pose that puts the marker at a given pose: X_m = R_bm·X_b' ... inverted.
+    R_bm, t_bm = board.marker_in_board(marker_id)
+    to_board = (R_bm.T, -R_bm.T @ t_bm)
+    corners = board.marker_corners()[marker_id][:, :2]
+    rng = np.random.default_rng(seed)
+    for f in range(int(frames)):
+        time = f / fps
+        R, t = motion.pose(time)
+        board_pose = compose(R, t, *to_board)
+        blur = None
+        if exposure > 0:
+            times = time + exposure / fps * (np.linspace(0, 1, int(exposure_samples)) - 0.5)
+            blur = [compose(*motion.pose(s), *to_board) for s in times]
+        image = render(
+            scene,
+            K,
+            *board_pose,
+            size,
+            supersample=supersample,
+            blur_sigma=blur_sigma,
+            noise_sigma=noise_sigma,
+            rng=rng,
+            corner_noise_px=corner_noise_px,
+            noise_points=corners,
+            exposure=blur,
+        )
+        yield f, image, R, t

@@ -1,7 +1,9 @@
 """Pose of a textured planar template from keypoint matches (§5.1).
 
-OpenCV finds SIFT keypoints in the template and in each image, keeps Lowe's ratio-test matches
-and the inliers of a RANSAC homography; planarpose gives the pose of the template from the
+OpenCV finds SIFT keypoints in the template and in each image and keeps Lowe's ratio-test
+matches; planarpose finds the pose among them robustly (:func:`planarpose.solve_ransac`: LO-MSAC
+around the 4-point homography + IPPE, the threshold on the reprojection error in pixels through
+the camera model, matches drawn best ratio first), then gives the pose of the template from the
 inlier correspondences (both IPPE+HO candidates, and the refined pose).
 
 Template frame: origin at the template image's top-left corner, x right, y down, z into the
@@ -44,15 +46,17 @@ class TemplateRecord:
     frame: int | None
     template_size: tuple[float, float]
     n_image_keypoints: int
-    n_matches: int
-    n_inliers: int
-    homography: np.ndarray
+    n_matches: int  # ratio-test matches (one per image point)
+    n_inliers: int  # of them, the robust pose's inliers
+    homography: np.ndarray  # (3, 3) template pixels -> image pixels, fitted to the inliers
     candidates: list[CandidateRecord]
     ambiguity: float
     refined: CandidateRecord | None
     object_points: np.ndarray  # (n_inliers, 3) template-frame points
     image_points: np.ndarray  # (n_inliers, 2) pixels
     windows: list[dict] = field(default_factory=list)
+    inlier_ratio: float = float("nan")  # n_inliers / n_matches
+    iterations: int = 0  # minimal samples the robust estimator drew
 
     @property
     def pose(self) -> CandidateRecord:
@@ -80,9 +84,10 @@ def csv_rows(record: dict) -> list[dict]:
 class TemplateMatcher:
     """SIFT features of one template, matched against many images (thread-safe).
 
-    ``ratio``: Lowe's ratio test threshold. ``ransac_threshold``: RANSAC inlier threshold in
-    image pixels (the paper used 5). ``min_inliers``: fewer inliers → "template not found".
-    ``max_features``: cap on SIFT keypoints per image (0 = no cap).
+    ``ratio``: Lowe's ratio test threshold. ``ransac_threshold``: inlier threshold of the robust
+    pose, reprojection error in image pixels (the paper's RANSAC used 5). ``min_inliers``: fewer
+    inliers → "template not found". ``max_features``: cap on SIFT keypoints per image (0 = no
+    cap). ``seed``: the robust estimator's seed.
     """
 
     def __init__(
@@ -139,56 +144,66 @@ class TemplateMatcher:
         W, H = self.template_size
         return np.array([[0, 0, 0], [W, 0, 0], [W, H, 0], [0, H, 0]], float)
 
-    def match(self, image: np.ndarray, source: str = "<image>") -> tuple[np.ndarray, np.ndarray, int, int, np.ndarray]:
-        """(template px (n,2), image px (n,2), image keypoints, ratio-test matches, H) of the
-        RANSAC inliers. Raises :class:`InputError` when the template is not found."""
+    def match(self, image: np.ndarray, source: str = "<image>") -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+        """(template px (n, 2), image px (n, 2), quality (n,), image keypoints) of the ratio-test
+        matches, one per image point; quality = 1 − d₁/d₂, higher for a more distinctive match.
+        Raises :class:`InputError` when there are too few."""
         gray = to_gray(check_image(image, source))
         kps, desc = self._sift().detectAndCompute(gray, None)
         n_kp = 0 if kps is None else len(kps)
         if desc is None or n_kp < 4:
             raise InputError(f"{source}: too few SIFT keypoints ({n_kp}); template not found")
         knn = cv2.BFMatcher(cv2.NORM_L2).knnMatch(self.t_desc, desc, k=2)
-        good = [m[0] for m in knn if len(m) == 2 and m[0].distance < self.ratio * m[1].distance]
-        if len(good) < self.min_inliers:
-            raise InputError(f"{source}: only {len(good)} ratio-test matches; template not found")
-        src = self.t_pts[[m.queryIdx for m in good]]
-        dst = np.array([kps[m.trainIdx].pt for m in good], dtype=float)
-        cv2.setRNGSeed(self.seed)
-        H, mask = cv2.findHomography(src, dst, cv2.RANSAC, self.ransac_threshold, maxIters=5000, confidence=0.999)
-        if H is None or mask is None:
-            raise InputError(f"{source}: RANSAC found no homography; template not found")
-        inl = mask.ravel().astype(bool)
-        if inl.sum() < self.min_inliers:
-            raise InputError(
-                f"{source}: only {int(inl.sum())} RANSAC inliers (< {self.min_inliers}); template not found"
-            )
-        # One image point per template keypoint and vice versa (duplicates bias the pose).
-        src, dst = src[inl], dst[inl]
-        _, keep = np.unique(np.round(dst, 3), axis=0, return_index=True)
-        keep = np.sort(keep)
-        return src[keep], dst[keep], n_kp, len(good), H
+        good = [m for m in knn if len(m) == 2 and m[0].distance < self.ratio * m[1].distance]
+        src = self.t_pts[[m[0].queryIdx for m in good]].reshape(-1, 2)
+        dst = np.array([kps[m[0].trainIdx].pt for m in good], dtype=float).reshape(-1, 2)
+        quality = np.array([1.0 - m[0].distance / max(m[1].distance, 1e-12) for m in good])
+        # One template keypoint per image point (duplicates bias the pose): the best match kept.
+        order = np.argsort(-quality, kind="stable")
+        _, first = np.unique(np.round(dst[order], 3), axis=0, return_index=True)
+        keep = np.sort(order[first])
+        if len(keep) < self.min_inliers:
+            raise InputError(f"{source}: only {len(keep)} ratio-test matches; template not found")
+        return src[keep], dst[keep], quality[keep], n_kp
 
     def pose(self, image: np.ndarray, source: str = "<image>", frame: int | None = None) -> TemplateRecord:
-        t_px, img_px, n_kp, n_good, H = self.match(image, source)
+        t_px, img_px, quality, n_kp = self.match(image, source)
         obj = self.to_object(t_px)
-        sol = planarpose.solve(obj, img_px, self.camera)
+        try:
+            robust = planarpose.solve_ransac(
+                obj,
+                img_px,
+                self.camera,
+                threshold=self.ransac_threshold,
+                seed=self.seed,
+                quality=quality,
+                refine=False,
+                min_inliers=self.min_inliers,
+            )
+        except planarpose.NoConsensusError as e:
+            raise InputError(f"{source}: {e}; template not found") from None
+        inl = robust.inliers
+        obj, img_in = obj[inl], img_px[inl]
+        # The candidates: IPPE+HO on the inliers (the robust estimator's final model).
+        cands = candidates_of(robust)
         refined = None
         if self.refine:
-            refined = CandidateRecord.from_candidate(planarpose.solve(obj, img_px, self.camera, refine=True).best)
-        cands = candidates_of(sol)
+            refined = CandidateRecord.from_candidate(planarpose.solve(obj, img_in, self.camera, refine=True).best)
         return TemplateRecord(
             source,
             frame,
             self.template_size,
             n_kp,
-            n_good,
-            len(obj),
-            H,
+            len(img_px),
+            robust.num_inliers,
+            planarpose.homography(t_px[inl], img_in),
             cands,
-            sol.ambiguity,
+            robust.ambiguity,
             refined,
             obj,
-            img_px,
+            img_in,
+            inlier_ratio=robust.inlier_ratio,
+            iterations=robust.iterations,
         )
 
 

@@ -37,6 +37,17 @@ The rule, per marker id and frame (all parameters in :class:`TrackerConfig`):
    candidate, ``E ← λ·E + (L_rms,other − L_rms,chosen)``, over frames where the candidates are at
    least ``coast_below_deg`` apart (where RMS is informative). When E exceeds ``switch_margin``
    the other branch is consistently better: the filter restarts on it (``switched=True``).
+6. Smoothing (``smooth=True``). The chosen candidate's pose and its covariance (the marker
+   records must carry one: ``MarkerDetector(covariance=True, sigma_px=...)``) are fused by a
+   constant-velocity Kalman filter on SE(3), :class:`planarpose.PoseFilter` (one per marker,
+   time step = frames elapsed / ``fps``), which gives the smoothed pose (``TrackedPose.smoothed``).
+   The branch logic above is unchanged and runs on the raw candidates. The filter starts afresh
+   when the track does (first frame, a gap longer than ``max_gap``, a switch of branch); an
+   ambiguous frame is not fused (its pose may be either branch): the smoothed pose is the
+   prediction ("coasting"), and after more than ``max_gap`` ambiguous frames in a row the filter
+   restarts from the next frame. A frame the filter finds inconsistent with the motion (outside
+   its χ²₆ gate) is reported "rejected" and not fused; a second one in a row restarts it
+   ("restarted": an abrupt change of motion).
 """
 
 from __future__ import annotations
@@ -46,7 +57,7 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
-from planarpose import PlanarPoseError, rodrigues, rotation_to_rvec
+from planarpose import PlanarPoseError, PoseFilter, rodrigues, rotation_to_rvec
 
 from .geometry import CandidateRecord, rotation_deg
 from .validation import flag, integer, nonnegative_finite, positive_finite
@@ -68,9 +79,21 @@ class TrackerConfig:
     coast_below_deg: float = 40.0  # gains scale by (separation / this)² below this separation
     forgetting: float = 0.95  # decay per frame of the evidence for the unchosen branch
     switch_margin: float = 12.0  # accumulated log-odds for the other branch that forces a switch
+    smooth: bool = False  # fuse the chosen poses with their covariances (rule 6)
+    fps: float = 30.0  # frames per second: the smoothing filter's time step is frames / fps
+    angular_acceleration: float = 0.3  # the filter's white angular acceleration, rad/s² per √Hz
+    linear_acceleration: float = 0.15  # ... and linear acceleration, distances per s² per √Hz
 
     def __post_init__(self):
-        for name in ("sigma_px", "sigma_deg", "coast_below_deg", "switch_margin"):
+        for name in (
+            "sigma_px",
+            "sigma_deg",
+            "coast_below_deg",
+            "switch_margin",
+            "fps",
+            "angular_acceleration",
+            "linear_acceleration",
+        ):
             setattr(self, name, positive_finite(getattr(self, name), name))
         for name in ("margin", "min_separation_deg"):
             setattr(self, name, nonnegative_finite(getattr(self, name), name))
@@ -81,7 +104,25 @@ class TrackerConfig:
             setattr(self, name, value)
         self.hold = flag(self.hold, "hold")
         self.velocity = flag(self.velocity, "velocity")
+        self.smooth = flag(self.smooth, "smooth")
         self.max_gap = integer(self.max_gap, "max_gap", 0, 1_000_000_000)
+
+
+@dataclass
+class SmoothedPose:
+    """The filtered pose of a marker in a frame (rule 6): ``R`` (3, 3), ``t`` (3,), ``rvec`` (3,),
+    ``covariance`` (6, 6) over (rvec, t); ``status``: "started" (the filter (re)started from this
+    frame), "fused", "rejected" (outside the gate: the prediction), "restarted" (a second
+    rejection: restarted from this frame) or "coasting" (an ambiguous frame, not fused: the
+    prediction); ``mahalanobis2``: the frame's squared Mahalanobis distance to the prediction
+    (NaN when coasting)."""
+
+    R: np.ndarray
+    t: np.ndarray
+    rvec: np.ndarray
+    covariance: np.ndarray
+    status: str
+    mahalanobis2: float
 
 
 @dataclass
@@ -99,6 +140,14 @@ class TrackedPose:
     separation_deg: float  # rotation distance between the two candidates
     held: bool  # ambiguous, and the branch nearest the prediction was kept
     switched: bool = False  # the track restarted on the other branch (rule 5)
+    smoothed: SmoothedPose | None = None  # the filtered pose (rule 6), with smooth=True
+
+
+@dataclass
+class _Smoother:
+    filter: PoseFilter
+    frame: int  # the frame the filter's state is at
+    coasting: int = 0  # ambiguous frames in a row, not fused
 
 
 @dataclass
@@ -117,6 +166,9 @@ class Tracker:
     >>> for frame, markers in enumerate(per_frame_marker_records):   # doctest: +SKIP
     ...     for tp in tracker.update(frame, markers):
     ...         print(tp.id, tp.pose.rvec, tp.ambiguous)
+
+    ``Tracker(smooth=True)`` also gives ``tp.smoothed`` (rule 6), from markers detected with
+    covariances (``MarkerDetector(covariance=True, sigma_px=...)``).
     """
 
     def __init__(self, config: TrackerConfig | None = None, **overrides):
@@ -127,12 +179,15 @@ class Tracker:
                 raise PlanarPoseError(f"unknown tracker parameter {unknown[0]!r}; see TrackerConfig")
             self.config = TrackerConfig(**{**self.config.__dict__, **overrides})
         self._tracks: dict[int, _Track] = {}
+        self._smoothers: dict[int, _Smoother] = {}
 
     def reset(self, marker_id: int | None = None) -> None:
         if marker_id is None:
             self._tracks.clear()
+            self._smoothers.clear()
         else:
             self._tracks.pop(int(marker_id), None)
+            self._smoothers.pop(int(marker_id), None)
 
     def predict(self, marker_id: int, frame: int) -> np.ndarray | None:
         """Predicted rotation of a marker at ``frame`` (None without recent history)."""
@@ -209,6 +264,9 @@ class Tracker:
             if cfg.velocity and not ambiguous and w > 0.0:
                 tr.updates += 1
                 tr.omega = tr.omega + max(cfg.beta, 1.0 / tr.updates) * w * r / gap
+        smoothed = None
+        if cfg.smooth:
+            smoothed = self._smooth(mid, int(frame), chosen, ambiguous, restart=tr is None or switched)
         return TrackedPose(
             mid,
             int(frame),
@@ -221,7 +279,36 @@ class Tracker:
             float(sep),
             held,
             switched,
+            smoothed,
         )
+
+    def _smooth(self, mid: int, frame: int, chosen: CandidateRecord, ambiguous: bool, restart: bool) -> SmoothedPose:
+        """Rule 6: the chosen pose through the marker's filter."""
+        cfg = self.config
+        if getattr(chosen, "covariance", None) is None:
+            raise PlanarPoseError(
+                "Tracker(smooth=True) needs each candidate's covariance: detect with "
+                "MarkerDetector(covariance=True, sigma_px=...) (or solve with covariance=True)"
+            )
+        s = self._smoothers.get(mid)
+        if s is None or restart or frame - s.frame > cfg.max_gap or s.coasting > cfg.max_gap:
+            s = _Smoother(
+                PoseFilter(angular_acceleration=cfg.angular_acceleration, linear_acceleration=cfg.linear_acceleration),
+                frame,
+            )
+            self._smoothers[mid] = s
+        else:
+            s.filter.predict((frame - s.frame) / cfg.fps)
+            s.frame = frame
+        if ambiguous and s.filter.is_started:
+            s.coasting += 1
+            estimate = s.filter.estimate()
+            assert estimate is not None  # started
+            R, t, cov = estimate
+            return SmoothedPose(R, t, rotation_to_rvec(R), cov, "coasting", float("nan"))
+        s.coasting = 0
+        out = s.filter.update(chosen.R, chosen.t, chosen.covariance)
+        return SmoothedPose(out.R, out.t, out.rvec, out.covariance, out.status, out.mahalanobis2)
 
 
 def naive_choice(candidates: Sequence[CandidateRecord]) -> int:
@@ -234,4 +321,4 @@ def count_flips(rotations: Sequence[np.ndarray], threshold_deg: float) -> int:
     return sum(1 for a, b in zip(rotations, rotations[1:]) if rotation_deg(a, b) > threshold_deg)
 
 
-__all__ = ["TrackedPose", "Tracker", "TrackerConfig", "count_flips", "naive_choice"]
+__all__ = ["SmoothedPose", "TrackedPose", "Tracker", "TrackerConfig", "count_flips", "naive_choice"]
