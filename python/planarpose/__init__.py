@@ -11,46 +11,83 @@ SOLVEPNP_IPPE_SQUARE order: (-s/2, s/2, 0), (s/2, s/2, 0), (s/2, -s/2, 0), (-s/2
 Quick start::
 
     import numpy as np, planarpose
-    sol = planarpose.solve_square(corners, 0.05, K, dist)   # corners: (4, 2) pixels
+    camera = planarpose.Camera(K, dist)                        # validated once, reusable
+    sol = planarpose.solve_square(corners, 0.05, camera)       # corners: (4, 2) pixels
     sol.best.R, sol.best.t, sol.best.rms, sol.ambiguity
 """
 
 from ._api import (
     BatchSolution,
+    Camera,
     Candidate,
+    FilterOutput,
+    NoConsensusError,
     PlanarPoseError,
+    PoseFilter,
+    RobustSolution,
     Solution,
     estimate,
     homography,
     ippe,
     methods,
+    p3p,
+    refine_pose,
+    rodrigues,
+    rotation_angle,
+    rotation_to_rvec,
     solve,
     solve_batch,
     solve_normalized,
+    solve_ransac,
     solve_square,
     solve_square_batch,
     solve_square_normalized,
+    square_object_points,
 )
 from .camera_io import load_camera
-from .interop import solve_pnp_generic
+from .interop import (
+    APRILTAG_CORNERS,
+    SOLVEPNP_IPPE,
+    SOLVEPNP_IPPE_SQUARE,
+    estimate_pose_single_markers,
+    solve_pnp,
+    solve_pnp_generic,
+)
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "APRILTAG_CORNERS",
+    "SOLVEPNP_IPPE",
+    "SOLVEPNP_IPPE_SQUARE",
     "BatchSolution",
+    "Camera",
     "Candidate",
+    "FilterOutput",
+    "NoConsensusError",
     "PlanarPoseError",
+    "PoseFilter",
+    "RobustSolution",
     "Solution",
     "estimate",
+    "estimate_pose_single_markers",
     "homography",
     "ippe",
     "load_camera",
     "methods",
+    "p3p",
+    "refine_pose",
+    "rodrigues",
+    "rotation_angle",
+    "rotation_to_rvec",
     "solve",
     "solve_batch",
     "solve_normalized",
+    "solve_pnp",
     "solve_pnp_generic",
+    "solve_ransac",
     "solve_square",
     "solve_square_batch",
     "solve_square_normalized",
+    "square_object_points",
 ]

@@ -28,13 +28,20 @@ pub enum Error {
     InvalidCameraMatrix(&'static str),
     /// OpenCV distortion vectors have 4, 5, 8, 12 or 14 coefficients.
     InvalidDistortion { len: usize },
-    /// Iterative undistortion of image point `index` did not converge (it lies outside the region
-    /// where the distortion model is invertible).
+    /// Image point `index` has no undistorted preimage on the lens model's one-to-one range (it
+    /// lies beyond the model's fold-over radius, or, for the fisheye model, 90° or more off axis).
     UndistortionFailed { index: usize },
     /// A method option is out of range or not understood.
     InvalidOption(String),
     /// A numerical step failed that valid input cannot make fail (reported instead of a NaN).
     Numerical(&'static str),
+    /// Robust estimation found no model with at least `needed` inliers (the best had `inliers`).
+    NoConsensus { inliers: usize, needed: usize },
+    /// The noise level cannot be estimated from the residuals: 2N − 6 = `dof` degrees of freedom
+    /// are too few (a square marker has 2); give `sigma_px`.
+    SigmaRequired { dof: usize },
+    /// A covariance could not be computed or represented (the reason says which).
+    Covariance(&'static str),
 }
 
 impl fmt::Display for Error {
@@ -75,10 +82,21 @@ impl fmt::Display for Error {
             ),
             Error::UndistortionFailed { index } => write!(
                 f,
-                "image_points[{index}] cannot be undistorted: the distortion model does not converge there"
+                "image_points[{index}] cannot be undistorted: it lies outside the range where the lens model is one to one (beyond its fold-over radius)"
             ),
             Error::InvalidOption(why) => write!(f, "invalid option: {why}"),
             Error::Numerical(why) => write!(f, "numerical failure: {why}"),
+            Error::NoConsensus { inliers, needed } => write!(
+                f,
+                "no consensus: the best model has {inliers} inliers, at least {needed} are needed \
+                 (too many outliers, or the threshold is too small)"
+            ),
+            Error::SigmaRequired { dof } => write!(
+                f,
+                "sigma_px is required: the residuals have {dof} degrees of freedom (2N - 6), too few \
+                 to estimate the image noise"
+            ),
+            Error::Covariance(why) => write!(f, "covariance unavailable: {why}"),
         }
     }
 }

@@ -18,6 +18,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod camera;
+pub mod covariance;
 pub mod error;
 pub mod homography;
 pub mod ippe;
@@ -28,14 +29,17 @@ pub mod pose;
 pub mod refine;
 pub mod reprojection;
 pub mod rng;
+pub mod robust;
+pub mod smoothing;
 pub mod solve;
 
-pub use camera::{Camera, Distortion};
+pub use camera::{Camera, Distortion, LensModel};
 pub use error::{Error, Result};
 pub use homography::HomographyMethod;
 pub use ippe::{ippe, IppeRotations};
 pub use plane::ModelPoints;
 pub use pose::{Candidate, Pose, Solution};
+pub use robust::{solve_ransac, RansacOptions, RobustSolution};
 pub use solve::{
     solve, solve_normalized, solve_square, solve_square_normalized, square_object_points,
     SolveOptions,

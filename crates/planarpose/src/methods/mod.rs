@@ -23,7 +23,7 @@ pub mod rpnp;
 pub mod rpnp_virtual;
 pub mod rpp_sp_converged;
 pub mod rpp_sp_toolbox;
-mod support;
+pub(crate) mod support;
 
 use crate::camera::Camera;
 use crate::error::{Error, Result};
