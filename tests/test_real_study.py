@@ -13,10 +13,10 @@ import pytest
 
 cv2 = pytest.importorskip("cv2", reason="OpenCV is not installed (planarpose[cv])")
 
+import planarpose  # noqa: E402
 from planarpose.cli import main as cli_main  # noqa: E402
 from planarpose.experiments import real  # noqa: E402
 from planarpose.experiments.metrics import rotation_error_deg  # noqa: E402
-from planarpose.experiments.simulation import rodrigues  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = Path(os.environ.get("PLANARPOSE_DATA", ROOT.parent / "shared" / "data"))
@@ -43,7 +43,7 @@ def _project(model, R, t, k=K, dist=DIST):
 def _grid_view(rng, rows=6, cols=9, square=25.0, sigma=0.0, name="view"):
     j, i = np.meshgrid(np.arange(cols), np.arange(rows))
     model = np.c_[j.ravel() * square, i.ravel() * square]
-    R = rodrigues(np.array([[0.6, 0.8, 0.0]]), np.array([rng.uniform(0.2, 0.6)]))[0]
+    R = planarpose.rodrigues(np.array([0.6, 0.8, 0.0]) * rng.uniform(0.2, 0.6))
     t = np.array([-100.0 + rng.uniform(-20, 20), -60.0, rng.uniform(500, 700)])
     img = _project(model, R, t) + rng.normal(0, sigma, (len(model), 2))
     return real.View(name, model, img, real.grid_of(model)), R, t
@@ -52,7 +52,7 @@ def _grid_view(rng, rows=6, cols=9, square=25.0, sigma=0.0, name="view"):
 def test_ideal_pixels_undo_skew_and_distortion():
     rng = np.random.default_rng(1)
     model = rng.uniform(-150, 150, (200, 2))
-    R = rodrigues(np.array([[0.0, 1.0, 0.0]]), np.array([0.4]))[0]
+    R = planarpose.rodrigues(np.array([0.0, 0.4, 0.0]))
     t = np.array([20.0, -10.0, 600.0])
     x = np.c_[model, np.zeros(200)] @ R.T + t
     k0 = real.pinhole(K)
@@ -194,7 +194,7 @@ def test_study_chessboard_on_opencv_samples(tmp_path):
 def test_rectified_charuco_template_puts_the_board_where_the_template_frame_says(tmp_path):
     d = DATA / "opencv_contrib_aruco"
     need(d / "img_00.jpg")
-    from planarpose.apps.io import load_image
+    from planarpose.apps.media import load_image
     from planarpose.experiments.real_paper import _load_camera
 
     cam = _load_camera(d / "tutorial_camera_charuco.yml")

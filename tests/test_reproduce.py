@@ -11,6 +11,7 @@ import math
 import numpy as np
 import pytest
 
+import planarpose
 from planarpose.experiments import claims, cli, runner
 from planarpose.experiments import methods as mth
 from planarpose.experiments.experiments import EXPERIMENTS, HDZH_DLT, IPPE_HO, VARIANTS
@@ -21,7 +22,6 @@ from planarpose.experiments.simulation import (
     camera_matrix,
     generate,
     psi_max,
-    rodrigues,
     sample_poses,
 )
 from planarpose.experiments.timing import rust_timing_unavailable
@@ -169,7 +169,7 @@ def test_psi_max_puts_the_tilt_at_80_degrees():
     q = rng.uniform(-1, 1, (500, 2))
     axis = np.column_stack([q / np.linalg.norm(q, axis=1, keepdims=True), np.zeros(500)])
     pm = psi_max(ray[:500], axis)
-    n_at = rodrigues(axis, pm)[:, :, 2]
+    n_at = planarpose.rodrigues(axis * pm[:, None])[:, :, 2]
     assert np.allclose(np.sum(n_at * ray[:500], axis=1), COS_MAX_TILT, atol=1e-12)
     assert np.all(t[:, 2] >= 400.0) and np.all(t[:, 2] <= 1600.0)
 
@@ -177,14 +177,14 @@ def test_psi_max_puts_the_tilt_at_80_degrees():
 def test_ambiguity_test_on_noise_free_and_noisy_data():
     rng = np.random.default_rng(6)
     s = generate(rng, 200, f=800.0, w=200.0, n=10, sigma_i=0.0, sigma_m=0.0, corners=False, mode=2)
-    d, sse_p, sse_a = ambiguity_d(s.r, s.t, s.model, s.image, 800.0, 200.0, 0.0)
+    d, sse_p, sse_a = ambiguity_d(s.model, s.image, 800.0, 200.0, 0.0)
     assert np.all(sse_p < 1e-12) and np.all(sse_a > 1e-9) and np.all(np.isposinf(d))
     s = generate(rng, 2000, f=800.0, w=200.0, n=10, sigma_i=2.0, sigma_m=0.0, corners=False, mode=2)
-    _, sse_p, _ = ambiguity_d(s.r, s.t, s.model, s.image, 800.0, 200.0, 2.0)
+    _, sse_p, _ = ambiguity_d(s.model, s.image, 800.0, 200.0, 2.0)
     # The ML homography's residual has 2n - 8 degrees of freedom: E[SSE_p] = (2n - 8) sigma^2.
     assert abs(np.mean(sse_p) / (12 * 4.0) - 1) < 0.05
     kept = generate(rng, 300, f=800.0, w=200.0, n=10, sigma_i=2.0, sigma_m=0.0, corners=False, mode=1)
-    d, _, _ = ambiguity_d(kept.r, kept.t, kept.model, kept.image, 800.0, 200.0, 2.0)
+    d, _, _ = ambiguity_d(kept.model, kept.image, 800.0, 200.0, 2.0)
     assert len(kept) == 300 and np.all(d >= 5.0) and kept.rejected_ambiguous > 0
 
 
@@ -245,7 +245,6 @@ def test_ippe_ho_beats_hdzh_dlt_on_e1_at_sigma_3():
 def test_harness_geomref_reaches_planarpose_geomref_minimum():
     """The paper's GEOMREF (refine.py) given planarpose geomref's own pool (IPPE+HO, HDZh+DLT,
     HDSt+DLT) and the ML cost must land on the same minimum as planarpose's refinement."""
-    import planarpose
     from planarpose.experiments.metrics import rotation_error_deg
     from planarpose.experiments.refine import geomref
 
@@ -271,17 +270,23 @@ def test_harness_geomref_reaches_planarpose_geomref_minimum():
 
 
 def test_harness_geomref_is_exact_and_symmetric_cost_vanishes_on_clean_data():
-    from planarpose.experiments.refine import cost, refine
+    from types import SimpleNamespace
+
+    from planarpose.experiments.metrics import rotation_error_deg
+    from planarpose.experiments.refine import refine, start_cost
 
     k = camera_matrix(800.0)
     s = generate(np.random.default_rng(32), 20, f=800.0, w=100.0, n=6, sigma_i=0.0, sigma_m=0.0, corners=True, mode=2)
-    kick = rodrigues(np.tile([0.0, 0.6, 0.8], (20, 1)), np.full(20, np.radians(3.0)))
+    kick = planarpose.rodrigues(np.tile([0.0, 0.6, 0.8], (20, 1)) * np.radians(3.0))
     for j in range(len(s)):
         for sym in (False, True):
-            assert cost(s.r[j][None], s.t[j][None], s.model[j], s.image[j], k, sym)[0] < 1e-16
-            r, t, _c = refine(kick[j] @ s.r[j], s.t[j] * 1.02, s.model[j], s.image[j], k, sym)
-            assert np.degrees(np.arccos(np.clip((np.trace(r.T @ s.r[j]) - 1) / 2, -1, 1))) < 1e-5
-            assert np.linalg.norm(t - s.t[j]) < 1e-6 * np.linalg.norm(s.t[j])
+            truth = SimpleNamespace(R=s.r[j], t=s.t[j])
+            assert start_cost(truth, s.model[j], s.image[j], k, sym) < 1e-16
+            kicked = SimpleNamespace(R=kick[j] @ s.r[j], t=s.t[j] * 1.02)
+            assert start_cost(kicked, s.model[j], s.image[j], k, sym) > 1.0
+            got = refine(kicked, s.model[j], s.image[j], k, sym)
+            assert rotation_error_deg(got.R, s.r[j]) < 1e-5
+            assert np.linalg.norm(got.t - s.t[j]) < 1e-6 * np.linalg.norm(s.t[j])
 
 
 # --- the cache survives a run killed at any moment (issue 8, item 12) -----------------------------

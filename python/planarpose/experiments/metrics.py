@@ -6,12 +6,13 @@ import math
 
 import numpy as np
 
+import planarpose
+
 
 def rotation_error_deg(r_est: np.ndarray, r_true: np.ndarray) -> float:
-    """Angle (degrees) of R_est^T R_true, via ||R_est - R_true||_F = 2 sqrt(2) sin(angle / 2)
-    (exact for rotations and accurate for small angles, unlike arccos of the trace)."""
-    d = np.linalg.norm(np.asarray(r_est) - np.asarray(r_true))
-    return math.degrees(2.0 * math.asin(min(1.0, d / (2.0 * math.sqrt(2.0)))))
+    """Angle (degrees) of R_est^T R_true, by the core's ``planarpose.rotation_angle`` (accurate
+    near 0 and near 180 degrees)."""
+    return math.degrees(float(planarpose.rotation_angle(r_est, r_true)))
 
 
 def translation_error_pct(t_est: np.ndarray, t_true: np.ndarray) -> float:

@@ -104,7 +104,7 @@ def chessboard_views(paths, pattern, square):
     """Views of detected chessboards (apps.chessboard); images without the pattern are skipped
     and named in the second value."""
     from planarpose.apps.chessboard import find_corners, object_points, parse_pattern
-    from planarpose.apps.io import InputError, load_image
+    from planarpose.apps.media import InputError, load_image
 
     cols, rows = parse_pattern(pattern)
     obj = object_points((cols, rows), square)[:, :2]
@@ -180,7 +180,7 @@ def rectified_template(image, camera, size, *, charuco=None, quad=None, px_per_u
 def template_views(template, paths, camera, size, *, ratio=0.75, ransac_threshold=5.0, min_inliers=12, seed=0):
     """Views of a template matched in each image (apps.template's matcher: SIFT, Lowe's ratio,
     RANSAC inliers); images where it is not found are skipped and named."""
-    from planarpose.apps.io import InputError, load_image
+    from planarpose.apps.media import InputError, load_image
     from planarpose.apps.template import TemplateMatcher
 
     matcher = TemplateMatcher(
@@ -623,7 +623,7 @@ def _parse_charuco(s):
 
 def cmd_template(args) -> int:
     import planarpose
-    from planarpose.apps.io import load_image
+    from planarpose.apps.media import load_image
 
     W, H = args.template_size
     if not (W > 0 and H > 0):

@@ -70,7 +70,7 @@ def datasets(data: Path):
         return views, camera, "points", [], "16x16 corners of 8x8 squares, inches"
 
     def singlemarkers():
-        from planarpose.apps.io import load_image
+        from planarpose.apps.media import load_image
 
         d = data / "opencv_contrib_aruco"
         need(d / "singlemarkerssource.png", d / "singlemarkersoriginal.jpg", d / "tutorial_camera_charuco.yml")
@@ -87,7 +87,7 @@ def datasets(data: Path):
         )
 
     def charuco():
-        from planarpose.apps.io import load_image
+        from planarpose.apps.media import load_image
 
         d = data / "opencv_contrib_aruco"
         images = [d / f"img_0{i}.jpg" for i in range(4)]

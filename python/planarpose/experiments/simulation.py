@@ -24,6 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+import planarpose
+
 from .experiments import HEIGHT, TAU_A, WIDTH
 
 COS_MAX_TILT = math.cos(math.radians(80.0))
@@ -47,16 +49,6 @@ def psi_max(ray_unit: np.ndarray, axis: np.ndarray) -> np.ndarray:
     return np.arctan2(b, a) + np.arccos(np.clip(COS_MAX_TILT / c, -1.0, 1.0))
 
 
-def rodrigues(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
-    """Batch of rotation matrices about unit axes (B, 3) by angles (B,)."""
-    k = np.zeros((len(angle), 3, 3))
-    k[:, 0, 1], k[:, 0, 2] = -axis[:, 2], axis[:, 1]
-    k[:, 1, 0], k[:, 1, 2] = axis[:, 2], -axis[:, 0]
-    k[:, 2, 0], k[:, 2, 1] = -axis[:, 1], axis[:, 0]
-    s, c = np.sin(angle)[:, None, None], np.cos(angle)[:, None, None]
-    return np.eye(3)[None] + s * k + (1 - c) * (k @ k)
-
-
 def sample_poses(rng: np.random.Generator, b: int, f: float):
     """b random poses (R (b,3,3), t (b,3)) of the model plane, section 4.1."""
     pix = rng.uniform((0.0, 0.0), (WIDTH, HEIGHT), size=(b, 2))
@@ -68,8 +60,8 @@ def sample_poses(rng: np.random.Generator, b: int, f: float):
     axis = np.column_stack([q / np.linalg.norm(q, axis=1, keepdims=True), np.zeros(b)])
     ray_unit = ray / np.linalg.norm(ray, axis=1, keepdims=True)
     psi = rng.uniform(0.0, 1.0, size=b) * psi_max(ray_unit, axis)
-    rz = rodrigues(np.tile([0.0, 0.0, 1.0], (b, 1)), theta)
-    r = rodrigues(axis, psi) @ rz
+    rz = planarpose.rodrigues(np.column_stack([np.zeros((b, 2)), theta]))
+    r = planarpose.rodrigues(axis * psi[:, None]) @ rz
     return r, t
 
 
@@ -84,61 +76,31 @@ def sample_model_points(rng: np.random.Generator, b: int, n: int, w: float, corn
 
 
 def project(r, t, uv, f):
-    """Camera coordinates (b, n, 3) and pixels (b, n, 2) of model points uv (b, n, 2) on z = 0."""
+    """Camera coordinates (b, n, 3) of model points uv (b, n, 2) on z = 0, and their pixels
+    (b, n, 2) through the core's pinhole ``Camera.project`` (NaN for a sample with a point not in
+    front of the camera, which the caller rejects)."""
     xc = np.einsum("bij,bnj->bni", r[:, :, :2], uv) + t[:, None, :]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        px = f * xc[..., :2] / xc[..., 2:3] + np.array([WIDTH / 2, HEIGHT / 2])
+    px = np.full(xc.shape[:2] + (2,), np.nan)
+    front = np.all(xc[..., 2] > 0, axis=1)
+    if np.any(front):
+        px[front] = planarpose.Camera(camera_matrix(f)).project(xc[front].reshape(-1, 3)).reshape(-1, xc.shape[1], 2)
     return xc, px
 
 
 # --- Ambiguity test, Eq. (38) -------------------------------------------------------------------
 
 
-def _apply_h(h, uv):
-    """h (b, 8) with H33 = 1 applied to uv (b, n, 2)."""
-    u, v = uv[..., 0], uv[..., 1]
-    s = h[:, 6, None] * u + h[:, 7, None] * v + 1.0
-    x = (h[:, 0, None] * u + h[:, 1, None] * v + h[:, 2, None]) / s
-    y = (h[:, 3, None] * u + h[:, 4, None] * v + h[:, 5, None]) / s
-    return x, y, s
+def _transfer_sse(h, uv, xy):
+    """Sum over points of |xy - h(uv)|^2 for one (3, 3) homography (the core binds the ML
+    homography but not its residual)."""
+    p = uv @ h[:, :2].T + h[:, 2]
+    return float(np.sum((p[:, :2] / p[:, 2:3] - xy) ** 2))
 
 
-def _sse_h(h, uv, xy):
-    x, y, _ = _apply_h(h, uv)
-    return np.sum((x - xy[..., 0]) ** 2 + (y - xy[..., 1]) ** 2, axis=1)
-
-
-def refine_homography_gn(h0, uv, xy, iterations=8):
-    """Gauss-Newton on the image reprojection SSE, batched; each step is kept only if it helps.
-
-    Returns (h, sse). Coordinates should be normalised (order 1) by the caller.
-    """
-    h = h0.copy()
-    sse = _sse_h(h, uv, xy)
-    u, v = uv[..., 0], uv[..., 1]
-    b, n = u.shape
-    for _ in range(iterations):
-        x, y, s = _apply_h(h, uv)
-        jx = np.zeros((b, n, 8))
-        jy = np.zeros((b, n, 8))
-        jx[..., 0], jx[..., 1], jx[..., 2] = u / s, v / s, 1 / s
-        jy[..., 3], jy[..., 4], jy[..., 5] = u / s, v / s, 1 / s
-        jx[..., 6], jx[..., 7] = -x * u / s, -x * v / s
-        jy[..., 6], jy[..., 7] = -y * u / s, -y * v / s
-        j = np.concatenate([jx, jy], axis=1)
-        res = np.concatenate([x - xy[..., 0], y - xy[..., 1]], axis=1)
-        jtj = np.einsum("bki,bkj->bij", j, j)
-        jtr = np.einsum("bki,bk->bi", j, res)
-        jtj += 1e-12 * np.trace(jtj, axis1=1, axis2=2)[:, None, None] * np.eye(8)
-        try:
-            step = np.linalg.solve(jtj, jtr[..., None])[..., 0]
-        except np.linalg.LinAlgError:
-            step = np.stack([np.linalg.lstsq(a, r, rcond=None)[0] for a, r in zip(jtj, jtr)])
-        hn = h - step
-        ssen = _sse_h(hn, uv, xy)
-        better = np.isfinite(ssen) & (ssen < sse)
-        h[better], sse[better] = hn[better], ssen[better]
-    return h, sse
+def ml_homography_sse(uv, xy):
+    """SSE of the ML homography fit uv -> xy, per sample: the core's Gauss-Newton estimate
+    (``planarpose.homography(method="mlgn")``). Coordinates should be normalised (order 1)."""
+    return np.array([_transfer_sse(planarpose.homography(u, x, method="mlgn"), u, x) for u, x in zip(uv, xy)])
 
 
 def affine_sse(uv, xy):
@@ -152,11 +114,11 @@ def affine_sse(uv, xy):
     return np.sum(res**2, axis=(1, 2))
 
 
-def ambiguity_d(r, t, uv_obs, px_obs, f, w, sigma_i):
+def ambiguity_d(uv_obs, px_obs, f, w, sigma_i):
     """The log-likelihood ratio D of Eq. (38) for each sample, and the two SSEs (pixels^2).
 
-    H_p starts from the ground-truth homography K [r1 r2 t] and is refined by Gauss-Newton on
-    the image reprojection error; H_a is the least-squares affine fit. With Gaussian image noise
+    H_p is the ML homography (the core's Gauss-Newton on the image reprojection error); H_a is
+    the least-squares affine fit. With Gaussian image noise
     of standard deviation sigma_I, l = -SSE / (2 sigma_I^2) + const, so
     D = (SSE_a - SSE_p) / (2 sigma_I^2). For sigma_I = 0 we take the limit sigma_I -> 0:
     D = +inf when SSE_a > SSE_p (the perspective model explains the data strictly better, which
@@ -165,10 +127,7 @@ def ambiguity_d(r, t, uv_obs, px_obs, f, w, sigma_i):
     # Work in normalised coordinates: model / w, image (x - c) / f.
     uvn = uv_obs / w
     xyn = (px_obs - np.array([WIDTH / 2, HEIGHT / 2])) / f
-    h0 = np.stack([r[:, :, 0] * w, r[:, :, 1] * w, t], axis=2)  # columns w r1, w r2, t
-    h0 = h0 / h0[:, 2:3, 2:3]
-    h0 = h0.reshape(-1, 9)[:, :8]
-    _, sse_p = refine_homography_gn(h0, uvn, xyn)
+    sse_p = ml_homography_sse(uvn, xyn)
     sse_a = affine_sse(uvn, xyn)
     sse_p, sse_a = sse_p * f * f, sse_a * f * f
     if sigma_i > 0:
@@ -219,7 +178,7 @@ def generate(rng, count, *, f, w, n, sigma_i, sigma_m, corners, mode, max_draws=
         uv_obs = uv + sigma_m * mod_noise
         if mode == 1 and np.any(ok):
             idx = np.flatnonzero(ok)
-            d, _, _ = ambiguity_d(r[idx], t[idx], uv_obs[idx], px_obs[idx], f, w, sigma_i)
+            d, _, _ = ambiguity_d(uv_obs[idx], px_obs[idx], f, w, sigma_i)
             amb = ~(d >= TAU_A)
             rej_amb += int(np.sum(amb))
             ok[idx[amb]] = False
