@@ -210,3 +210,30 @@ def test_rectified_charuco_template_puts_the_board_where_the_template_frame_says
     # Template pixel (x, y) shows the plane point ((x + 1/2) / scale, (y + 1/2) / scale).
     expected = plane * scale - 0.5
     assert np.abs(np.asarray(corners).reshape(-1, 2) - expected).max() < 1.5
+
+
+def test_template_views_are_ransac_inliers_fitting_one_pose():
+    """The template study's correspondences are the robust estimator's inliers: every method's
+    best pose on them reprojects sub-pixel, and the ChArUco view's pose agrees with the board's
+    own detection. (Taking the ratio-test matches themselves, outliers included, put every
+    method tens of degrees from the gold standard.)"""
+    d = DATA / "opencv_contrib_aruco"
+    need(d / "img_01.jpg")
+    import planarpose
+    from planarpose.apps.media import load_image
+    from planarpose.experiments.real_paper import _load_camera
+
+    cam = _load_camera(d / "tutorial_camera_charuco.yml")
+    size, spec = (200.0, 280.0), (5, 7, 40.0, 20.0, "DICT_6X6_250")
+    template = real.rectified_template(load_image(d / "img_00.jpg"), cam, size, charuco=spec, px_per_unit=2.5)
+    views, skipped = real.template_views(template, [d / "img_01.jpg"], cam, size)
+    assert not skipped and len(views) == 1 and len(views[0].model) >= 100
+    view = views[0]
+    K, dist = cam
+    sol = planarpose.solve(np.c_[view.model, np.zeros(len(view.model))], view.image, K, dist, refine=True)
+    assert sol.best.rms < 1.5  # pixels, against the 5 px RANSAC threshold
+    board = cv2.aruco.CharucoBoard((5, 7), 40.0, 20.0, cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_6X6_250))
+    corners, ids, _, _ = cv2.aruco.CharucoDetector(board).detectBoard(load_image(d / "img_01.jpg"))
+    plane = np.asarray(board.getChessboardCorners(), float)[np.ravel(ids)]
+    ref = planarpose.solve(plane, np.asarray(corners, float).reshape(-1, 2), K, dist, refine=True)
+    assert rotation_error_deg(sol.best.R, ref.best.R) < 1.0

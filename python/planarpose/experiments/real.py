@@ -178,8 +178,10 @@ def rectified_template(image, camera, size, *, charuco=None, quad=None, px_per_u
 
 
 def template_views(template, paths, camera, size, *, ratio=0.75, ransac_threshold=5.0, min_inliers=12, seed=0):
-    """Views of a template matched in each image (apps.template's matcher: SIFT, Lowe's ratio,
-    RANSAC inliers); images where it is not found are skipped and named."""
+    """Views of a template matched in each image (apps.template's matcher: SIFT, Lowe's ratio;
+    then the inliers of planarpose.solve_ransac at ``ransac_threshold`` pixels, as the matcher's
+    own ``pose`` selects them); images where it is not found are skipped and named."""
+    import planarpose
     from planarpose.apps.media import InputError, load_image
     from planarpose.apps.template import TemplateMatcher
 
@@ -196,10 +198,24 @@ def template_views(template, paths, camera, size, *, ratio=0.75, ransac_threshol
     views, skipped = [], []
     for path in paths:
         try:
-            t_px, img_px, *_ = matcher.match(load_image(path), str(path))
+            t_px, img_px, quality, _ = matcher.match(load_image(path), str(path))
+            robust = planarpose.solve_ransac(
+                matcher.to_object(t_px),
+                img_px,
+                matcher.camera,
+                threshold=ransac_threshold,
+                seed=seed,
+                quality=quality,
+                refine=False,
+                min_inliers=min_inliers,
+            )
         except InputError as e:
             skipped.append(str(e))
             continue
+        except planarpose.NoConsensusError as e:
+            skipped.append(f"{path}: {e}")
+            continue
+        t_px, img_px = t_px[robust.inliers], img_px[robust.inliers]
         if len(t_px) < min_inliers:
             # RANSAC can settle on a degenerate homography that sends many template keypoints of
             # a repetitive pattern to one image point; its inliers collapse to a few distinct ones.

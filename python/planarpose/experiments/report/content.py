@@ -57,11 +57,13 @@ NOTES = [
     "effect on its failure rate is measured under 'Departures'.",
     "**E1-E5** run both MLGN and STGN for every value (the paper uses STGN in place of MLGN when σ_M > 0); Tables 3-7 "
     "below pool each method's errors over all values of the swept variable.",
-    "**GEOMREF** (the gold standard) is computed as section 4.5 defines it, in the harness (refine.py): of every "
+    "**GEOMREF** (the gold standard) is computed as section 4.5 defines it (refine.py pools the candidates, the "
+    "core's `planarpose.refine_pose` refines): of every "
     "candidate returned by the paper's compared non-iterative methods of the trial (IPPE+HO, RPP-SP, EPnP, RPnP, "
     "HDZh+DLT) the one with the lowest cost starts a Levenberg-Marquardt refinement of that cost: the ML "
-    "reprojection error when σ_M = 0, the symmetric transfer error (reprojection error plus the error of the image "
-    "points back-projected onto the model plane) when σ_M > 0. In Mode 2 the other IPPE+HO branch is refined too "
+    "reprojection error when σ_M = 0, the symmetric transfer error when σ_M > 0 (reprojection error in pixels plus "
+    "the distance on the plane between each model point and its image point back-projected by the pose, scaled by "
+    "the ratio of the image points' RMS spread to the model's so both terms are in pixels). In Mode 2 the other IPPE+HO branch is refined too "
     "and the closer of the two is scored. planarpose's own `geomref` is shown beside it as **GEOMREF (planarpose)**: "
     "it pools only IPPE (HO), HDZh and HDSt (DLT) candidates and always refines the reprojection error. The claims "
     "use GEOMREF.",
@@ -113,6 +115,9 @@ def departures(run_info, results, timing, claims):
     out.append(
         "**GEOMREF by Levenberg-Marquardt** (damped Gauss-Newton) from the lowest-cost candidate of the paper's five "
         "compared methods, where the paper says Gauss-Newton: the same minimum whenever Gauss-Newton converges. "
+        "The paper does not say how the symmetric transfer error (σ_M > 0) weighs its image term (pixels) against "
+        "its model term (model units); this run uses the core's definition, the model term scaled by the ratio of "
+        "the image points' RMS spread to the model's. "
         "planarpose's own geomref (three-method pool, reprojection error only) over this GEOMREF, pooled mean "
         "rotation error: " + _range(geo or {}) + "."
     )
