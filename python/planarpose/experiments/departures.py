@@ -59,8 +59,7 @@ def p3p_random_area_filter(seed: int = 0, trials: int = 2000) -> dict:
         small += abs(e1[0] * e2[1] - e1[1] * e2[0]) / 2 < 0.01 * np.prod(hi - lo)
         x = np.c_[v, np.ones(3)] @ h.T
         try:
-            # The raw P3P solver (to become public API with the bindings' raw-solver work).
-            sols = planarpose._planarpose.p3p(np.c_[v, np.zeros(3)], np.ascontiguousarray(x[:, :2] / x[:, 2:]))
+            sols = planarpose.p3p(np.c_[v, np.zeros(3)], np.ascontiguousarray(x[:, :2] / x[:, 2:]))
         except planarpose.PlanarPoseError:
             sols = []
         without += len(sols) == 0

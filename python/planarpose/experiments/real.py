@@ -171,8 +171,7 @@ def rectified_template(image, camera, size, *, charuco=None, quad=None, px_per_u
     w, h = round(W * scale), round(H * scale)
     gx, gy = np.meshgrid((np.arange(w) + 0.5) * W / w, (np.arange(h) + 0.5) * H / h)
     q = np.c_[gx.ravel(), gy.ravel(), np.ones(gx.size)] @ h_plane.T
-    rays = np.c_[q[:, :2] / q[:, 2:], np.ones(len(q))]
-    px, _ = cv2.projectPoints(rays.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), K, np.asarray(dist, float))
+    px = planarpose.Camera(np.asarray(K, float), dist).project(q / q[:, 2:])
     maps = px.reshape(h, w, 2).astype(np.float32)
     return cv2.remap(image, maps[..., 0], maps[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
 
@@ -229,19 +228,11 @@ def template_views(template, paths, camera, size, *, ratio=0.75, ransac_threshol
 
 
 def ideal_normalized(pixels, K, dist) -> np.ndarray:
-    """Undistorted normalised image coordinates of observed pixels (n, 2)."""
-    import cv2
+    """Undistorted normalised image coordinates of observed pixels (n, 2), by the core's
+    ``Camera.normalize`` (K's skew included)."""
+    import planarpose
 
-    K = np.asarray(K, float)
-    # K's skew is removed here (OpenCV's undistortion ignores K[0, 1]).
-    d = np.linalg.solve(K, np.c_[pixels, np.ones(len(pixels))].T).T
-    d = d[:, :2] / d[:, 2:]
-    dist = np.asarray(dist if dist is not None else [], float).ravel()
-    if dist.size == 0 or not np.any(dist):
-        return d
-    criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-12)
-    out = cv2.undistortPoints(d.reshape(-1, 1, 2), np.eye(3), dist, None, None, None, criteria)
-    return out.reshape(-1, 2)
+    return planarpose.Camera(np.asarray(K, float), dist).normalize(np.asarray(pixels, float))
 
 
 def pinhole(K) -> np.ndarray:
