@@ -10,7 +10,7 @@ use numpy::{
 };
 use planarpose::homography::HomographyMethod;
 use planarpose::methods::{self, Method, MethodOptions};
-use planarpose::plane::DEFAULT_PLANARITY_TOLERANCE;
+use planarpose::plane::DEFAULT_PLANE_TOLERANCE;
 use planarpose::reprojection::Observations;
 use planarpose::{Camera, Candidate, Error, ModelPoints, SolveOptions};
 use pyo3::create_exception;
@@ -699,7 +699,7 @@ fn estimate<'py>(
         homography: homography_method(homography)?,
         seed,
         max_iterations,
-        planarity_tolerance: DEFAULT_PLANARITY_TOLERANCE,
+        plane_tolerance: DEFAULT_PLANE_TOLERANCE,
         u0,
     };
     let cam = match &camera_matrix {
@@ -783,6 +783,8 @@ fn solution_from_packed(packed: PyReadonlyArrayDyn<'_, f64>) -> PyResult<PySolut
     Ok(PySolution {
         s: planarpose::Solution {
             candidates: [candidate(&v[..PACK]), candidate(&v[PACK..])],
+            // The packed batch row does not carry it (yet): see the core's report.
+            plane_deviation: 0.0,
         },
     })
 }

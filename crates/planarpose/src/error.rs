@@ -18,6 +18,17 @@ pub enum Error {
     /// 3D model points are not coplanar: `deviation` is the largest distance to the best-fitting
     /// plane divided by the points' RMS distance from their centroid; `tolerance` is the limit.
     NotPlanar { deviation: f64, tolerance: f64 },
+    /// Fewer than four model points in general position (all but at most one collinear, or
+    /// ≤ 3 distinct points): no homography is defined. `measure` is
+    /// [`crate::validate::general_position`], `tolerance` its limit.
+    NotInGeneralPosition { measure: f64, tolerance: f64 },
+    /// The configuration determines the pose only to worse than `limit` (relative) in rounding
+    /// alone: `what` names the configuration, `measure` is the predicted relative error.
+    IllConditioned {
+        what: &'static str,
+        measure: f64,
+        limit: f64,
+    },
     /// The estimated homography has rank < 2, or its Jacobian at the model centroid is zero:
     /// the image points are (nearly) collinear or coincident, or the centroid maps to infinity.
     DegenerateHomography,
@@ -33,6 +44,12 @@ pub enum Error {
     UndistortionFailed { index: usize },
     /// A method option is out of range or not understood.
     InvalidOption(String),
+    /// A result overflowed double precision (`what` names it): the coordinates are beyond the
+    /// representable scale of the computation (squares of ~1e154 overflow).
+    Overflow(&'static str),
+    /// A candidate puts a model point exactly on the camera plane (z = 0), where its projection,
+    /// and so its reprojection error, is undefined.
+    PointOnCameraPlane,
     /// A numerical step failed that valid input cannot make fail (reported instead of a NaN).
     Numerical(&'static str),
 }
@@ -60,6 +77,17 @@ impl fmt::Display for Error {
                 "object_points are not coplanar: the largest distance to their best-fitting plane is {deviation:.3e} \
                  of their spread (tolerance {tolerance:.1e})"
             ),
+            Error::NotInGeneralPosition { measure, tolerance } => write!(
+                f,
+                "object_points have fewer than 4 points in general position (all but at most one \
+                 are collinear, or fewer than 4 are distinct): general-position measure \
+                 {measure:.2e} < {tolerance:.1e}"
+            ),
+            Error::IllConditioned { what, measure, limit } => write!(
+                f,
+                "the configuration is ill-conditioned: {what}; rounding alone would leave a relative \
+                 pose error of about {measure:.1e} (limit {limit:.0e})"
+            ),
             Error::DegenerateHomography => write!(
                 f,
                 "degenerate homography: image_points are collinear or coincident (rank < 2), \
@@ -78,6 +106,16 @@ impl fmt::Display for Error {
                 "image_points[{index}] cannot be undistorted: the distortion model does not converge there"
             ),
             Error::InvalidOption(why) => write!(f, "invalid option: {why}"),
+            Error::Overflow(what) => write!(
+                f,
+                "{what} overflows double precision: the coordinates are beyond the representable \
+                 scale (rescale the data)"
+            ),
+            Error::PointOnCameraPlane => write!(
+                f,
+                "a pose candidate puts a model point on the camera plane (z = 0), where its \
+                 reprojection error is undefined"
+            ),
             Error::Numerical(why) => write!(f, "numerical failure: {why}"),
         }
     }

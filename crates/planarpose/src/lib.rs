@@ -29,6 +29,7 @@ pub mod refine;
 pub mod reprojection;
 pub mod rng;
 pub mod solve;
+pub mod validate;
 
 pub use camera::{Camera, Distortion};
 pub use error::{Error, Result};

@@ -6,10 +6,13 @@
 
 use crate::error::{Error, Result};
 use crate::pose::Pose;
-use nalgebra::{Matrix3, SymmetricEigen, Vector2, Vector3};
+use nalgebra::{Matrix3, Vector2, Vector3};
 
-/// Default largest off-plane distance, relative to the points' RMS spread, accepted as coplanar.
-pub const DEFAULT_PLANARITY_TOLERANCE: f64 = 1e-6;
+/// Default largest off-plane distance of 3D model points, relative to their RMS in-plane spread,
+/// accepted as coplanar: 1e-3 accepts measured boards (float32 coordinates far from the origin,
+/// sub-micrometre flatness errors), as OpenCV does; the points are then projected onto the
+/// fitted plane and the measured deviation is reported ([`CanonicalFrame::plane_deviation`]).
+pub const DEFAULT_PLANE_TOLERANCE: f64 = 1e-3;
 
 /// Below this ratio of the second to the first principal spread, points are collinear.
 const COLLINEARITY_TOLERANCE: f64 = 1e-10;
@@ -52,6 +55,9 @@ pub struct CanonicalFrame {
     pub rotation: Matrix3<f64>,
     /// RMS distance of the model points from their centroid (the scale every tolerance is relative to).
     pub spread: f64,
+    /// Largest distance of a 3D model point from the fitted plane, relative to the RMS in-plane
+    /// distance from the centroid; 0 for 2D input and points at one z.
+    pub plane_deviation: f64,
 }
 
 impl CanonicalFrame {
@@ -169,6 +175,7 @@ fn canonicalize_level(
         origin,
         rotation: Matrix3::identity(),
         spread,
+        plane_deviation: 0.0,
     }))
 }
 
@@ -186,11 +193,13 @@ fn check_not_collinear(a: f64, b: f64, c: f64) -> Result<()> {
 
 /// Finds the canonical frame of `model` and writes the canonical 2D points into `out`.
 ///
-/// Checks: finite values, not all coincident, not collinear, and (3D input) coplanar to
-/// `planarity_tolerance` × spread. All checks are relative to the data's spread.
+/// Checks: finite values, not all coincident, not collinear, and (3D input) coplanar: the
+/// largest distance to the plane fitted by SVD of the centred points at most `plane_tolerance`
+/// × their RMS in-plane spread. The canonical points are the projections onto that plane.
+/// All checks are relative to the data's spread.
 pub fn canonicalize(
     model: ModelPoints<'_>,
-    planarity_tolerance: f64,
+    plane_tolerance: f64,
     out: &mut Vec<Vector2<f64>>,
 ) -> Result<CanonicalFrame> {
     let n = model.len();
@@ -222,36 +231,41 @@ pub fn canonicalize(
         return Err(Error::CoincidentPoints);
     }
 
+    // Normal: the right singular vector of the smallest singular value of the centred points.
+    // The SVD of the data, not the eigenvectors of their scatter, so that the normal is exact to
+    // ε·σ₁/σ₂ rather than ε·(σ₁/σ₂)²: an elongated set (σ₂ ≪ σ₁) on a tilted plane otherwise
+    // gets a normal off by ~1e-10 and is refused as not coplanar.
     let rotation = {
-        // Normal: eigenvector of the smallest eigenvalue of the scatter matrix.
-        let c = cov / cov.trace();
-        let eig = SymmetricEigen::new(c);
-        let k = eig.eigenvalues.imin();
-        let mut normal: Vector3<f64> = eig.eigenvectors.column(k).into_owned();
-        // The eigen solver leaves the normal ~1e-10 off for thin or tilted point sets; inverse
-        // iteration with a shift just below the smallest eigenvalue (the scatter of coplanar
-        // points is singular) takes it to rounding in one or two steps.
-        let lu = (c - Matrix3::identity() * (eig.eigenvalues[k] - 1e-12)).lu();
-        for _ in 0..2 {
-            match lu.solve(&normal) {
-                Some(w) if w.iter().all(|x| x.is_finite()) && w.norm() > 0.0 => {
-                    normal = w / w.norm()
-                }
-                _ => break,
-            }
-        }
+        let inv = 1.0 / spread;
+        let d =
+            nalgebra::DMatrix::<f64>::from_fn(n, 3, |i, j| (model.point(i)[j] - origin[j]) * inv);
+        let svd = d
+            .try_svd(false, true, f64::EPSILON, 1000)
+            .ok_or(Error::Numerical(
+                "the SVD of the model points did not converge",
+            ))?;
+        let vt = svd
+            .v_t
+            .ok_or(Error::Numerical("the SVD of the model points failed"))?;
+        let k = svd.singular_values.imin();
+        let mut normal = Vector3::new(vt[(k, 0)], vt[(k, 1)], vt[(k, 2)]);
         normal.normalize_mut();
+        if !normal.iter().all(|x| x.is_finite()) {
+            return Err(Error::Numerical(
+                "the model points' plane normal is not finite",
+            ));
+        }
         // Either normal is a valid canonical frame; n_z ≥ 0 keeps rotation_z_to regular.
         if normal.z < 0.0 {
             normal = -normal;
         }
         rotation_z_to(&normal)
     };
-
-    let frame = CanonicalFrame {
+    let mut frame = CanonicalFrame {
         origin,
         rotation,
         spread,
+        plane_deviation: 0.0,
     };
     out.clear();
     out.reserve(n);
@@ -265,13 +279,16 @@ pub fn canonicalize(
         cov2 += u * u.transpose();
         out.push(u);
     }
-    let deviation = max_off / spread;
-    if deviation > planarity_tolerance {
+    // Relative to the in-plane spread: the RMS in-plane distance from the centroid.
+    let in_plane = (cov2.trace() / n as f64).sqrt();
+    let deviation = max_off / in_plane;
+    if !(deviation <= plane_tolerance) {
         return Err(Error::NotPlanar {
             deviation,
-            tolerance: planarity_tolerance,
+            tolerance: plane_tolerance,
         });
     }
+    frame.plane_deviation = deviation;
     check_not_collinear(cov2[(0, 0)], cov2[(0, 1)], cov2[(1, 1)])?;
     Ok(frame)
 }

@@ -69,6 +69,10 @@ pub struct Candidate {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Solution {
     pub candidates: [Candidate; 2],
+    /// Largest distance of a 3D model point from the plane fitted to them, relative to their
+    /// RMS in-plane spread (the quantity `plane_tolerance` bounds); 0 for 2D model points,
+    /// points at one z, and squares.
+    pub plane_deviation: f64,
 }
 
 impl Solution {
@@ -82,14 +86,15 @@ impl Solution {
         &self.candidates[1]
     }
 
-    /// RMS of the second candidate over RMS of the first (≥ 1). Near 1 the data cannot tell the
-    /// two poses apart; `inf` when the best fits exactly and the other does not; 1 when both are exact.
+    /// RMS of the second candidate over RMS of the first (≥ 1), always finite. Near 1 the data
+    /// cannot tell the two poses apart; `f64::MAX` when the best fits exactly (RMS 0) and the
+    /// other does not, or when the ratio overflows; 1 when both are exact.
     pub fn ambiguity(&self) -> f64 {
         let (a, b) = (self.candidates[0].rms, self.candidates[1].rms);
         if a > 0.0 {
-            b / a
+            (b / a).min(f64::MAX)
         } else if b > 0.0 {
-            f64::INFINITY
+            f64::MAX
         } else {
             1.0
         }

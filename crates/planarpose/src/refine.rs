@@ -21,7 +21,7 @@
 use crate::camera::Camera;
 use crate::error::{Error, Result};
 use crate::lm::{minimize, LeastSquares};
-use crate::plane::{canonicalize, ModelPoints, DEFAULT_PLANARITY_TOLERANCE};
+use crate::plane::{canonicalize, ModelPoints, DEFAULT_PLANE_TOLERANCE};
 use crate::pose::{rvec_to_rotation, skew, sort_candidates, Candidate, Pose, Solution};
 use crate::reprojection::{check_finite, score, Observations};
 use nalgebra::{Matrix2x3, Matrix3, SMatrix, SVector, Vector2, Vector3};
@@ -42,8 +42,9 @@ pub struct RefineOptions {
     pub cost: RefineCost,
     /// Cap on accepted Levenberg–Marquardt steps.
     pub max_iterations: usize,
-    /// Largest accepted off-plane distance of 3D model points, relative to their spread.
-    pub planarity_tolerance: f64,
+    /// Largest accepted distance of 3D model points from their fitted plane, relative to their
+    /// RMS in-plane spread (default 1e-3).
+    pub plane_tolerance: f64,
 }
 
 impl Default for RefineOptions {
@@ -51,7 +52,7 @@ impl Default for RefineOptions {
         RefineOptions {
             cost: RefineCost::Reprojection,
             max_iterations: 100,
-            planarity_tolerance: DEFAULT_PLANARITY_TOLERANCE,
+            plane_tolerance: DEFAULT_PLANE_TOLERANCE,
         }
     }
 }
@@ -287,7 +288,7 @@ pub fn refine_canonical(
     q: &[Vector2<f64>],
     opts: &RefineOptions,
 ) -> Result<(Pose, RefineReport)> {
-    crate::solve::check_counts(u.len(), q.len(), 3)?;
+    crate::validate::check_counts(u.len(), q.len(), 3)?;
     check_pose(pose)?;
     let w2 = match opts.cost {
         RefineCost::Reprojection => 0.0,
@@ -311,7 +312,7 @@ pub fn refine_pose(
     obs: Observations<'_>,
     opts: &RefineOptions,
 ) -> Result<(Pose, RefineReport)> {
-    crate::solve::check_counts(model.len(), obs.len(), 3)?;
+    crate::validate::check_counts(model.len(), obs.len(), 3)?;
     check_pose(pose)?;
     let mut q = Vec::with_capacity(obs.len());
     let symmetric = opts.cost == RefineCost::SymmetricTransfer;
@@ -337,7 +338,7 @@ pub fn refine_pose(
         }
     };
     let mut u = Vec::new();
-    let frame = canonicalize(model, opts.planarity_tolerance, &mut u)?;
+    let frame = canonicalize(model, opts.plane_tolerance, &mut u)?;
     let w2 = match opts.cost {
         RefineCost::Reprojection => 0.0,
         RefineCost::SymmetricTransfer => {
@@ -394,13 +395,14 @@ pub fn refine_solution(
 ) -> Result<Solution> {
     // The solve has validated the model already (with its own planarity tolerance).
     let opts = RefineOptions {
-        planarity_tolerance: f64::INFINITY,
+        plane_tolerance: f64::INFINITY,
         ..RefineOptions::default()
     };
     let refined = refine_candidates(&solution.candidates, model, obs, &opts)?;
     match refined.as_slice() {
         [a, b] => Ok(Solution {
             candidates: [*a, *b],
+            plane_deviation: solution.plane_deviation,
         }),
         _ => Err(Error::Numerical("refinement lost a candidate")),
     }

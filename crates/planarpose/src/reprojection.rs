@@ -64,9 +64,14 @@ impl Observations<'_> {
     }
 }
 
-/// Scores `pose` against the data: `rms = sqrt(mean_i ‖proj(R·Xᵢ + t) − obsᵢ‖²)` and whether
-/// every point is in front of the camera. A point at or behind the camera plane makes the RMS
-/// infinite rather than NaN, so such a candidate always sorts last.
+/// Scores `pose` against the data: `rms = sqrt(mean_i ‖proj(R·Xᵢ + t) − obsᵢ‖²)` over every
+/// point, and whether every point is strictly in front of the camera (z > 0).
+///
+/// The rule for points not in front: a point with z ≤ 0 makes `in_front` false; a point behind
+/// the camera (z < 0) still contributes the distance of its pinhole projection (its mirror
+/// image), so the RMS says how badly such a candidate fits instead of hiding the point; a point
+/// exactly on the camera plane (z = 0) has no projection and makes the RMS +inf (the finishing
+/// check [`check_finite`] then refuses the result with [`Error::PointOnCameraPlane`]).
 pub fn score(pose: &Pose, model: ModelPoints<'_>, obs: Observations<'_>) -> Candidate {
     let [c] = score_poses(&[*pose], model, obs);
     c
@@ -148,15 +153,4 @@ fn score_with<const K: usize>(
     })
 }
 
-/// Rejects a candidate whose pose contains NaN or infinity (a numerical failure is never
-/// reported as a success).
-pub fn check_finite(c: &Candidate) -> Result<()> {
-    // NaN and ±inf propagate through a sum, so one test covers all twelve entries (a finite
-    // sum can only overflow for translations near 1e308, which are rejected as well).
-    let sum: f64 = c.pose.r.iter().chain(c.pose.t.iter()).sum();
-    if sum.is_finite() {
-        Ok(())
-    } else {
-        Err(Error::Numerical("a pose came out non-finite"))
-    }
-}
+pub use crate::validate::check_finite;

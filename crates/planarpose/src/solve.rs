@@ -5,7 +5,7 @@ use crate::camera::Camera;
 use crate::error::{Error, Result};
 use crate::homography::{self, square, HomographyMethod};
 use crate::ippe;
-use crate::plane::{canonicalize, CanonicalFrame, ModelPoints, DEFAULT_PLANARITY_TOLERANCE};
+use crate::plane::{canonicalize, CanonicalFrame, ModelPoints, DEFAULT_PLANE_TOLERANCE};
 use crate::pose::{Candidate, Pose, Solution};
 use crate::reprojection::{check_finite, score_pair, Observations};
 use nalgebra::{Vector2, Vector3};
@@ -18,8 +18,10 @@ pub struct SolveOptions {
     /// Where on the plane to take `v` and `J`, in object coordinates (projected onto the plane).
     /// `None`: the centroid of the model points (the paper's choice, Theorem 1).
     pub u0: Option<Vector3<f64>>,
-    /// Largest accepted off-plane distance of 3D model points, relative to their RMS spread.
-    pub planarity_tolerance: f64,
+    /// Largest accepted distance of 3D model points from their fitted plane, relative to their
+    /// RMS in-plane spread (default [`DEFAULT_PLANE_TOLERANCE`], 1e-3); the points are projected
+    /// onto that plane and the measured deviation is reported in [`Solution::plane_deviation`].
+    pub plane_tolerance: f64,
     /// Refine both candidates on the reprojection error ([`crate::refine::refine_solution`])
     /// and re-sort them. Default: false.
     pub refine: bool,
@@ -30,25 +32,13 @@ impl Default for SolveOptions {
         SolveOptions {
             homography: HomographyMethod::HarkerOLeary,
             u0: None,
-            planarity_tolerance: DEFAULT_PLANARITY_TOLERANCE,
+            plane_tolerance: DEFAULT_PLANE_TOLERANCE,
             refine: false,
         }
     }
 }
 
-/// Checks counts and minimum size of a correspondence set.
-pub fn check_counts(model: usize, image: usize, needed: usize) -> Result<()> {
-    if model != image {
-        return Err(Error::CountMismatch {
-            object: model,
-            image,
-        });
-    }
-    if model < needed {
-        return Err(Error::TooFewPoints { needed, got: model });
-    }
-    Ok(())
-}
+pub use crate::validate::check_counts;
 
 /// IPPE for n ≥ 4 points on any plane, image points in pixels.
 ///
@@ -95,7 +85,8 @@ fn solve_points(
     opts: &SolveOptions,
 ) -> Result<Solution> {
     let mut u = Vec::new();
-    let frame = canonicalize(model, opts.planarity_tolerance, &mut u)?;
+    let frame = canonicalize(model, opts.plane_tolerance, &mut u)?;
+    crate::validate::check_model_conditioning(&u)?;
     let h = homography::estimate(opts.homography, &u, q)?;
     let u0 = opts
         .u0
@@ -117,7 +108,9 @@ fn finish(
     model: ModelPoints<'_>,
     obs: Observations<'_>,
 ) -> Result<Solution> {
-    rank(poses.map(|p| frame.pose_to_user(&p)), model, obs)
+    let mut s = rank(poses.map(|p| frame.pose_to_user(&p)), model, obs)?;
+    s.plane_deviation = frame.plane_deviation;
+    Ok(s)
 }
 
 /// Scores poses of the user's points and sorts them, best first.
@@ -127,7 +120,10 @@ fn rank(poses: [Pose; 2], model: ModelPoints<'_>, obs: Observations<'_>) -> Resu
         check_finite(cand)?;
     }
     sort_pair(&mut c);
-    Ok(Solution { candidates: c })
+    Ok(Solution {
+        candidates: c,
+        plane_deviation: 0.0,
+    })
 }
 
 #[inline]

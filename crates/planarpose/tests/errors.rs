@@ -343,12 +343,13 @@ fn model_points_off_a_plane() {
             .iter()
             .map(|p| [p[0] * unit, p[1] * unit, p[2] * unit])
             .collect();
-        // Move one point off the plane by 1e-3 of the target size.
-        let d = normal * 1e-3 * unit;
+        // Move one point off the plane by 2e-2 of the target size (the default tolerance is
+        // 1e-3 of the in-plane spread since issue 8, which accepts measured boards).
+        let d = normal * 2e-2 * unit;
         bumped[4] = [bumped[4][0] + d.x, bumped[4][1] + d.y, bumped[4][2] + d.z];
         let mut got = None;
         let want =
-            |e: &Error| matches!(e, Error::NotPlanar { tolerance, .. } if *tolerance == 1e-6);
+            |e: &Error| matches!(e, Error::NotPlanar { tolerance, .. } if *tolerance == 1e-3);
         all_entry_points(
             ModelPoints::Spatial(&bumped),
             &s.image,
@@ -367,7 +368,7 @@ fn model_points_off_a_plane() {
         deviations.push(got.unwrap());
         // Within a looser tolerance the same points solve.
         let loose = SolveOptions {
-            planarity_tolerance: 1e-2,
+            plane_tolerance: 1e-1,
             ..SolveOptions::default()
         };
         assert!(solve_normalized(ModelPoints::Spatial(&bumped), &s.image, &loose).is_ok());
@@ -394,7 +395,7 @@ fn model_points_off_a_plane() {
         assert!((d / deviations[1] - 1.0).abs() < 1e-6, "{deviations:?}");
     }
     assert!(
-        deviations[1] > 1e-4 && deviations[1] < 1e-2,
+        deviations[1] > 2e-3 && deviations[1] < 2e-1,
         "{deviations:?}"
     );
 }

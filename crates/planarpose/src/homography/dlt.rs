@@ -4,10 +4,12 @@
 //! error ‖A·h‖ with ‖h‖ = 1 on isotropically normalised data. The 9×9 scatter `AᵀA` is
 //! accumulated in O(1) memory and its smallest eigenvector taken.
 
-use super::normalization::Normalization;
-use super::{check_inputs, finish, four_point_shortcut, refine_null_vector9};
+use super::normalization::{Normalization, Whitening};
+use super::{
+    check_inputs, finish, four_point_shortcut, refine_null_vector9, smallest_eigenvector9,
+};
 use crate::error::Result;
-use nalgebra::{Matrix3, SMatrix, SVector, SymmetricEigen, Vector2};
+use nalgebra::{Matrix3, SMatrix, SVector, Vector2};
 
 /// The two DLT equations `rₓ·h = 0`, `r_y·h = 0` of the correspondence `a → b`
 /// (h = H row-major).
@@ -25,7 +27,7 @@ pub fn homography(u: &[Vector2<f64>], q: &[Vector2<f64>]) -> Result<Matrix3<f64>
     if let Some(h) = four_point_shortcut(u, q) {
         return Ok(h);
     }
-    let na = Normalization::of(u)?;
+    let na = Whitening::of(u)?;
     let nb = Normalization::of(q)?;
     let rows = |ui: &Vector2<f64>, qi: &Vector2<f64>| equations(&na.apply(ui), &nb.apply(qi));
     let mut ata = SMatrix::<f64, 9, 9>::zeros();
@@ -33,18 +35,7 @@ pub fn homography(u: &[Vector2<f64>], q: &[Vector2<f64>]) -> Result<Matrix3<f64>
         let (rx, ry) = rows(ui, qi);
         ata += rx * rx.transpose() + ry * ry.transpose();
     }
-    let eig = SymmetricEigen::new(ata);
-    let k = eig.eigenvalues.imin();
-    let mut h: SVector<f64, 9> = eig.eigenvectors.column(k).into_owned();
-    // One inverse-iteration step: exact for noise-free data where AᵀA is singular.
-    let shift = eig.eigenvalues[k] - 1e-12 * ata.abs().max();
-    let m = ata - SMatrix::<f64, 9, 9>::identity() * shift;
-    if let Some(w) = m.lu().solve(&h) {
-        let norm = w.norm();
-        if norm.is_finite() && norm > 0.0 {
-            h = w / norm;
-        }
-    }
+    let mut h = smallest_eigenvector9(&ata);
     // The residual of the rows, for one Newton step at ε·κ(A) instead of ε·κ(A)².
     // Two steps: the solve with the normal matrix contracts the error by ε·κ(A)² per step.
     for _ in 0..2 {

@@ -5,6 +5,7 @@
 //! Contract: 4 points `u[i] → q[i]`, no three collinear in either set → `H`, `H[2,2] = 1`.
 
 use super::finish;
+use super::normalization::Whitening;
 use crate::error::{Error, Result};
 use nalgebra::{Matrix3, Vector2};
 
@@ -37,9 +38,18 @@ pub fn unit_square_to_quad(p: &[Vector2<f64>; 4]) -> Result<Matrix3<f64>> {
 }
 
 /// The homography with `H·[u[i], 1] ∝ [q[i], 1]` for the four given points.
+///
+/// Both quadrilaterals are whitened first ([`Whitening`]): the closed form divides by areas,
+/// which for a thin quadrilateral are small differences of large products (a 1:1000 quad lost
+/// ~1e-7 of the pose to rounding); after whitening each quad is as well shaped as a square and
+/// the composition with the two affine maps is exact to rounding.
 pub fn homography(u: &[Vector2<f64>; 4], q: &[Vector2<f64>; 4]) -> Result<Matrix3<f64>> {
-    let to_model = unit_square_to_quad(u).map_err(|_| Error::CollinearPoints)?;
-    let to_image = unit_square_to_quad(q)?;
+    let wu = Whitening::of(u).map_err(|_| Error::CollinearPoints)?;
+    let wq = Whitening::of(q).map_err(|_| Error::DegenerateHomography)?;
+    let a = u.map(|p| wu.apply(&p));
+    let b = q.map(|p| wq.apply(&p));
+    let to_model = unit_square_to_quad(&a).map_err(|_| Error::CollinearPoints)?;
+    let to_image = unit_square_to_quad(&b)?;
     let inv = to_model.try_inverse().ok_or(Error::CollinearPoints)?;
-    finish(to_image * inv)
+    finish(wq.inverse_matrix() * (to_image * inv) * wu.matrix())
 }

@@ -13,14 +13,20 @@
 //! `DᵀD = MᵀM − (A·M)ᵀ(A·Aᵀ)⁻¹(A·M)` for `M` the centred equation columns and `A` the 2×n
 //! matrix of normalised model points.
 
-use super::normalization::Normalization;
-use super::{check_inputs, finish, four_point_shortcut, refine_null_vector3};
+use super::normalization::{Normalization, Whitening};
+use super::{
+    check_inputs, finish, four_point_shortcut, refine_null_vector3, smallest_eigenvector3,
+};
 use crate::error::{Error, Result};
-use nalgebra::{Matrix2, Matrix2x3, Matrix3, SymmetricEigen, Vector2, Vector3};
+use nalgebra::{Matrix2, Matrix2x3, Matrix3, Vector2, Vector3};
 
-/// Relative residual `‖D·h‖² / trace(DᵀD)` below which the data count as noise-free (rounding
-/// only, ~1e-30 in practice; pixel noise of 1e-4 px already gives ~1e-12).
-const NOISE_FREE_RESIDUAL: f64 = 1e-20;
+/// Relative residual `‖D·h‖² / trace(DᵀD)` below which the data count as noise-free and the
+/// polishing pass runs. It must sit above the rounding floor of the quantity it tests:
+/// `hᵀ(DᵀD)h` from the accumulated normal matrix carries ~n·ε·trace of rounding, so for
+/// noise-free data of nearly degenerate or thin sets (whose smallest eigenvalue is that floor)
+/// the former 1e-20 skipped the pass and left ε·κ(D)² ≈ 1e-7 in the pose. Pixel noise of
+/// 1e-4 px already gives ~1e-12, so noisy data still skip it.
+const NOISE_FREE_RESIDUAL: f64 = 1e-14;
 
 /// The Harker–O'Leary homography from `u` to `q` (`H[2,2] = 1`).
 pub fn homography(u: &[Vector2<f64>], q: &[Vector2<f64>]) -> Result<Matrix3<f64>> {
@@ -28,7 +34,7 @@ pub fn homography(u: &[Vector2<f64>], q: &[Vector2<f64>]) -> Result<Matrix3<f64>
     if let Some(h) = four_point_shortcut(u, q) {
         return Ok(h);
     }
-    let na = Normalization::of(u)?;
+    let na = Whitening::of(u)?;
     let nb = Normalization::of(q)?;
     let n = u.len() as f64;
 
@@ -76,7 +82,7 @@ pub fn homography(u: &[Vector2<f64>], q: &[Vector2<f64>]) -> Result<Matrix3<f64>
         let (_, dx, dy) = rows(ui, qi);
         dtd += dx * dx.transpose() + dy * dy.transpose();
     }
-    let h789 = smallest_eigenvector(&dtd);
+    let h789 = smallest_eigenvector3(&dtd);
     let abar = sa / n;
     let assemble = |h789: &Vector3<f64>, cx: Vector2<f64>, cy: Vector2<f64>, rx: f64, ry: f64| {
         let h12 = -(bx * h789) - cx;
@@ -116,24 +122,4 @@ pub fn homography(u: &[Vector2<f64>], q: &[Vector2<f64>]) -> Result<Matrix3<f64>
     let cx = aat_inv * (ex * h789 - sa * rx);
     let cy = aat_inv * (ey * h789 - sa * ry);
     assemble(&h789, cx, cy, rx, ry)
-}
-
-/// Unit eigenvector of the smallest eigenvalue of a symmetric 3×3 matrix, polished by one step
-/// of inverse iteration (the matrix is singular for noise-free data, so the step is exact there).
-pub(crate) fn smallest_eigenvector(s: &Matrix3<f64>) -> Vector3<f64> {
-    let scale = s.abs().max().max(f64::MIN_POSITIVE);
-    let eig = SymmetricEigen::new(s / scale);
-    let k = eig.eigenvalues.imin();
-    let mut v: Vector3<f64> = eig.eigenvectors.column(k).into_owned();
-    // Inverse iteration with a tiny shift below the eigenvalue sharpens the eigenvector when the
-    // eigen solver's rotations left it a few ulps off.
-    let shift = eig.eigenvalues[k] - 1e-12;
-    let m = s / scale - Matrix3::identity() * shift;
-    if let Some(w) = m.lu().solve(&v) {
-        let norm = w.norm();
-        if norm.is_finite() && norm > 0.0 {
-            v = w / norm;
-        }
-    }
-    v
 }

@@ -70,14 +70,15 @@ pub fn estimate(
     u: &[Vector2<f64>],
     q: &[Vector2<f64>],
 ) -> Result<Matrix3<f64>> {
-    // With exactly four points every estimator's answer is the homography through them; the
+    // With exactly four points every linear estimator's answer is the homography through them
+    // (the algebraic costs, Taubin's quotient included, are zero there); the
     // closed form computes it without squaring the conditioning of a near-collinear triple
     // (the normal equations lose up to all digits there).
     if u.len() == 4
         && q.len() == 4
         && matches!(
             method,
-            HomographyMethod::HarkerOLeary | HomographyMethod::Dlt
+            HomographyMethod::HarkerOLeary | HomographyMethod::Dlt | HomographyMethod::Taubin
         )
     {
         return four_point::homography(&[u[0], u[1], u[2], u[3]], &[q[0], q[1], q[2], q[3]]);
@@ -196,6 +197,59 @@ macro_rules! refine_null_vector_impl {
 }
 refine_null_vector_impl!(refine_null_vector3, 3);
 refine_null_vector_impl!(refine_null_vector9, 9);
+
+/// Unit eigenvector of the smallest eigenvalue of a symmetric positive semi-definite `D × D`
+/// matrix, polished by inverse iteration (the matrix is singular for noise-free data, so the
+/// polish is exact there).
+///
+/// The eigen solver's columns are not trusted to match its eigenvalues: on matrices whose
+/// eigenvalues span ~19 orders of magnitude (the systems of thin targets) nalgebra returned the
+/// eigenvector of the second-smallest eigenvalue under the label of the smallest, and
+/// Harker–O'Leary gave a 64° wrong pose from it. The column of smallest Rayleigh residual
+/// `‖S·v‖` is taken instead, which is what the smallest eigenvector is.
+/// One function per dimension (3: Harker–O'Leary, 7: Taubin, 9: DLT), fixed-size.
+macro_rules! smallest_eigenvector_impl {
+    ($name:ident, $d:literal) => {
+        pub(crate) fn $name(s: &SMatrix<f64, $d, $d>) -> SVector<f64, $d> {
+            let scale = s.abs().max().max(f64::MIN_POSITIVE);
+            let m = s / scale;
+            let eig = nalgebra::SymmetricEigen::new(m);
+            let residual = |v: &SVector<f64, $d>| (m * v).norm_squared() / v.norm_squared();
+            let mut v: SVector<f64, $d> = eig.eigenvectors.column(0).into_owned();
+            let mut best = residual(&v);
+            for k in 1..$d {
+                let c: SVector<f64, $d> = eig.eigenvectors.column(k).into_owned();
+                let r = residual(&c);
+                if r < best {
+                    best = r;
+                    v = c;
+                }
+            }
+            // Inverse iteration with a shift just below the eigenvalue: each step contracts the other
+            // eigen-directions by (λ_min − shift)/(λ_k − shift); two steps take a few ulps to rounding.
+            let lambda = v.dot(&(m * v));
+            let shifted = m - SMatrix::<f64, $d, $d>::identity() * (lambda - 1e-12);
+            let lu = shifted.lu();
+            for _ in 0..2 {
+                match lu.solve(&v) {
+                    Some(w) if w.norm().is_finite() && w.norm() > 0.0 => {
+                        let w = w / w.norm();
+                        if residual(&w) > best {
+                            break;
+                        }
+                        best = residual(&w);
+                        v = w;
+                    }
+                    _ => break,
+                }
+            }
+            v
+        }
+    };
+}
+smallest_eigenvector_impl!(smallest_eigenvector3, 3);
+smallest_eigenvector_impl!(smallest_eigenvector7, 7);
+smallest_eigenvector_impl!(smallest_eigenvector9, 9);
 
 /// Checks the shared preconditions of the n ≥ 4 estimators.
 pub(crate) fn check_inputs(u: &[Vector2<f64>], q: &[Vector2<f64>]) -> Result<()> {

@@ -81,3 +81,107 @@ pub fn centred_moments(p: &[Vector2<f64>]) -> (Vector2<f64>, f64) {
     let centred = (ss - (sx * sx + sy * sy) / n).max(0.0);
     (Vector2::new(p0.x + sx / n, p0.y + sy / n), centred)
 }
+
+/// An affine normalisation `p' = W·(p − centroid)`, `W = diag(1/√λ₁, 1/√λ₂)·Eᵀ` with `E` the
+/// principal axes and `λ` the principal variances: the normalised set has unit variance along
+/// every direction (RMS radius √2, as Hartley's).
+///
+/// Used by the linear estimators on the model side (and on both sides of the four-point closed
+/// form). Isotropic scaling keeps an elongated set elongated, and the homography systems built
+/// from it carry its aspect ratio squared or cubed into their conditioning (a 1:200 target gave
+/// Harker–O'Leary a 64° wrong pose, a 1:1000 one left ~1e-7 of it in rounding); whitened, every
+/// target is as well spread as a square. For well-spread targets `W` is Hartley's `√2/rms` up to
+/// a rotation and a few per cent of anisotropy; rotations leave the estimators unchanged, and the
+/// model points are exact in the noise model, so the weighting of image residuals is unchanged
+/// to first order. `W` and `W⁻¹` are built from the same factors (no determinant), so they are
+/// inverse to rounding however elongated the set.
+#[derive(Debug, Clone, Copy)]
+pub struct Whitening {
+    pub centroid: Vector2<f64>,
+    /// Unit principal direction of the larger variance, `(c, s)`; the other is `(−s, c)`.
+    axis: Vector2<f64>,
+    /// `1/√λ₁`, `1/√λ₂`.
+    scale: Vector2<f64>,
+}
+
+impl Whitening {
+    /// Fails when the points are collinear or coincident (relative to their spread and centroid).
+    pub fn of(p: &[Vector2<f64>]) -> Result<Self> {
+        let n = p.len() as f64;
+        let (c, ss) = centred_moments(p);
+        let rms = (ss / n).sqrt();
+        if !(rms > 1e-14 * c.norm()) || !(rms > 0.0) || !rms.is_finite() {
+            return Err(Error::DegenerateHomography);
+        }
+        // Scatter about the centroid in units of the RMS radius (no overflow for any finite set).
+        let inv = 1.0 / rms;
+        let (mut a, mut b, mut d) = (0.0, 0.0, 0.0);
+        for x in p {
+            let e = (x - c) * inv;
+            a += e.x * e.x;
+            b += e.x * e.y;
+            d += e.y * e.y;
+        }
+        let (a, b, d) = (a / n, b / n, d / n);
+        let disc = ((a - d) * (a - d) + 4.0 * b * b).sqrt();
+        let l1 = 0.5 * (a + d + disc);
+        let l2 = (a * d - b * b) / l1;
+        if !(l2 > 0.0) || !l2.is_finite() {
+            return Err(Error::CollinearPoints);
+        }
+        // Eigenvector of l1 from whichever row of (C − l1·I) is better conditioned.
+        let (ex, ey) = if (a - l1).abs() >= (d - l1).abs() {
+            (b, l1 - a)
+        } else {
+            (l1 - d, b)
+        };
+        let en = (ex * ex + ey * ey).sqrt();
+        let axis = if en > 0.0 {
+            Vector2::new(ex / en, ey / en)
+        } else {
+            Vector2::new(1.0, 0.0)
+        };
+        Ok(Whitening {
+            centroid: c,
+            axis,
+            scale: Vector2::new(inv / l1.sqrt(), inv / l2.sqrt()),
+        })
+    }
+
+    #[inline]
+    pub fn apply(&self, p: &Vector2<f64>) -> Vector2<f64> {
+        let d = p - self.centroid;
+        let (c, s) = (self.axis.x, self.axis.y);
+        Vector2::new(
+            self.scale.x * (c * d.x + s * d.y),
+            self.scale.y * (c * d.y - s * d.x),
+        )
+    }
+
+    /// The matrix of [`Whitening::apply`].
+    pub fn matrix(&self) -> Matrix3<f64> {
+        let (c, s) = (self.axis.x, self.axis.y);
+        let (k1, k2) = (self.scale.x, self.scale.y);
+        let m = nalgebra::Matrix2::new(k1 * c, k1 * s, -k2 * s, k2 * c);
+        let t = -(m * self.centroid);
+        Matrix3::new(
+            m[(0, 0)],
+            m[(0, 1)],
+            t.x,
+            m[(1, 0)],
+            m[(1, 1)],
+            t.y,
+            0.0,
+            0.0,
+            1.0,
+        )
+    }
+
+    /// The inverse of [`Whitening::matrix`].
+    pub fn inverse_matrix(&self) -> Matrix3<f64> {
+        let (c, s) = (self.axis.x, self.axis.y);
+        let (i1, i2) = (1.0 / self.scale.x, 1.0 / self.scale.y);
+        let o = self.centroid;
+        Matrix3::new(c * i1, -s * i2, o.x, s * i1, c * i2, o.y, 0.0, 0.0, 1.0)
+    }
+}

@@ -14,10 +14,10 @@
 //! eigenproblem with the Cholesky factor of N.
 
 use super::dlt::equations;
-use super::normalization::Normalization;
-use super::{check_inputs, finish};
+use super::normalization::{Normalization, Whitening};
+use super::{check_inputs, finish, smallest_eigenvector7};
 use crate::error::{Error, Result};
-use nalgebra::{Matrix2, Matrix3, SMatrix, SVector, SymmetricEigen, Vector2};
+use nalgebra::{Matrix2, Matrix3, SMatrix, Vector2};
 
 /// Indices of the entries of h = vec_rowmajor(H) kept after eliminating h3 and h6.
 const KEEP: [usize; 7] = [0, 1, 3, 4, 6, 7, 8];
@@ -25,7 +25,7 @@ const KEEP: [usize; 7] = [0, 1, 3, 4, 6, 7, 8];
 /// The Taubin homography from `u` to `q` (`H[2,2] = 1`).
 pub fn homography(u: &[Vector2<f64>], q: &[Vector2<f64>]) -> Result<Matrix3<f64>> {
     check_inputs(u, q)?;
-    let na = Normalization::of(u)?;
+    let na = Whitening::of(u)?;
     let nb = Normalization::of(q)?;
 
     let mut m = SMatrix::<f64, 9, 9>::zeros();
@@ -88,18 +88,7 @@ pub fn homography(u: &[Vector2<f64>], q: &[Vector2<f64>]) -> Result<Matrix3<f64>
     if c.iter().any(|x| !x.is_finite()) {
         return Err(Error::DegenerateHomography);
     }
-    let scale = c.abs().max().max(f64::MIN_POSITIVE);
-    let eig = SymmetricEigen::new(c / scale);
-    let k = eig.eigenvalues.imin();
-    let mut y: SVector<f64, 7> = eig.eigenvectors.column(k).into_owned();
-    // One inverse-iteration step: exact for noise-free data, where the matrix is singular.
-    let shifted = c / scale - SMatrix::<f64, 7, 7>::identity() * (eig.eigenvalues[k] - 1e-12);
-    if let Some(w) = shifted.lu().solve(&y) {
-        let norm = w.norm();
-        if norm.is_finite() && norm > 0.0 {
-            y = w / norm;
-        }
-    }
+    let y = smallest_eigenvector7(&c);
     let hr = l
         .transpose()
         .solve_upper_triangular(&y)

@@ -25,7 +25,7 @@ mod support;
 use crate::camera::Camera;
 use crate::error::{Error, Result};
 use crate::homography::HomographyMethod;
-use crate::plane::{canonicalize, ModelPoints, DEFAULT_PLANARITY_TOLERANCE};
+use crate::plane::{canonicalize, ModelPoints, DEFAULT_PLANE_TOLERANCE};
 use crate::pose::{sort_candidates, Candidate, Pose};
 use crate::reprojection::{check_finite, score, Observations};
 use arrayvec::ArrayVec;
@@ -55,8 +55,9 @@ pub struct MethodOptions {
     pub seed: u64,
     /// Iteration cap of the iterative methods.
     pub max_iterations: usize,
-    /// Largest accepted off-plane distance of 3D model points, relative to their spread.
-    pub planarity_tolerance: f64,
+    /// Largest accepted distance of 3D model points from their fitted plane, relative to their
+    /// RMS in-plane spread (default 1e-3); the points are projected onto that plane.
+    pub plane_tolerance: f64,
     /// IPPE: where on the plane to take v and J (None: the centroid). Given to [`estimate`] in
     /// object coordinates; `estimate` converts it to the canonical frame (z = 0) before calling
     /// [`Method::run`], so a method always sees it in canonical coordinates.
@@ -69,7 +70,7 @@ impl Default for MethodOptions {
             homography: HomographyMethod::HarkerOLeary,
             seed: 0,
             max_iterations: 100,
-            planarity_tolerance: DEFAULT_PLANARITY_TOLERANCE,
+            plane_tolerance: DEFAULT_PLANE_TOLERANCE,
             u0: None,
         }
     }
@@ -187,6 +188,17 @@ impl Method {
     }
 }
 
+/// The result of [`estimate_detailed`].
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub struct Estimate {
+    /// Best (lowest RMS) first.
+    pub candidates: Vec<Candidate>,
+    /// As [`crate::Solution::plane_deviation`]: the largest distance of a 3D model point from
+    /// the fitted plane relative to the RMS in-plane spread (0 for 2D input).
+    pub plane_deviation: f64,
+}
+
 /// Runs `method` on model points in any plane and image observations: canonicalises, normalises,
 /// solves, maps back to the user's frame, scores and sorts. Candidates come best first.
 pub fn estimate(
@@ -195,12 +207,23 @@ pub fn estimate(
     obs: Observations<'_>,
     opts: &MethodOptions,
 ) -> Result<Vec<Candidate>> {
+    estimate_detailed(method, model, obs, opts).map(|e| e.candidates)
+}
+
+/// [`estimate`] with the measured plane deviation of the model points.
+pub fn estimate_detailed(
+    method: Method,
+    model: ModelPoints<'_>,
+    obs: Observations<'_>,
+    opts: &MethodOptions,
+) -> Result<Estimate> {
     let info = method.info();
-    crate::solve::check_counts(model.len(), obs.len(), info.min_points)?;
+    crate::validate::check_counts(model.len(), obs.len(), info.min_points)?;
     let mut q = Vec::new();
     obs.normalized_points(&mut q)?;
     let mut u = Vec::new();
-    let frame = canonicalize(model, opts.planarity_tolerance, &mut u)?;
+    let frame = canonicalize(model, opts.plane_tolerance, &mut u)?;
+    crate::validate::check_model_conditioning(&u)?;
     let mut canonical_opts = *opts;
     canonical_opts.u0 = opts.u0.map(|p| {
         let c = frame.to_canonical(&p);
@@ -217,7 +240,10 @@ pub fn estimate(
         return Err(Error::Numerical("the method returned no solution"));
     }
     sort_candidates(&mut out);
-    Ok(out)
+    Ok(Estimate {
+        candidates: out,
+        plane_deviation: frame.plane_deviation,
+    })
 }
 
 /// [`estimate`] with pixels and a camera.

@@ -22,7 +22,7 @@ pub(crate) const DECOMPOSITION_ITERATIONS: usize = 1000;
 /// be run directly on a [`Problem`]): equal counts, at least `needed` points, finite values,
 /// non-degenerate model and image point sets.
 pub(crate) fn check_problem(p: &Problem<'_>, needed: usize) -> Result<()> {
-    crate::solve::check_counts(p.u.len(), p.q.len(), needed)?;
+    crate::validate::check_counts(p.u.len(), p.q.len(), needed)?;
     for (what, pts) in [("object_points", p.u), ("image_points", p.q)] {
         if let Some(index) = pts
             .iter()
