@@ -94,7 +94,7 @@ impl fmt::Display for Error {
                  or the model centroid maps to infinity"
             ),
             Error::InvalidSideLength(s) => {
-                write!(f, "side_length must be finite and > 0, got {s}")
+                write!(f, "side_length must be finite and > 0 (and not subnormal), got {s}")
             }
             Error::InvalidCameraMatrix(why) => write!(f, "camera_matrix is invalid: {why}"),
             Error::InvalidDistortion { len } => write!(

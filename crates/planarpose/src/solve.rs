@@ -84,6 +84,14 @@ fn solve_points(
     obs: Observations<'_>,
     opts: &SolveOptions,
 ) -> Result<Solution> {
+    if let Some(p) = opts.u0 {
+        if !p.iter().all(|x| x.is_finite()) {
+            return Err(Error::NonFinite {
+                what: "u0",
+                index: 0,
+            });
+        }
+    }
     let mut u = Vec::new();
     let frame = canonicalize(model, opts.plane_tolerance, &mut u)?;
     crate::validate::check_model_conditioning(&u)?;

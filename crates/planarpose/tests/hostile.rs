@@ -342,3 +342,186 @@ fn configurations_without_four_points_in_general_position_are_refused() {
     let g = planarpose::validate::general_position(&sq);
     assert!((g - 0.6247).abs() < 1e-3, "square: {g}");
 }
+
+/// Issue 8 item 3: a non-finite value is never a result. A 1e155 coordinate overflows the
+/// weak-perspective RMS, and a 1e186 corner through a 14-coefficient distortion overflows the
+/// square's scoring: both are errors that say so.
+#[test]
+fn non_finite_results_are_errors() {
+    let obj = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0], [0.5, 1e155]];
+    let img = [[0.1, 0.1], [0.2, 0.1], [0.2, 0.2], [0.1, 0.2], [0.15, 0.3]];
+    for m in Method::ALL {
+        match methods::estimate(
+            *m,
+            ModelPoints::Planar(&obj),
+            Observations::Normalized(&img),
+            &MethodOptions::default(),
+        ) {
+            Ok(c) => {
+                for k in &c {
+                    assert!(k.rms.is_finite(), "{m:?}: rms {}", k.rms);
+                }
+            }
+            Err(_) => {}
+        }
+    }
+    let mut d = [0.0; 14];
+    d[0] = -0.2;
+    d[4] = 0.01;
+    d[13] = 1e-3;
+    let k = Matrix3::new(800.0, 0.0, 320.0, 0.0, 780.0, 240.0, 0.0, 0.0, 1.0);
+    let cam = planarpose::Camera::new(k, &d).unwrap();
+    let corners = [
+        [300.0, 200.0],
+        [400.0, 200.0],
+        [400.0, 300.0],
+        [1e186, 300.0],
+    ];
+    match planarpose::solve_square(&corners, 0.1, &cam) {
+        Ok(s) => {
+            assert!(s.best().rms.is_finite() && s.alternative().rms.is_finite());
+            assert!(s.ambiguity().is_finite());
+        }
+        Err(e) => {
+            let msg = e.to_string();
+            assert!(!msg.contains("collinear"), "{msg}");
+        }
+    }
+    // The finishing check itself, on a candidate with an overflowed RMS.
+    let c = planarpose::Candidate {
+        pose: Pose::identity(),
+        rms: f64::INFINITY,
+        in_front: true,
+    };
+    let e = planarpose::validate::check_finite(&c).unwrap_err();
+    assert!(
+        e.to_string().contains("beyond the representable scale"),
+        "{e}"
+    );
+    let c = planarpose::Candidate {
+        in_front: false,
+        ..c
+    };
+    assert_eq!(
+        planarpose::validate::check_finite(&c),
+        Err(Error::PointOnCameraPlane)
+    );
+}
+
+/// Issue 8 item 4: exactly coplanar elongated points on tilted planes are accepted (the normal
+/// from the SVD of the data), and measured boards within 1e-3 of their in-plane spread are
+/// accepted with their deviation reported.
+#[test]
+fn coplanar_elongated_and_measured_boards_are_accepted() {
+    let mut rng = rng("coplanar_elongated_and_measured_boards_are_accepted");
+    let truth = tilted_pose();
+    let mut refused = 0;
+    for _ in 0..2000 {
+        let aspect = if rng.uniform() < 0.5 { 1e-3 } else { 1e-4 };
+        let frame = random_rotation(&mut rng);
+        let origin = Vector3::new(rng.normal(), rng.normal(), rng.normal());
+        let plane: Vec<[f64; 2]> = (0..12)
+            .map(|_| [rng.range(-0.5, 0.5), rng.range(-0.5, 0.5) * aspect])
+            .collect();
+        let obj: Vec<[f64; 3]> = plane
+            .iter()
+            .map(|p| {
+                let x = frame * Vector3::new(p[0], p[1], 0.0) + origin;
+                [x.x, x.y, x.z]
+            })
+            .collect();
+        let img = project_normalized(&truth, &lift(&plane));
+        let r = solve_normalized(ModelPoints::Spatial(&obj), &img, &SolveOptions::default());
+        if let Err(Error::NotPlanar { .. }) = r {
+            refused += 1;
+        }
+    }
+    assert_eq!(
+        refused, 0,
+        "{refused} of 2000 exactly coplanar elongated sets refused"
+    );
+
+    // A 20 cm board 2 m from the origin, stored as float32; and a 200 mm board with 0.1 µm of
+    // out-of-plane noise.
+    let frame = planarpose::pose::rvec_to_rotation(&Vector3::new(0.3, 0.5, -0.2));
+    let board: Vec<[f64; 2]> = (0..200)
+        .map(|i| {
+            [
+                (i % 20) as f64 * 0.01 - 0.095,
+                (i / 20) as f64 * 0.02 - 0.09,
+            ]
+        })
+        .collect();
+    for (origin, noise) in [(Vector3::new(2.0, 0.3, 0.1), 0.0), (Vector3::zeros(), 1e-7)] {
+        let obj: Vec<[f64; 3]> = board
+            .iter()
+            .map(|p| {
+                let z = noise * rng.normal();
+                let x = frame * Vector3::new(p[0], p[1], z) + origin;
+                if noise == 0.0 {
+                    [x.x as f32 as f64, x.y as f32 as f64, x.z as f32 as f64]
+                } else {
+                    [x.x, x.y, x.z]
+                }
+            })
+            .collect();
+        let pose = Pose::new(
+            truth.r * frame.transpose(),
+            truth.t - truth.r * frame.transpose() * origin,
+        );
+        let img = project_normalized(&pose, &obj);
+        let s = solve_normalized(ModelPoints::Spatial(&obj), &img, &SolveOptions::default())
+            .unwrap_or_else(|e| panic!("measured board refused: {e}"));
+        assert!(
+            s.plane_deviation > 0.0 && s.plane_deviation < 1e-4,
+            "{}",
+            s.plane_deviation
+        );
+        let est = methods::estimate_detailed(
+            Method::Ippe,
+            ModelPoints::Spatial(&obj),
+            Observations::Normalized(&img),
+            &MethodOptions::default(),
+        )
+        .unwrap();
+        assert_eq!(est.plane_deviation, s.plane_deviation);
+    }
+    // Beyond the tolerance: both numbers are named.
+    let mut obj: Vec<[f64; 3]> = board.iter().map(|p| [p[0], p[1], 0.0]).collect();
+    obj[7][2] = 0.01;
+    let img = project_normalized(&truth, &obj);
+    let e =
+        solve_normalized(ModelPoints::Spatial(&obj), &img, &SolveOptions::default()).unwrap_err();
+    let msg = e.to_string();
+    assert!(
+        matches!(e, Error::NotPlanar { tolerance, .. } if tolerance == 1e-3),
+        "{msg}"
+    );
+    assert!(msg.contains("tolerance 1.0e-3"), "{msg}");
+}
+
+/// Issue 8 item 5 (messages): a NaN `u0` is named as such, not as collinear image points; a
+/// subnormal square side is an invalid side, not a degenerate image.
+#[test]
+fn messages_name_the_real_problem() {
+    let s = planarpose::square_object_points(1.0);
+    let obj: Vec<[f64; 2]> = s.iter().map(|p| [p[0], p[1]]).collect();
+    let img = project_normalized(&tilted_pose(), &lift(&obj));
+    let o = SolveOptions {
+        u0: Some(Vector3::new(f64::NAN, 0.0, 0.0)),
+        ..SolveOptions::default()
+    };
+    let e = solve_normalized(ModelPoints::Planar(&obj), &img, &o).unwrap_err();
+    assert_eq!(
+        e,
+        Error::NonFinite {
+            what: "u0",
+            index: 0
+        }
+    );
+    assert!(!e.to_string().contains("collinear"), "{e}");
+    let corners = [img[0], img[1], img[2], img[3]];
+    let e = planarpose::solve_square_normalized(&corners, 1e-320).unwrap_err();
+    assert!(matches!(e, Error::InvalidSideLength(_)), "{e}");
+    assert!(!e.to_string().contains("collinear"), "{e}");
+}

@@ -22,7 +22,9 @@ pub fn square_corners(side: f64) -> [Vector2<f64>; 4] {
 
 /// The homography from the square's plane to the image corners `q`.
 pub fn homography(q: &[Vector2<f64>; 4], side: f64) -> Result<Matrix3<f64>> {
-    if !(side > 0.0 && side.is_finite()) {
+    // A subnormal side (1e-320) has no finite reciprocal: refuse it as a side, not as a
+    // degenerate image.
+    if !(side > 0.0 && side.is_finite() && (1.0 / side).is_finite()) {
         return Err(Error::InvalidSideLength(side));
     }
     // The model corners are the unit square under X = s·u − s/2, Y = s/2 − s·v, whose inverse

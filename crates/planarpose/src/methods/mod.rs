@@ -223,7 +223,11 @@ pub fn estimate_detailed(
     obs.normalized_points(&mut q)?;
     let mut u = Vec::new();
     let frame = canonicalize(model, opts.plane_tolerance, &mut u)?;
-    crate::validate::check_model_conditioning(&u)?;
+    // Methods that need four points need them in general position; the affine IPPE variants
+    // (three points) need only a non-collinear triple, which canonicalize has checked.
+    if info.min_points >= 4 {
+        crate::validate::check_model_conditioning(&u)?;
+    }
     let mut canonical_opts = *opts;
     canonical_opts.u0 = opts.u0.map(|p| {
         let c = frame.to_canonical(&p);
