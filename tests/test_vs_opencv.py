@@ -1,5 +1,7 @@
 """planarpose against OpenCV's SOLVEPNP_IPPE / SOLVEPNP_IPPE_SQUARE: the same two poses where
-OpenCV is well defined, and correct answers where OpenCV is not."""
+OpenCV is well defined (to rounding for squares and four points, to a small fraction of the
+noise's effect for n >= 5, where the homographies are normalised differently), and correct answers
+where OpenCV is not."""
 
 from __future__ import annotations
 
@@ -32,9 +34,30 @@ def assert_same_pose_sets(ours, theirs, tol=1e-6):
         assert min(errs) < tol, f"OpenCV pose not among planarpose's: errors {errs}"
 
 
-def test_generic_ippe_agrees_with_opencv_on_1000_noisy_problems(rng):
-    compared = 0
-    while compared < 1000:
+def pose_set_distance(ours, theirs):
+    """The largest, over OpenCV's poses, distance to the nearest of ours (rotation angle in rad,
+    or relative translation, whichever is larger)."""
+    return max(min(max(rot_err(c.R, R), np.linalg.norm(c.t - t) / np.linalg.norm(t)) for c in ours) for R, t in theirs)
+
+
+def test_generic_ippe_agrees_with_opencvs_isotropic_ho_to_a_fraction_of_the_noise(rng):
+    """The same IPPE as OpenCV's, checked against the part of the estimate both must share.
+
+    OpenCV's homography (Harker-O'Leary) normalises the model points isotropically, ours whitens
+    them (unit variance along both principal axes), which keeps elongated targets exact (isotropic
+    HO is wrong by up to 8e-6 at 1:10^4 and 2e-3 at 1:10^6; whitened HO is exact to 1e-9 there,
+    crates/planarpose/tests/hostile.rs). With exactly four points both compute the homography
+    through them, so the poses agree to rounding: measured at most 9e-11 over 1,100 problems.
+    With n >= 5 and 1 px of noise the two normalisations are two consistent estimators that
+    differ by a small fraction of the noise's effect on the pose: over 40,000 problems of this
+    distribution the distance between the two pose sets, relative to the error of OpenCV's best
+    pose, has a median of 1.7e-4 to 3.3e-4 and, for n >= 8, a maximum of 2.7e-2; for n >= 8 their mean
+    rotation errors agree to 2e-5 (20,000 problems). At n = 5..7 the HO itself is unstable at this noise (the
+    paper advises n >= 6), both are sometimes wrong by a radian and can then pick different
+    poses, so only the median is held there. A different pose (a bug) has a ratio of order 1.
+    """
+    four, small, large = [], [], []  # (distance, OpenCV's error) per problem
+    while len(four) + len(small) + len(large) < 1000:
         n = int(rng.integers(4, 40))
         R, t = facing_pose(rng, max_tilt_deg=70)
         obj = np.hstack([rng.uniform(-1, 1, (n, 2)), np.zeros((n, 1))])
@@ -42,8 +65,16 @@ def test_generic_ippe_agrees_with_opencv_on_1000_noisy_problems(rng):
         theirs = opencv_poses(obj, img, cv2.SOLVEPNP_IPPE)
         if theirs is None:
             continue
-        assert_same_pose_sets(planarpose.solve(obj, img, K), theirs)
-        compared += 1
+        d = pose_set_distance(planarpose.solve(obj, img, K), theirs)
+        e = min(max(rot_err(Rc, R), np.linalg.norm(tc - t) / np.linalg.norm(t)) for Rc, tc in theirs)
+        (four if n == 4 else small if n < 8 else large).append((d, e))
+    four, small, large = (np.array(x) for x in (four, small, large))
+    assert four[:, 0].max() < 1e-9, f"four points: poses differ by {four[:, 0].max():.1e}"
+    for name, x in (("n = 5..7", small), ("n >= 8", large)):
+        ratio = np.median(x[:, 0] / x[:, 1])
+        assert ratio < 1e-3, f"{name}: median distance / error {ratio:.1e}"
+    worst = np.max(large[:, 0] / large[:, 1])
+    assert worst < 0.1, f"n >= 8: a pose differs by {worst:.2f} of its error"
 
 
 def test_square_ippe_agrees_with_opencv_on_1000_noisy_markers(rng):

@@ -351,18 +351,16 @@ fn non_finite_results_are_errors() {
     let obj = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0], [0.5, 1e155]];
     let img = [[0.1, 0.1], [0.2, 0.1], [0.2, 0.2], [0.1, 0.2], [0.15, 0.3]];
     for m in Method::ALL {
-        match methods::estimate(
+        // A refusal is fine here (its message is held elsewhere); a result must be finite.
+        if let Ok(c) = methods::estimate(
             *m,
             ModelPoints::Planar(&obj),
             Observations::Normalized(&img),
             &MethodOptions::default(),
         ) {
-            Ok(c) => {
-                for k in &c {
-                    assert!(k.rms.is_finite(), "{m:?}: rms {}", k.rms);
-                }
+            for k in &c {
+                assert!(k.rms.is_finite(), "{m:?}: rms {}", k.rms);
             }
-            Err(_) => {}
         }
     }
     let mut d = [0.0; 14];
