@@ -101,7 +101,7 @@ def test_near_fronto_parallel_centred_markers_always_solve(rng):
             sol = planarpose.solve_square(img, 0.05, K)
             for c in sol:
                 assert np.isfinite(c.R).all() and np.isfinite(c.t).all()
-            tol = 1e-7 if dtype == np.float64 else 1e-3
+            tol = 1e-12 if dtype == np.float64 else 1e-3
             assert rot_err(sol.best.R, R) < tol
 
 

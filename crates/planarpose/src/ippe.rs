@@ -253,8 +253,37 @@ pub fn solve_canonical_with_moments(
     }
     let rot = ippe(&v, &j)?;
     let [t1, t2] = translations(u, q, [&rot.r1, &rot.r2], q_mean, q_spread2);
-    Ok([Pose::new(rot.r1, t1), Pose::new(rot.r2, t2)])
+    let mut poses = [Pose::new(rot.r1, t1), Pose::new(rot.r2, t2)];
+    // Near fronto-parallel (to the line of sight through u0) the tilt of Eq. 24 is
+    // b = ρ·v₂ with ρ² = 1 − (σ₂/σ₁)², a difference of nearly equal numbers: J's relative
+    // rounding ε_J reaches the rotation as ε_J/ρ (1e-6 rad for four random points seen exactly
+    // fronto-parallel). There, and only for noise-free data, the candidates are polished on the
+    // data, which determine the tilt to rounding (the perspective terms are linear in it).
+    let los = Vector3::new(v.x, v.y, 1.0);
+    let rho = rot.r1.column(2).cross(&los).norm() / los.norm();
+    if !(rho >= FRONTO_PARALLEL_TILT) {
+        // Four points: J may carry up to FOUR_POINT_BOUND_FACTOR × the four-point bound, and the
+        // tilt then up to its square root; a misfit within that is rounding's, not noise.
+        let misfit = match (u, q) {
+            ([u0, u1, u2, u3], [q0, q1, q2, q3]) => (crate::validate::FOUR_POINT_BOUND_FACTOR
+                * crate::validate::four_point_error_bound(
+                    &[*u0, *u1, *u2, *u3],
+                    &[*q0, *q1, *q2, *q3],
+                ))
+            .sqrt(),
+            _ => 0.0,
+        };
+        for p in &mut poses {
+            *p = crate::refine::polish_noise_free(p, u, q, misfit);
+        }
+    }
+    Ok(poses)
 }
+
+/// Below this sine of the angle between the plane's normal and the line of sight through `u0`,
+/// the rank-1 completion of Eq. 24 has lost at least three digits to rounding (its error is
+/// ε_J/ρ), and [`solve_canonical`] polishes noise-free candidates on the data.
+pub const FRONTO_PARALLEL_TILT: f64 = 1e-3;
 
 #[cfg(test)]
 mod tests {

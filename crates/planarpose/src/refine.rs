@@ -60,8 +60,8 @@ impl Default for RefineOptions {
 /// What a refinement did.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RefineReport {
-    /// Cost (sum of squares) of the input pose; infinite when undefined there (a model point on
-    /// the camera plane), in which case the pose is returned unchanged.
+    /// Cost (sum of squares) of the input pose (always finite: where it is undefined, a model
+    /// point on the camera plane, the refinement is an error).
     pub initial_cost: f64,
     /// Cost of the returned pose, `≤ initial_cost`.
     pub final_cost: f64,
@@ -246,27 +246,31 @@ fn spread(points: impl Iterator<Item = Vector2<f64>> + Clone) -> f64 {
     (points.map(|p| (p - mean).norm_squared()).sum::<f64>() / n).sqrt()
 }
 
-fn run(cost: &PoseCost<'_>, pose: &Pose, max_iterations: usize) -> (Pose, RefineReport) {
-    match minimize(cost, *pose, max_iterations) {
-        Some(o) => (
-            o.params,
-            RefineReport {
-                initial_cost: o.initial_cost,
-                final_cost: o.final_cost,
-                iterations: o.iterations,
-                converged: o.converged,
-            },
-        ),
-        None => (
-            *pose,
-            RefineReport {
-                initial_cost: f64::INFINITY,
-                final_cost: f64::INFINITY,
-                iterations: 0,
-                converged: false,
-            },
-        ),
-    }
+/// Levenberg–Marquardt from `pose`; an error when the cost is undefined there (never an
+/// infinite cost reported as a result).
+fn run(cost: &PoseCost<'_>, pose: &Pose, max_iterations: usize) -> Result<(Pose, RefineReport)> {
+    let Some(o) = minimize(cost, *pose, max_iterations) else {
+        let on_camera_plane = cost
+            .u
+            .iter()
+            .any(|u| pose.transform(&Vector3::new(u.x, u.y, 0.0)).z == 0.0);
+        return Err(if on_camera_plane {
+            Error::PointOnCameraPlane
+        } else {
+            // Only the back-projection can be undefined otherwise: H = [r1 r2 t] is singular
+            // when the plane passes through the camera centre.
+            Error::DegenerateHomography
+        });
+    };
+    Ok((
+        o.params,
+        RefineReport {
+            initial_cost: o.initial_cost,
+            final_cost: o.final_cost,
+            iterations: o.iterations,
+            converged: o.converged,
+        },
+    ))
 }
 
 fn check_pose(pose: &Pose) -> Result<()> {
@@ -302,7 +306,51 @@ pub fn refine_canonical(
         pixels: None,
         w2: if w2.is_finite() { w2 } else { 0.0 },
     };
-    Ok(run(&cost, pose, opts.max_iterations))
+    run(&cost, pose, opts.max_iterations)
+}
+
+/// Below this RMS reprojection error, relative to the RMS spread of the image points, the data
+/// count as noise-free for [`polish_noise_free`]: 1e-6 is above the residual a closed form's
+/// rounding leaves on noise-free thin targets (a rotation error about the long axis barely
+/// moves the image: RPnP's 3e-5 rad left 2e-8 of the spread) and below any real measurement
+/// noise (1e-6 of a 100 px target is 1e-4 px).
+pub const NOISE_FREE_RMS: f64 = 1e-6;
+
+/// A pose of canonical points `u` that fits the normalised image points `q` to within
+/// `max(NOISE_FREE_RMS, rounding_misfit)` of their RMS spread, polished by up to three
+/// Gauss–Newton steps on the reprojection error; any other pose is returned unchanged.
+///
+/// For the closed forms whose intermediate quantities lose digits on noise-free thin or
+/// fronto-parallel configurations (a polynomial root, a square root of rounding-sized
+/// quantities): the reprojection error vanishes at the true pose, so the steps take such a
+/// pose to rounding, while on noisy data (the gate fails) the method's own answer is kept and
+/// its statistics are unchanged. `rounding_misfit` is the relative misfit the caller's own
+/// rounding can cause (0 when it is below [`NOISE_FREE_RMS`]): a pose that fits within it is
+/// no better determined by the closed form than by its rounding, so it is polished too.
+pub fn polish_noise_free(
+    pose: &Pose,
+    u: &[Vector2<f64>],
+    q: &[Vector2<f64>],
+    rounding_misfit: f64,
+) -> Pose {
+    let (_, spread2) = crate::homography::normalization::centred_moments(q);
+    let mut sse = 0.0;
+    for (ui, qi) in u.iter().zip(q) {
+        let x = pose.transform(&Vector3::new(ui.x, ui.y, 0.0));
+        sse += (Vector2::new(x.x / x.z, x.y / x.z) - qi).norm_squared();
+    }
+    // Both sums are over the same points: the ratio of RMS values is √(sse / spread²).
+    let gate = NOISE_FREE_RMS.max(rounding_misfit);
+    if !(sse <= gate * gate * spread2) || u.len() != q.len() {
+        return *pose;
+    }
+    let cost = PoseCost {
+        u,
+        q,
+        pixels: None,
+        w2: 0.0,
+    };
+    run(&cost, pose, 3).map_or(*pose, |(p, _)| p)
 }
 
 /// Refines `pose` (object → camera, in the user's frame) of `model` seen at `obs`.
@@ -355,7 +403,7 @@ pub fn refine_pose(
         pixels,
         w2: if w2.is_finite() { w2 } else { 0.0 },
     };
-    let (p, report) = run(&cost, &frame.pose_to_canonical(pose), opts.max_iterations);
+    let (p, report) = run(&cost, &frame.pose_to_canonical(pose), opts.max_iterations)?;
     Ok((frame.pose_to_user(&p), report))
 }
 

@@ -94,13 +94,18 @@ fn solve_points(
     }
     let mut u = Vec::new();
     let frame = canonicalize(model, opts.plane_tolerance, &mut u)?;
-    crate::validate::check_model_conditioning(&u)?;
+    let polish = crate::validate::check_model_conditioning(&u, q)?;
     let h = homography::estimate(opts.homography, &u, q)?;
     let u0 = opts
         .u0
         .map(|p| frame.to_canonical(&p))
         .unwrap_or_else(Vector2::zeros);
-    let poses = ippe::solve_canonical(&u, q, &h, &u0)?;
+    let mut poses = ippe::solve_canonical(&u, q, &h, &u0)?;
+    if polish {
+        for p in &mut poses {
+            *p = crate::refine::polish_noise_free(p, &u, q, 0.0);
+        }
+    }
     let solution = finish(&frame, poses, model, obs)?;
     if opts.refine {
         crate::refine::refine_solution(&solution, model, obs)

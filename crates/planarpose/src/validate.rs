@@ -11,9 +11,17 @@ use nalgebra::{SMatrix, Vector2};
 /// four points in general position.
 pub const GENERAL_POSITION_TOLERANCE: f64 = 1e-5;
 
-/// Largest predicted relative pose error, from rounding alone, of the four-point homography
-/// ([`check_model_conditioning`]).
+/// Above this first-order bound on the relative rounding error of the four-point homography
+/// ([`four_point_error_bound`]) a closed-form pose may miss the 1e-9 exactness promise (the pose
+/// error was measured at most 6.1 times the bound): the candidates of noise-free data are then
+/// polished on the data ([`crate::refine::polish_noise_free`]); see [`check_model_conditioning`].
 pub const FOUR_POINT_ERROR_LIMIT: f64 = 1e-10;
+
+/// Above this bound four points are refused as ill-conditioned: rounding alone could then move
+/// a closed-form pose of noisy data by 6.1 × 1e-7 ≈ 6e-7 relative, as much as the smallest
+/// noise the noise-free gate tells apart from none ([`crate::refine::NOISE_FREE_RMS`], 1e-6),
+/// so the answer would no longer be the data's.
+pub const FOUR_POINT_REFUSAL_LIMIT: f64 = 1e-7;
 
 /// Checks that the model and image point arrays correspond one to one and hold at least
 /// `needed` points.
@@ -155,38 +163,100 @@ pub fn principal_variances(p: &[Vector2<f64>]) -> Result<(f64, f64)> {
     Ok((l1, ((a * d - b * b) / l1).max(0.0)))
 }
 
-/// The conditioning rules of the homography-based pose, on canonical model points `u`:
+/// The conditioning rules of the homography-based pose, on canonical model points `u` seen at
+/// normalised image points `q`. Returns whether the candidates need the noise-free polish.
 ///
-/// 1. four points in general position ([`check_general_position`]);
-/// 2. with exactly four points, the homography through them has no redundancy and is
-///    determined only to about `ε / (a²·√g)` relative, `a = √(λ₂/λ₁)` the aspect ratio of the
-///    points' principal spreads and `g` the [`general_position`] measure (an empirical fit on
-///    10,000 exact scenes); above [`FOUR_POINT_ERROR_LIMIT`] the quadrilateral is refused as
-///    ill-conditioned. Five or more points of the same target are exact (the
-///    estimators' polishing passes use the redundancy).
+/// 1. Four points in general position ([`check_general_position`], a property of the model).
+/// 2. With exactly four points the homography through them has no redundancy: it fits the
+///    rounding of the data exactly, and for thin or nearly degenerate quadrilaterals that
+///    rounding is amplified far beyond ε. [`four_point_error_bound`] bounds, to first order, the
+///    relative error of the homography's pose-bearing columns from the condition number of the
+///    normalised 8 × 8 system. On 20,000 exact four-point scenes (aspect 1:1 to 1:1000, half
+///    with a nearly collinear triple) and 10,000 uniform ones the pose error of IPPE was at most
+///    6.1 times the bound and that of the homography decompositions 3.2 times
+///    (`tests/hostile.rs` holds it). Hence:
+///    - bound ≤ [`FOUR_POINT_ERROR_LIMIT`] (1e-10): every closed form is exact to 1e-9 (`false`);
+///    - up to [`FOUR_POINT_REFUSAL_LIMIT`] (1e-7): solved, and the candidates are polished by
+///      Gauss–Newton when the data are noise-free (`true`; noisy data keep the closed form's
+///      answer, whose rounding error is then below the noise's);
+///    - above: refused with [`Error::IllConditioned`] (measure: the bound).
 ///
-/// Both measures are relative to the points' own spread (unit-free) and monotonic in the
-/// distance of the worst point from degeneracy.
-pub fn check_model_conditioning(u: &[Vector2<f64>]) -> Result<()> {
-    let g = general_position(u);
-    if g < GENERAL_POSITION_TOLERANCE {
-        return Err(Error::NotInGeneralPosition {
-            measure: g,
-            tolerance: GENERAL_POSITION_TOLERANCE,
+///    Five or more points need no such rule (the estimators' polishing passes use the
+///    redundancy).
+///
+/// Both measures are unit-free and monotonic in the distance of the worst point from
+/// degeneracy.
+pub fn check_model_conditioning(u: &[Vector2<f64>], q: &[Vector2<f64>]) -> Result<bool> {
+    check_general_position(u)?;
+    if let ([u0, u1, u2, u3], [q0, q1, q2, q3]) = (u, q) {
+        let bound = four_point_error_bound(&[*u0, *u1, *u2, *u3], &[*q0, *q1, *q2, *q3]);
+        if bound <= FOUR_POINT_REFUSAL_LIMIT {
+            return Ok(bound > FOUR_POINT_ERROR_LIMIT);
+        }
+        if bound == f64::INFINITY {
+            // An exactly singular system with the model in general position: the image points
+            // are coincident or three of them collinear, which the estimators name.
+            return Ok(false);
+        }
+        return Err(Error::IllConditioned {
+            what: "four points forming an elongated or nearly degenerate quadrilateral (in the \
+                   model or in the image)",
+            measure: bound,
+            limit: FOUR_POINT_REFUSAL_LIMIT,
         });
     }
-    if u.len() == 4 {
-        let (l1, l2) = principal_variances(u)?;
-        let predicted = f64::EPSILON * l1 / (l2 * g.sqrt());
-        if !(predicted <= FOUR_POINT_ERROR_LIMIT) {
-            return Err(Error::IllConditioned {
-                what: "four points on an elongated or nearly degenerate quadrilateral",
-                measure: predicted,
-                limit: FOUR_POINT_ERROR_LIMIT,
-            });
+    Ok(false)
+}
+
+/// Pose error measured at most this many times [`four_point_error_bound`] (IPPE; 3.2 for the
+/// homography decompositions), over the scenes of `tests/hostile.rs`.
+pub const FOUR_POINT_BOUND_FACTOR: f64 = 6.1;
+
+/// First-order bound on the relative rounding error of the homography through four
+/// correspondences `u[i] → q[i]`, in the model's own units (see [`check_model_conditioning`]).
+///
+/// With both point sets normalised isotropically (Hartley) the homography `H_n` is the solution
+/// of the 8 × 8 system `Â·h = b̂` (`h₃₃ = 1`). A backward-stable solve, or rounding of the data at
+/// the level ε relative to the normalised scale, moves it by at most `ε·κ(Â)` relative, with
+/// `κ(Â) = ‖Â‖_F·‖Â⁻¹‖_F` (the standard perturbation bound of a linear system). Mapped back to
+/// the user's coordinates, `H = N_q⁻¹·H_n·N_u`, the first two columns of `H` — which carry the
+/// pose — inherit `‖δH[:, :2]‖ ≤ ‖N_q⁻¹‖·‖δH_n‖·s_u`, so their relative error is bounded by
+/// `ε·κ(Â)·‖N_q⁻¹‖·‖H_n‖ / ‖N_q⁻¹·H_n[:, :2]‖`: the second factor grows when the image points
+/// are far from the optical axis relative to their spread (their rounding is relative to the
+/// offset). Infinite when `Â` is singular (three points collinear in either set, or coincident
+/// points). Fixed-size, no allocation: one 8 × 8 LU.
+pub fn four_point_error_bound(u: &[Vector2<f64>; 4], q: &[Vector2<f64>; 4]) -> f64 {
+    use crate::homography::normalization::Normalization;
+    let (Ok(nu), Ok(nq)) = (Normalization::of(u), Normalization::of(q)) else {
+        return f64::INFINITY;
+    };
+    let mut a = SMatrix::<f64, 8, 8>::zeros();
+    let mut rhs = SMatrix::<f64, 8, 1>::zeros();
+    for i in 0..4 {
+        let (p, w) = (nu.apply(&u[i]), nq.apply(&q[i]));
+        let rx = [p.x, p.y, 1.0, 0.0, 0.0, 0.0, -w.x * p.x, -w.x * p.y];
+        let ry = [0.0, 0.0, 0.0, p.x, p.y, 1.0, -w.y * p.x, -w.y * p.y];
+        for j in 0..8 {
+            a[(2 * i, j)] = rx[j];
+            a[(2 * i + 1, j)] = ry[j];
         }
+        rhs[2 * i] = w.x;
+        rhs[2 * i + 1] = w.y;
     }
-    Ok(())
+    let lu = a.lu();
+    let (Some(inv), Some(h)) = (lu.try_inverse(), lu.solve(&rhs)) else {
+        return f64::INFINITY;
+    };
+    let kappa = a.norm() * inv.norm();
+    let hn = nalgebra::Matrix3::new(h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], 1.0);
+    let nq_inv = nq.inverse_matrix();
+    let cols = (nq_inv * hn.fixed_view::<3, 2>(0, 0)).norm();
+    let bound = f64::EPSILON * kappa * nq_inv.norm() * hn.norm() / cols;
+    if bound.is_nan() {
+        f64::INFINITY
+    } else {
+        bound
+    }
 }
 
 /// The finishing check of every entry point (solve, solve_normalized, solve_square*,

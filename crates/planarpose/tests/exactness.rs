@@ -16,16 +16,16 @@ use planarpose::{
 
 const CASES: usize = 10_000;
 const TOL: f64 = 1e-9;
-/// Rotation tolerance within 1e-3 rad of fronto-parallel, where the tilt is a square root of
-/// rounding-sized quantities.
-const FRONTO_ROT_TOL: f64 = 1e-7;
-/// Translation tolerance there: the rotation error reaches ‖Δt‖/‖t‖ through Eq. (36) damped by
-/// about (target size / depth)², which is ≤ 0.5 in these scenes.
-const FRONTO_TRANS_TOL: f64 = 1e-8;
+/// Tolerance within 1e-3 rad of fronto-parallel (to the line of sight through the centroid).
+/// There the tilt of Eq. 24 is a square root of rounding-sized quantities (it was exact only to
+/// ~1e-7, 1e-6 for four points); noise-free candidates are now polished on the data
+/// (`ippe::FRONTO_PARALLEL_TILT`), which determine it to rounding.
+const FRONTO_ROT_TOL: f64 = 1e-12;
+const FRONTO_TRANS_TOL: f64 = 1e-12;
 /// The true candidate's RMS, relative to the image spread, must be below this.
 const RMS_FLOOR: f64 = 1e-8;
 /// The same within 1e-3 rad of fronto-parallel.
-const FRONTO_RMS_FLOOR: f64 = 1e-6;
+const FRONTO_RMS_FLOOR: f64 = 1e-8;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Input {
@@ -461,6 +461,104 @@ fn fronto_parallel_on_the_optical_axis() {
             worst.add(e);
         }
         worst.report(&name);
+    }
+}
+
+/// First-order error of the pose that the rounding of the image coordinates alone leaves
+/// (rotation in rad, ‖Δt‖/‖t‖): `ε·max|q|·‖rows of (JᵀJ)⁻¹Jᵀ‖_F` with `J` the 2n × 6
+/// reprojection Jacobian at the true pose. No method can beat it from the rounded data.
+fn rounding_floor(pose: &Pose, object: &[[f64; 3]], image: &[[f64; 2]]) -> (f64, f64) {
+    let n = object.len();
+    let mut j = nalgebra::DMatrix::<f64>::zeros(2 * n, 6);
+    for (i, (x, q)) in object.iter().zip(image).enumerate() {
+        let x = Vector3::new(x[0], x[1], x[2]);
+        let (_, ji) = planarpose::refine::projection_residual(pose, &x, &v2(*q), None).unwrap();
+        j.view_mut((2 * i, 0), (2, 6)).copy_from(&ji);
+    }
+    let jtj = j.transpose() * &j;
+    let m = jtj.try_inverse().unwrap() * j.transpose();
+    let qmax = image
+        .iter()
+        .map(|q| q[0].abs().max(q[1].abs()))
+        .fold(0.0, f64::max);
+    let e = f64::EPSILON * qmax;
+    (
+        e * m.rows(0, 3).norm(),
+        e * m.rows(3, 3).norm() / pose.t.norm(),
+    )
+}
+
+/// Issue 8 item 5: exactly fronto-parallel views (tilt 0) and tilts log-uniform in
+/// [1e-12, 1e-4] rad, centred on the optical axis and anywhere in the image: four random points
+/// and squares (solve_square, normalised and in pixels) are exact to 1e-12.
+#[test]
+fn fronto_parallel_four_points_and_squares_are_exact_to_1e_12() {
+    for (tilt, log_tilt, tag) in [
+        ((0.0, 0.0), false, "tilt_0"),
+        (
+            (1e-12f64.to_degrees(), 1e-4f64.to_degrees()),
+            true,
+            "log_tilt",
+        ),
+    ] {
+        for fov in [0.0, 0.35] {
+            let spec = SceneSpec {
+                tilt_deg: tilt,
+                log_tilt,
+                fov,
+                either_side: true,
+                ..SceneSpec::new(4)
+            };
+            let name = format!("fronto_n4_{tag}_fov_{fov}");
+            // Exact to 1e-12, or to the data's own rounding floor where that is larger: four
+            // rounded image points determine the pose only to ε·κ (seen: a polished pose
+            // fitting the data to 4e-17 and 1.6e-12 from the truth, off the optical axis).
+            let mut points_rng = rng(&name);
+            let mut worst = Worst::default();
+            let mut floors = 0;
+            for i in 0..CASES {
+                let scene = random_scene(&mut points_rng, &spec);
+                let m: Vec<[f64; 2]> = scene.object.iter().map(|p| [p[0], p[1]]).collect();
+                let sol = match solve_normalized(ModelPoints::Planar(&m), &scene.image, &opts(HO)) {
+                    Ok(s) => s,
+                    // Random quadrilaterals with three points collinear to 1e-5 (1 in ~10^4).
+                    Err(planarpose::Error::NotInGeneralPosition { .. }) => continue,
+                    Err(e) => panic!("{name} {i}: {e}"),
+                };
+                let (fr, ft) = rounding_floor(&scene.pose, &scene.object, &scene.image);
+                let (tr, tt) = (1e-12f64.max(10.0 * fr), 1e-12f64.max(10.0 * ft));
+                floors += usize::from(tr > 1e-12 || tt > 1e-12);
+                let floor = FRONTO_RMS_FLOOR * spread(&scene.image);
+                let e = check_exact(&sol, &scene.pose, tr, tt, floor, &format!("{name} {i}"));
+                worst.add(e);
+            }
+            worst.report(&name);
+            // The floor, a first-order norm bound, exceeds 1e-12 / 10 for ~1 % of centred views
+            // and ~7 % off the axis (small distant targets seen obliquely through the lens).
+            eprintln!("{name}: {floors} cases with a rounding floor above 1e-12 / 10");
+            assert!(floors * 10 <= CASES, "{name}: {floors} cases above 1e-12");
+            // Squares with the same poses, through the analytic square homography.
+            let mut rng = rng(&format!("{name}_square"));
+            let cam = camera(false);
+            let mut worst = Worst::default();
+            for i in 0..CASES {
+                let scene = random_scene(&mut rng, &spec);
+                let side = rng.range(0.2, 1.0);
+                let obj = square_object_points(side);
+                let img = project_normalized(&scene.pose, &obj);
+                let corners = [img[0], img[1], img[2], img[3]];
+                let sol = solve_square_normalized(&corners, side).unwrap();
+                let floor = FRONTO_RMS_FLOOR * spread(&img);
+                let ctx = format!("{name}_square {i}");
+                worst.add(check_exact(&sol, &scene.pose, 1e-12, 1e-12, floor, &ctx));
+                let px = project_pixels(&scene.pose, &obj, &cam);
+                let corners = [px[0], px[1], px[2], px[3]];
+                let sol = solve_square(&corners, side, &cam).unwrap();
+                let floor = FRONTO_RMS_FLOOR * spread(&px);
+                worst.add(check_exact(&sol, &scene.pose, 1e-12, 1e-12, floor, &ctx));
+            }
+            worst.report(&format!("{name}_square"));
+        }
     }
 }
 

@@ -11,7 +11,9 @@ use nalgebra::{Matrix3, Vector3};
 use planarpose::methods::{self, Method, MethodOptions};
 use planarpose::reprojection::Observations;
 use planarpose::rng::SplitMix64;
-use planarpose::{solve_normalized, Error, HomographyMethod, ModelPoints, Pose, SolveOptions};
+use planarpose::{
+    solve_normalized, validate, Error, HomographyMethod, ModelPoints, Pose, SolveOptions,
+};
 
 const TOL: f64 = 1e-9;
 
@@ -51,22 +53,6 @@ fn ill_conditioned(e: &Error) -> bool {
         Error::IllConditioned { .. } | Error::NotInGeneralPosition { .. }
     )
 }
-
-/// Methods listed as exact that do not yet meet the bound on elongated targets (issue 8 item 1,
-/// left open): their worst error is still bounded here so that a gross failure (the 64° of the
-/// former Harker–O'Leary path) cannot come back unnoticed. Seen on this suite's 10,000 scenes:
-/// taubin 2 misses (≤ 3e-9, n = 5), hd_zhang/hd_sturm 9 (≤ 3e-8, n = 4), epnp 6 (≤ 2e-8),
-/// p3p_random 5 and p3p_regular 6 (≤ 1e-7), rpnp ~690 and rpnp_virtual ~730 (≤ 4e-5).
-const KNOWN_INEXACT: &[&str] = &[
-    "solve/taubin",
-    "method/hd_zhang",
-    "method/hd_sturm",
-    "method/epnp",
-    "method/p3p_random",
-    "method/p3p_regular",
-    "method/rpnp",
-    "method/rpnp_virtual",
-];
 
 /// Issue 8 item 1: over 10,000 exact scenes with aspect ratios 1:1 to 1:1000 and n = 4..50,
 /// every homography estimator and every exact method returns the true pose among its candidates
@@ -159,15 +145,11 @@ fn elongated_targets_are_exact_or_refused() {
             v.0, v.1, v.2, v.3
         );
         refused += v.1;
-        if KNOWN_INEXACT.contains(&k.as_str()) {
-            assert!(v.2 <= 1e-4, "{k}: worst error {:.2e} at {}", v.2, v.3);
-        } else {
-            assert_eq!(
-                v.0, 0,
-                "{k}: {} wrong poses, worst {:.2e} at {}",
-                v.0, v.2, v.3
-            );
-        }
+        assert_eq!(
+            v.0, 0,
+            "{k}: {} wrong poses, worst {:.2e} at {}",
+            v.0, v.2, v.3
+        );
     }
     // Refusals are the exception (four thin points), not the way to pass.
     assert!(refused * 100 < runs, "{refused} refusals in {runs} runs");
@@ -208,6 +190,101 @@ fn harker_oleary_on_the_issue_8_elongated_target() {
     }
 }
 
+/// The four-point rule (`validate::four_point_error_bound`) is a bound in practice: over
+/// thin quadrilaterals (aspect 1:1 to 1:1000) and quadrilaterals with a nearly collinear triple
+/// (offset 1 to 1e-6 of the short side), the closed-form pose error of IPPE and of the
+/// homography decompositions stays within `FOUR_POINT_BOUND_FACTOR` of it, which is what makes
+/// the 1e-10 limit keep unpolished poses exact to 1e-9; every accepted answer (polished above
+/// that limit) is exact, and only bounds above `FOUR_POINT_REFUSAL_LIMIT` are refused.
+#[test]
+fn four_point_error_bound_bounds_the_pose_error() {
+    let mut rng = rng("four_point_error_bound_bounds_the_pose_error");
+    let (mut worst_ippe, mut worst_hd) = (0.0f64, 0.0f64);
+    let mut cases = 0;
+    while cases < 4000 {
+        let aspect = 10f64.powf(-rng.range(0.0, 3.0));
+        let mut pts: Vec<[f64; 2]> = (0..4)
+            .map(|_| [rng.range(-0.5, 0.5), rng.range(-0.5, 0.5) * aspect])
+            .collect();
+        if cases % 2 == 1 {
+            let off = 10f64.powf(-rng.range(0.0, 6.0)) * aspect;
+            pts[0] = [-0.5, 0.0];
+            pts[1] = [0.5, 0.0];
+            pts[2] = [rng.range(-0.4, 0.4), off];
+        }
+        let a = rng.range(0.0, std::f64::consts::PI);
+        let pts: Vec<[f64; 2]> = pts
+            .iter()
+            .map(|&[x, y]| [a.cos() * x - a.sin() * y, a.sin() * x + a.cos() * y])
+            .collect();
+        let depth = rng.range(1.5, 6.0);
+        let pose = facing_pose_tilt(&mut rng, depth, 0.0, 70.0, 0.35);
+        if min_depth(&pose, &lift(&pts)) < 0.05 * depth {
+            continue;
+        }
+        cases += 1;
+        let img = project_normalized(&pose, &lift(&pts));
+        let [u, q] = [&pts, &img].map(|p| [v2(p[0]), v2(p[1]), v2(p[2]), v2(p[3])]);
+        let bound = validate::four_point_error_bound(&u, &q);
+        let error = |poses: Vec<Pose>| {
+            poses
+                .iter()
+                .map(|p| {
+                    let (r, t) = pose_error(p, &pose);
+                    r.max(t)
+                })
+                .fold(f64::INFINITY, f64::min)
+        };
+        // Above FOUR_POINT_ERROR_LIMIT, and near fronto-parallel, noise-free candidates are
+        // polished: the closed forms' own error is seen below both.
+        let rho = pose.r.column(2).cross(&pose.t.normalize()).norm();
+        let closed_form = bound <= validate::FOUR_POINT_ERROR_LIMIT
+            && rho >= planarpose::ippe::FRONTO_PARALLEL_TILT;
+        let o = SolveOptions::default();
+        match solve_normalized(ModelPoints::Planar(&pts), &img, &o) {
+            Ok(s) => {
+                assert!(
+                    bound <= validate::FOUR_POINT_REFUSAL_LIMIT,
+                    "accepted at {bound:e}"
+                );
+                let e = error(s.candidates.iter().map(|c| c.pose).collect());
+                assert!(e <= TOL, "case {cases}: error {e:e} at bound {bound:e}");
+                if closed_form {
+                    worst_ippe = worst_ippe.max(e / bound);
+                }
+            }
+            Err(e) => assert!(ill_conditioned(&e), "case {cases}: {e}"),
+        }
+        for m in [Method::HdZhang, Method::HdSturm] {
+            if let Ok(c) = methods::estimate(
+                m,
+                ModelPoints::Planar(&pts),
+                Observations::Normalized(&img),
+                &MethodOptions::default(),
+            ) {
+                let e = error(c.iter().map(|c| c.pose).collect());
+                assert!(
+                    e <= TOL,
+                    "case {cases} {m:?}: error {e:e} at bound {bound:e}"
+                );
+                if closed_form {
+                    worst_hd = worst_hd.max(e / bound);
+                }
+            }
+        }
+    }
+    eprintln!("pose error / bound: IPPE {worst_ippe:.2}, decompositions {worst_hd:.2}");
+    let factor = validate::FOUR_POINT_BOUND_FACTOR;
+    assert!(
+        worst_ippe <= factor,
+        "IPPE: error {worst_ippe:.1} x the bound"
+    );
+    assert!(
+        worst_hd <= factor,
+        "decompositions: error {worst_hd:.1} x the bound"
+    );
+}
+
 /// A fixed tilted pose for the degenerate-configuration checks.
 fn tilted_pose() -> Pose {
     Pose::new(
@@ -216,14 +293,14 @@ fn tilted_pose() -> Pose {
     )
 }
 
-/// Solves the exact image of `pts` under `pose` with every homography held to the exactness
-/// bound (Taubin is not yet: it has no noise-free polishing pass and loses ~1e-8 on nearly
-/// degenerate sets; see KNOWN_INEXACT) and returns, per estimator, Ok(pose error) or the error.
+/// Solves the exact image of `pts` under `pose` with every homography estimator for n ≥ 5 and
+/// returns, per estimator, Ok(pose error) or the error.
 fn solve_all(pts: &[[f64; 2]], pose: &Pose) -> Vec<(HomographyMethod, Result<f64, Error>)> {
     let img = project_normalized(pose, &lift(pts));
     [
         HomographyMethod::HarkerOLeary,
         HomographyMethod::Dlt,
+        HomographyMethod::Taubin,
         HomographyMethod::MlGaussNewton,
         HomographyMethod::SymmetricTransfer,
     ]
@@ -404,6 +481,50 @@ fn non_finite_results_are_errors() {
         planarpose::validate::check_finite(&c),
         Err(Error::PointOnCameraPlane)
     );
+}
+
+/// Issue 8 item 3: `ambiguity()` is finite everywhere (f64::MAX where the best candidate fits
+/// exactly and the other does not, or where the ratio overflows; 1 when both fit exactly), and
+/// a refinement whose cost is undefined at its input is an error, not an infinite cost.
+#[test]
+fn ambiguity_and_refinement_costs_are_finite() {
+    let cand = |rms: f64| planarpose::Candidate {
+        pose: Pose::identity(),
+        rms,
+        in_front: true,
+    };
+    let sol = |a: f64, b: f64| planarpose::Solution {
+        candidates: [cand(a), cand(b)],
+        plane_deviation: 0.0,
+    };
+    assert_eq!(sol(0.0, 1e-3).ambiguity(), f64::MAX);
+    assert_eq!(sol(1e-300, 1e300).ambiguity(), f64::MAX);
+    assert_eq!(sol(0.0, 0.0).ambiguity(), 1.0);
+    assert_eq!(sol(0.5, 2.0).ambiguity(), 4.0);
+    // A solved exact square: both RMS finite, the ratio finite and ≥ 1.
+    let obj = planarpose::square_object_points(0.2);
+    let img = project_normalized(&tilted_pose(), &obj);
+    let s = planarpose::solve_square_normalized(&[img[0], img[1], img[2], img[3]], 0.2).unwrap();
+    assert!(s.ambiguity().is_finite() && s.ambiguity() >= 1.0);
+    // The pose puts model point 0 exactly on the camera plane (z = 0).
+    let model = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]];
+    let on_plane = Pose::new(Matrix3::identity(), Vector3::new(0.0, 0.0, 0.0));
+    let obs = [[0.1, 0.1], [0.2, 0.1], [0.2, 0.2], [0.1, 0.2]];
+    for cost in [
+        planarpose::refine::RefineCost::Reprojection,
+        planarpose::refine::RefineCost::SymmetricTransfer,
+    ] {
+        let r = planarpose::refine::refine_pose(
+            &on_plane,
+            ModelPoints::Planar(&model),
+            Observations::Normalized(&obs),
+            &planarpose::refine::RefineOptions {
+                cost,
+                ..Default::default()
+            },
+        );
+        assert_eq!(r.unwrap_err(), Error::PointOnCameraPlane, "{cost:?}");
+    }
 }
 
 /// Issue 8 item 4: exactly coplanar elongated points on tilted planes are accepted (the normal

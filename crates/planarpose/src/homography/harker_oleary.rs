@@ -26,7 +26,7 @@ use nalgebra::{Matrix2, Matrix2x3, Matrix3, Vector2, Vector3};
 /// noise-free data of nearly degenerate or thin sets (whose smallest eigenvalue is that floor)
 /// the former 1e-20 skipped the pass and left ε·κ(D)² ≈ 1e-7 in the pose. Pixel noise of
 /// 1e-4 px already gives ~1e-12, so noisy data still skip it.
-const NOISE_FREE_RESIDUAL: f64 = 1e-14;
+pub(crate) const NOISE_FREE_RESIDUAL: f64 = 1e-14;
 
 /// The Harker–O'Leary homography from `u` to `q` (`H[2,2] = 1`).
 pub fn homography(u: &[Vector2<f64>], q: &[Vector2<f64>]) -> Result<Matrix3<f64>> {

@@ -1,11 +1,12 @@
 //! Taubin's gradient-weighted algebraic fit (G. Taubin, "Estimation of planar curves, surfaces,
 //! and nonplanar space curves defined by implicit equations...", PAMI 13(11), 1991) applied to
-//! the homography's DLT equations, on Hartley-normalised data.
+//! the homography's DLT equations, on whitened model points and Hartley-normalised image points.
 //!
 //! Contract: n ≥ 4 correspondences `u[i] → q[i]` (not collinear, not coincident) → `H`,
 //! `H[2,2] = 1`, minimising `Σₖ fₖ(h)² / Σₖ ‖∇ₓ fₖ(h)‖²` over the 2n DLT equations `fₖ`, the
 //! gradient being taken with respect to all four coordinates of the correspondence (noise in
-//! both point sets). Exact on noise-free data. O(n) time, no heap allocation.
+//! both point sets). Exact on noise-free data (there the minimiser is polished as the DLT's null
+//! vector). O(n) time, no heap allocation.
 //!
 //! The quotient is the generalised eigenproblem `M·h = λ·N·h` (M: the DLT scatter, N: the
 //! scatter of the equations' gradients). N does not involve the translation entries h3, h6,
@@ -14,10 +15,11 @@
 //! eigenproblem with the Cholesky factor of N.
 
 use super::dlt::equations;
+use super::harker_oleary::NOISE_FREE_RESIDUAL;
 use super::normalization::{Normalization, Whitening};
-use super::{check_inputs, finish, smallest_eigenvector7};
+use super::{check_inputs, finish, refine_null_vector9, smallest_eigenvector7};
 use crate::error::{Error, Result};
-use nalgebra::{Matrix2, Matrix3, SMatrix, Vector2};
+use nalgebra::{Matrix2, Matrix3, SMatrix, SVector, Vector2};
 
 /// Indices of the entries of h = vec_rowmajor(H) kept after eliminating h3 and h6.
 const KEEP: [usize; 7] = [0, 1, 3, 4, 6, 7, 8];
@@ -94,8 +96,25 @@ pub fn homography(u: &[Vector2<f64>], q: &[Vector2<f64>]) -> Result<Matrix3<f64>
         .solve_upper_triangular(&y)
         .ok_or(Error::Numerical("Taubin: triangular solve failed"))?;
     let ht = -(back * hr);
-    let hn = Matrix3::new(
+    let h = SVector::<f64, 9>::from([
         hr[0], hr[1], ht[0], hr[2], hr[3], ht[1], hr[4], hr[5], hr[6],
-    );
+    ]);
+    let mut h = h / h.norm();
+    // Noise-free data: Taubin's minimiser is then the null vector of the DLT scatter M (every
+    // equation vanishes), but the Cholesky reduction leaves it only at ε·κ(M)-ish; the Newton
+    // steps on M's null vector with residuals from the rows (as the DLT's) take it to rounding.
+    // On noisy data the algebraic residual is orders of magnitude above the gate and Taubin's
+    // answer is left as it is.
+    if (m * h).dot(&h) <= NOISE_FREE_RESIDUAL * m.trace() {
+        for _ in 0..2 {
+            let mut grad = SVector::<f64, 9>::zeros();
+            for (ui, qi) in u.iter().zip(q) {
+                let (rx, ry) = equations(&na.apply(ui), &nb.apply(qi));
+                grad += rx * rx.dot(&h) + ry * ry.dot(&h);
+            }
+            h = refine_null_vector9(&m, &h, &grad);
+        }
+    }
+    let hn = Matrix3::new(h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], h[8]);
     finish(nb.inverse_matrix() * hn * na.matrix())
 }

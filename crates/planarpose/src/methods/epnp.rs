@@ -18,9 +18,12 @@
 //! (β₁, β₂, β₃) as in §3.5. R, t follow from the camera-frame points by absolute orientation.
 //! `opts.seed` and `opts.max_iterations` are not used.
 
-use super::support::{check_problem, kabsch, lift, reprojection_sse, DECOMPOSITION_ITERATIONS};
+use super::support::{
+    check_problem, kabsch, lift, polish_rotation, reprojection_sse, DECOMPOSITION_ITERATIONS,
+};
 use super::{MethodInfo, MethodOptions, Poses, Problem};
 use crate::error::{Error, Result};
+use crate::homography::{refine_null_vector9, smallest_eigenvector9};
 use crate::ippe::image_moments;
 use crate::pose::Pose;
 use nalgebra::{Matrix3, SMatrix, SVector, SymmetricEigen, Vector2, Vector3};
@@ -79,8 +82,7 @@ pub fn solve(p: &Problem<'_>, _opts: &MethodOptions) -> Result<Poses> {
     if !k.is_finite() || !(k > 0.0) {
         return Err(Error::DegenerateHomography);
     }
-    let mut mtm = SMatrix::<f64, 9, 9>::zeros();
-    for (a, q) in alphas.iter().zip(p.q) {
+    let rows = |a: &[f64; 3], q: &Vector2<f64>| {
         let qn = (q - qm) * k;
         let mut rx = SVector::<f64, 9>::zeros();
         let mut ry = SVector::<f64, 9>::zeros();
@@ -90,6 +92,11 @@ pub fn solve(p: &Problem<'_>, _opts: &MethodOptions) -> Result<Poses> {
             ry[3 * j + 1] = a[j];
             ry[3 * j + 2] = -a[j] * qn.y;
         }
+        (rx, ry)
+    };
+    let mut mtm = SMatrix::<f64, 9, 9>::zeros();
+    for (a, q) in alphas.iter().zip(p.q) {
+        let (rx, ry) = rows(a, q);
         mtm += rx * rx.transpose() + ry * ry.transpose();
     }
     if mtm.iter().any(|x| !x.is_finite()) {
@@ -102,9 +109,38 @@ pub fn solve(p: &Problem<'_>, _opts: &MethodOptions) -> Result<Poses> {
     )?;
     let mut order: [usize; 9] = std::array::from_fn(|i| i);
     order.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
+    let mut basis: [SVector<f64, 9>; 3] =
+        std::array::from_fn(|m| eig.eigenvectors.column(order[m]).into_owned());
+    // The null vector (N = 1, the exact solution on noise-free data) from the eigenvectors of
+    // MᵀM is accurate only to ε·κ(M)², and the eigen solver may mislabel it when the spectrum
+    // spans many decades (thin targets): take the smallest eigenvector by its Rayleigh residual
+    // and polish it by Newton steps with the residuals of the rows themselves (ε·κ(M)), as the
+    // DLT does. On noisy data the steps leave the smallest eigenvector where it is. The other two
+    // directions are re-orthogonalised against it.
+    let mut v0 = smallest_eigenvector9(&mtm);
+    for _ in 0..2 {
+        let mut grad = SVector::<f64, 9>::zeros();
+        for (a, q) in alphas.iter().zip(p.q) {
+            let (rx, ry) = rows(a, q);
+            grad += rx * rx.dot(&v0) + ry * ry.dot(&v0);
+        }
+        v0 = refine_null_vector9(&mtm, &v0, &grad);
+    }
+    basis[0] = v0;
+    for m in 1..3 {
+        let (done, rest) = basis.split_at_mut(m);
+        let b = &mut rest[0];
+        for prev in done.iter() {
+            *b -= prev * prev.dot(b);
+        }
+        let nb = b.norm();
+        if nb > 0.0 {
+            *b /= nb;
+        }
+    }
     // Null vectors back in camera coordinates: x = x'/k + q̄ₓ·z, y = y'/k + q̄ᵧ·z, z = z'.
     let v: [Ctrl; 3] = std::array::from_fn(|m| {
-        let col = eig.eigenvectors.column(order[m]);
+        let col = &basis[m];
         std::array::from_fn(|j| {
             let (x, y, z) = (col[3 * j], col[3 * j + 1], col[3 * j + 2]);
             Vector3::new(x / k + qm.x * z, y / k + qm.y * z, z)
@@ -247,6 +283,12 @@ fn pose_from_betas(
         m += (cam(&cc, a) - mc) * (pw(a) - mw).transpose();
     }
     let r = kabsch(&m)?;
+    let r = polish_rotation(
+        &r,
+        1.0,
+        alphas.iter().map(pw),
+        alphas.iter().map(|a| cam(&cc, a)),
+    );
     let t = mc - r * mw;
     t.iter().all(|x| x.is_finite()).then_some(Pose::new(r, t))
 }

@@ -225,9 +225,7 @@ pub fn estimate_detailed(
     let frame = canonicalize(model, opts.plane_tolerance, &mut u)?;
     // Methods that need four points need them in general position; the affine IPPE variants
     // (three points) need only a non-collinear triple, which canonicalize has checked.
-    if info.min_points >= 4 {
-        crate::validate::check_model_conditioning(&u)?;
-    }
+    let polish = info.min_points >= 4 && crate::validate::check_model_conditioning(&u, &q)?;
     let mut canonical_opts = *opts;
     canonical_opts.u0 = opts.u0.map(|p| {
         let c = frame.to_canonical(&p);
@@ -236,7 +234,14 @@ pub fn estimate_detailed(
     let poses = method.run(&Problem { u: &u, q: &q }, &canonical_opts)?;
     let mut out = Vec::with_capacity(poses.len());
     for p in &poses {
-        let c = score(&frame.pose_to_user(p), model, obs);
+        // Four thin points: a closed form may miss 1e-9 on noise-free data (see
+        // validate::check_model_conditioning); the polish only acts on such data.
+        let p = if polish {
+            crate::refine::polish_noise_free(p, &u, &q, 0.0)
+        } else {
+            *p
+        };
+        let c = score(&frame.pose_to_user(&p), model, obs);
         check_finite(&c)?;
         out.push(c);
     }

@@ -263,8 +263,18 @@ pub(crate) const BEYOND_HORIZON: Error = Error::Numerical(
      virtual-point strategy has no valid problem here; IPPE, which needs only the centroid, does",
 );
 
-/// P3P on three virtual correspondences `u'ᵢ ↔ π(H·[u'ᵢ, 1])`: poses of the canonical points.
-pub(crate) fn p3p_virtual(h: &Matrix3<f64>, virt: &[Vector2<f64>; 3]) -> Result<ArrayVec<Pose, 4>> {
+/// P3P on three virtual correspondences `u'ᵢ ↔ π(H·[u'ᵢ, 1])`: poses of the canonical points
+/// of `data`, the homography having been fitted to them.
+///
+/// The virtual points may lie far outside the data's convex hull (the bounding box of a thin
+/// target turned in its plane), where the homography's rounding is extrapolated: on noise-free
+/// data each pose is then polished on the data themselves ([`crate::refine::polish_noise_free`];
+/// on noisy data it is returned as P3P gives it).
+pub(crate) fn p3p_virtual(
+    h: &Matrix3<f64>,
+    virt: &[Vector2<f64>; 3],
+    data: &super::Problem<'_>,
+) -> Result<ArrayVec<Pose, 4>> {
     let mut model = [Vector3::zeros(); 3];
     let mut rays = [Vector3::zeros(); 3];
     for i in 0..3 {
@@ -272,11 +282,14 @@ pub(crate) fn p3p_virtual(h: &Matrix3<f64>, virt: &[Vector2<f64>; 3]) -> Result<
         model[i] = Vector3::new(virt[i].x, virt[i].y, 0.0);
         rays[i] = Vector3::new(q.x, q.y, 1.0);
     }
-    let poses = p3p(model, rays);
+    let mut poses = p3p(model, rays);
     if poses.is_empty() {
         return Err(Error::Numerical(
             "P3P on the virtual correspondences has no real solution in front of the camera",
         ));
+    }
+    for pose in poses.iter_mut() {
+        *pose = crate::refine::polish_noise_free(pose, data.u, data.q, 0.0);
     }
     Ok(poses)
 }

@@ -47,7 +47,7 @@ pub fn solve(p: &Problem<'_>, opts: &MethodOptions) -> Result<Poses> {
         if !(area >= MIN_AREA_FRACTION * box_area) {
             continue;
         }
-        let poses = p3p_virtual(&h, &v)?;
+        let poses = p3p_virtual(&h, &v, p)?;
         return Ok(poses.into_iter().collect());
     }
     Err(Error::Numerical(

@@ -32,5 +32,5 @@ pub fn solve(p: &Problem<'_>, opts: &MethodOptions) -> Result<Poses> {
         Vector2::new(lo.x, hi.y),
         Vector2::new(hi.x, hi.y),
     ];
-    Ok(p3p_virtual(&h, &corners)?.into_iter().collect())
+    Ok(p3p_virtual(&h, &corners, p)?.into_iter().collect())
 }

@@ -24,6 +24,10 @@
 //!    translation `(cos α, sin α, t)` solve a linear least-squares system in all points; then, as
 //!    in the authors' code, the points are put on their lines of sight at the depths this pose
 //!    gives and the pose is re-estimated by 3D alignment (Umeyama).
+//! 5. Noise-free data only: the root of step 3 keeps the rounding of the polynomial's
+//!    coefficients (~1e-10 on thin targets), which the rotation about the long axis amplifies by
+//!    the aspect ratio; when the pose fits the data to 1e-6 of their spread it is polished by
+//!    Gauss–Newton ([`crate::refine::polish_noise_free`]). Noisy data never pass that gate.
 
 use super::support::{
     check_problem, frame_with_z, lift, poly_derivative, poly_eval, poly_mul, real_roots,
@@ -133,7 +137,11 @@ pub fn solve(p: &Problem<'_>, _opts: &MethodOptions) -> Result<Poses> {
         let Some((r, t)) = similarity_alignment(&pts, &cam) else {
             continue;
         };
-        let pose = Pose::new(r, t);
+        // The root x carries the rounding of the polynomial's coefficients (~1e-10 relative on
+        // thin targets), which the rotation about the long axis amplifies by the aspect ratio:
+        // on noise-free data a few Gauss–Newton steps take the pose to rounding.
+        let pose = crate::refine::polish_noise_free(&Pose::new(r, t), p.u, p.q, 0.0);
+        let (r, t) = (pose.r, pose.t);
         let dup = out
             .iter()
             .any(|o: &Pose| (o.r - r).norm() < 1e-10 && (o.t - t).norm() <= 1e-10 * t.norm());

@@ -138,6 +138,48 @@ pub(crate) fn kabsch(m: &Matrix3<f64>) -> Option<Matrix3<f64>> {
     finite3(&r).then_some(r)
 }
 
+/// One Gauss–Newton step of the absolute orientation `min_R Σ ‖b′ᵢ − s·R·a′ᵢ‖²` (centred point
+/// pairs `a′ᵢ = aᵢ − ā`, `b′ᵢ = bᵢ − b̄`, scale `s`) from `r`, with the residuals computed from
+/// the points themselves: `R ← exp([ω]ₓ)·R`, `ω = H⁻¹·Σ pᵢ × eᵢ`, `pᵢ = s·R·a′ᵢ`,
+/// `eᵢ = b′ᵢ − pᵢ`, `H = Σ (‖pᵢ‖²·I − pᵢpᵢᵀ)`.
+///
+/// The SVD of the cross-covariance determines the rotation about a thin set's long axis only
+/// to ε·(σ₁/σ₂)² of its principal spreads (rounding of size ε·σ₁² mixes the two smaller
+/// singular directions); the explicit residuals of this step bring it to ε·σ₁/σ₂. At the
+/// least-squares optimum (any noise) the step is zero to rounding, so it changes nothing there.
+/// Returns `r` when the step is undefined (collinear or non-finite points).
+pub(crate) fn polish_rotation(
+    r: &Matrix3<f64>,
+    s: f64,
+    a: impl Iterator<Item = Vector3<f64>> + Clone,
+    b: impl Iterator<Item = Vector3<f64>> + Clone,
+) -> Matrix3<f64> {
+    let (mut am, mut bm, mut n) = (Vector3::zeros(), Vector3::zeros(), 0.0);
+    for (x, y) in a.clone().zip(b.clone()) {
+        am += x;
+        bm += y;
+        n += 1.0;
+    }
+    am /= n;
+    bm /= n;
+    let (mut h, mut g) = (Matrix3::zeros(), Vector3::zeros());
+    for (x, y) in a.zip(b) {
+        let p = r * (x - am) * s;
+        let e = (y - bm) - p;
+        h += Matrix3::identity() * p.norm_squared() - p * p.transpose();
+        g += p.cross(&e);
+    }
+    let Some(w) = h.lu().solve(&g) else {
+        return *r;
+    };
+    let polished = crate::pose::rvec_to_rotation(&w) * r;
+    if w.iter().all(|x| x.is_finite()) && finite3(&polished) {
+        polished
+    } else {
+        *r
+    }
+}
+
 /// Least-squares similarity `b ≈ s·R·a + t` (Umeyama 1991) from point pairs; returns `(R, t)`
 /// with the scale folded into `t` (`t = b̄ − s·R·ā`), as RPnP's final 3D alignment does.
 /// `None` when the pairs are degenerate or non-finite.
@@ -166,6 +208,7 @@ pub(crate) fn similarity_alignment(
     let r = kabsch(&m)?;
     // s = tr(Rᵀ m) / Σ‖aᵢ − ā‖².
     let s = (r.transpose() * m).trace() / var_a;
+    let r = polish_rotation(&r, s, a[..n].iter().copied(), b[..n].iter().copied());
     let t = bm - r * am * s;
     (s.is_finite() && t.iter().all(|x| x.is_finite())).then_some((r, t))
 }
