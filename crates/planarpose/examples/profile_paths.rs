@@ -4,6 +4,7 @@
 //!     cargo build --release -p planarpose --example profile_paths
 //!     valgrind --tool=callgrind target/release/examples/profile_paths square 10000
 //!     valgrind --tool=callgrind target/release/examples/profile_paths n500 100
+//!     valgrind --tool=callgrind target/release/examples/profile_paths n4 10000
 
 use nalgebra::Matrix3;
 use planarpose::rng::SplitMix64;
@@ -33,7 +34,11 @@ fn main() {
             }
         }
         _ => {
-            let n = 500;
+            // "n500" (default), or "nK" for K points.
+            let n: usize = which
+                .strip_prefix('n')
+                .and_then(|k| k.parse().ok())
+                .unwrap_or(500);
             let model: Vec<[f64; 2]> = (0..n)
                 .map(|_| [rng.range(-0.1, 0.1), rng.range(-0.1, 0.1)])
                 .collect();

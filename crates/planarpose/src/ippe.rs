@@ -19,6 +19,9 @@ pub struct IppeRotations {
     /// sight `[vᵀ 1]ᵀ` (Theorem 4). Both are proper rotations.
     pub r1: Matrix3<f64>,
     pub r2: Matrix3<f64>,
+    /// ρ = ‖b‖ of Eq. 24: the sine of the angle between the plane's normal and the line of
+    /// sight through `u0` (0 for a fronto-parallel view, where its rounding is worst).
+    pub tilt_sine: f64,
 }
 
 /// Algorithm 1: solves `γ·[I₂ | −v]·R₃₂ = J`, `R₃₂ᵀR₃₂ = I₂`, `γ > 0` (Problem 16).
@@ -136,6 +139,7 @@ pub fn ippe(v: &Vector2<f64>, j: &Matrix2<f64>) -> Result<IppeRotations> {
         gamma,
         r1: rv * rt1,
         r2: rv * rt2,
+        tilt_sine: rho,
     })
 }
 
@@ -259,9 +263,7 @@ pub fn solve_canonical_with_moments(
     // rounding ε_J reaches the rotation as ε_J/ρ (1e-6 rad for four random points seen exactly
     // fronto-parallel). There, and only for noise-free data, the candidates are polished on the
     // data, which determine the tilt to rounding (the perspective terms are linear in it).
-    let los = Vector3::new(v.x, v.y, 1.0);
-    let rho = rot.r1.column(2).cross(&los).norm() / los.norm();
-    if !(rho >= FRONTO_PARALLEL_TILT) {
+    if !(rot.tilt_sine >= FRONTO_PARALLEL_TILT) {
         // Four points: J may carry up to FOUR_POINT_BOUND_FACTOR × the four-point bound, and the
         // tilt then up to its square root; a misfit within that is rounding's, not noise.
         let misfit = match (u, q) {

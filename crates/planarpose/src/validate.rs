@@ -64,63 +64,112 @@ pub fn check_finite_points(what: &'static str, pts: &[Vector2<f64>]) -> Result<(
 ///
 /// Computed from the moments of degree ≤ 4 of the whitened points: one pass, no allocation.
 pub fn general_position(u: &[Vector2<f64>]) -> f64 {
-    let Ok(w) = Whitening::of(u) else {
-        return 0.0;
-    };
-    // Moments Σ xⁱyʲ, i + j ≤ 4, of the whitened points.
-    let mut m = [[0.0f64; 5]; 5];
+    match Whitening::of(u) {
+        Ok(w) => general_position_whitened(u, &w),
+        Err(_) => 0.0,
+    }
+}
+
+/// [`general_position`] with the whitening of `u` already known.
+pub fn general_position_whitened(u: &[Vector2<f64>], w: &Whitening) -> f64 {
+    let mut m = QuarticMoments::default();
     for p in u {
-        let a = w.apply(p);
+        m.add(&w.apply(p));
+    }
+    m.general_position()
+}
+
+/// The moments `Σ xⁱyʲ`, `i + j ≤ 4`, of whitened points, accumulated one point at a time.
+#[derive(Debug, Clone, Copy, Default)]
+struct QuarticMoments {
+    m: [[f64; 5]; 5],
+}
+
+impl QuarticMoments {
+    #[inline]
+    fn add(&mut self, a: &Vector2<f64>) {
+        let m = &mut self.m;
         let (x, y) = (a.x, a.y);
-        let (x2, y2) = (x * x, y * y);
-        let xp = [1.0, x, x2, x2 * x, x2 * x2];
-        let yp = [1.0, y, y2, y2 * y, y2 * y2];
-        for i in 0..5 {
-            for j in 0..5 - i {
-                m[i][j] += xp[i] * yp[j];
+        let (x2, y2, xy) = (x * x, y * y, x * y);
+        m[0][0] += 1.0;
+        m[1][0] += x;
+        m[0][1] += y;
+        m[2][0] += x2;
+        m[1][1] += xy;
+        m[0][2] += y2;
+        m[3][0] += x2 * x;
+        m[2][1] += x2 * y;
+        m[1][2] += xy * y;
+        m[0][3] += y2 * y;
+        m[4][0] += x2 * x2;
+        m[3][1] += x2 * xy;
+        m[2][2] += x2 * y2;
+        m[1][3] += xy * y2;
+        m[0][4] += y2 * y2;
+    }
+
+    /// The [`general_position`] measure of the points added.
+    fn general_position(&self) -> f64 {
+        let m = &self.m;
+        // With E trace-free, E = [[e0, e1, e2], [e3, e4, e5], [e6, e7, −e0 − e4]], the two rows
+        // of (E·ã) × ã = 0 at ã = (x, y, 1) are gₓ·e and g_y·e with
+        //   gₓ = (2x, y, 1, 0, x, 0, −x², −xy),  g_y = (y, 0, 0, x, 2y, 1, −xy, −y²),
+        // so every entry of the 8 × 8 normal matrix M = Σ gₓgₓᵀ + g_y g_yᵀ is a combination of
+        // the moments: each component is c·xⁱyʲ, listed as (c, i, j).
+        const GX: [(f64, usize, usize); 8] = [
+            (2.0, 1, 0),
+            (1.0, 0, 1),
+            (1.0, 0, 0),
+            (0.0, 0, 0),
+            (1.0, 1, 0),
+            (0.0, 0, 0),
+            (-1.0, 2, 0),
+            (-1.0, 1, 1),
+        ];
+        const GY: [(f64, usize, usize); 8] = [
+            (1.0, 0, 1),
+            (0.0, 0, 0),
+            (0.0, 0, 0),
+            (1.0, 1, 0),
+            (2.0, 0, 1),
+            (1.0, 0, 0),
+            (-1.0, 1, 1),
+            (-1.0, 0, 2),
+        ];
+        let mut m8 = SMatrix::<f64, 8, 8>::zeros();
+        for a in 0..8 {
+            for b in a..8 {
+                let ((ca, ia, ja), (cb, ib, jb)) = (GX[a], GX[b]);
+                let ((da, ka, la), (db, kb, lb)) = (GY[a], GY[b]);
+                let v = ca * cb * m[ia + ib][ja + jb] + da * db * m[ka + kb][la + lb];
+                m8[(a, b)] = v;
+                m8[(b, a)] = v;
             }
         }
-    }
-    // Blocks of the 9 × 9 normal matrix of the rows [ã, 0, −x·ã], [0, ã, −y·ã] (ã = [x, y, 1]):
-    // [[S, 0, −Sx], [0, S, −Sy], [−Sx, −Sy, Sx² + Sy²]] with S·(x, y)-weighted moments of ããᵀ.
-    let block = |dx: usize, dy: usize| {
-        // Σ xᵈˣ yᵈʸ ããᵀ, entries (i, j) over ã = (x, y, 1).
-        let e = [(1usize, 0usize), (0, 1), (0, 0)];
-        SMatrix::<f64, 3, 3>::from_fn(|i, j| m[e[i].0 + e[j].0 + dx][e[i].1 + e[j].1 + dy])
-    };
-    let s = block(0, 0);
-    let (sx, sy) = (block(1, 0), block(0, 1));
-    let sr = block(2, 0) + block(0, 2);
-    let mut m9 = SMatrix::<f64, 9, 9>::zeros();
-    m9.fixed_view_mut::<3, 3>(0, 0).copy_from(&s);
-    m9.fixed_view_mut::<3, 3>(3, 3).copy_from(&s);
-    m9.fixed_view_mut::<3, 3>(0, 6).copy_from(&(-sx));
-    m9.fixed_view_mut::<3, 3>(6, 0).copy_from(&(-sx));
-    m9.fixed_view_mut::<3, 3>(3, 6).copy_from(&(-sy));
-    m9.fixed_view_mut::<3, 3>(6, 3).copy_from(&(-sy));
-    m9.fixed_view_mut::<3, 3>(6, 6).copy_from(&sr);
-    // Trace-free E (the identity, a scaling of every point, is always in the null space):
-    // E = [[e0, e1, e2], [e3, e4, e5], [e6, e7, −e0 − e4]], vec(E) = T·e.
-    let mut t = SMatrix::<f64, 9, 8>::zeros();
-    for k in 0..8 {
-        t[(k, k)] = 1.0;
-    }
-    t[(8, 0)] = -1.0;
-    t[(8, 4)] = -1.0;
-    let m8 = t.transpose() * m9 * t;
-    let trace = m8.trace();
-    let Some(chol) = m8.cholesky() else {
-        return 0.0;
-    };
-    let Some(l_inv) = chol.l().try_inverse() else {
-        return 0.0;
-    };
-    let trace_inv = l_inv.norm_squared();
-    let g = 8.0 / (trace * trace_inv).sqrt();
-    if g.is_finite() {
-        g.min(1.0)
-    } else {
-        0.0
+        let trace = m8.trace();
+        let Some(chol) = m8.cholesky() else {
+            return 0.0;
+        };
+        // tr M⁻¹ = ‖L⁻¹‖²_F, L⁻¹ by forward substitution column by column (lower triangular).
+        let l = chol.l_dirty();
+        let mut trace_inv = 0.0;
+        for j in 0..8 {
+            let mut x = [0.0f64; 8];
+            for i in j..8 {
+                let mut acc = if i == j { 1.0 } else { 0.0 };
+                for k in j..i {
+                    acc -= l[(i, k)] * x[k];
+                }
+                x[i] = acc / l[(i, i)];
+                trace_inv += x[i] * x[i];
+            }
+        }
+        let g = 8.0 / (trace * trace_inv).sqrt();
+        if g.is_finite() {
+            g.min(1.0)
+        } else {
+            0.0
+        }
     }
 }
 
@@ -185,14 +234,24 @@ pub fn principal_variances(p: &[Vector2<f64>]) -> Result<(f64, f64)> {
 ///    redundancy).
 ///
 /// Both measures are unit-free and monotonic in the distance of the worst point from
-/// degeneracy.
+/// degeneracy. With four points the bound decides alone (it includes the model's nearness to
+/// a collinear triple, and above the exactness limit the polish makes every accepted answer
+/// exact); the general-position measure is computed only when it refuses, to name the error.
 pub fn check_model_conditioning(u: &[Vector2<f64>], q: &[Vector2<f64>]) -> Result<bool> {
-    check_general_position(u)?;
+    if u.len() == 4 {
+        return check_four_points(u, q);
+    }
+    check_general_position(u).map(|()| false)
+}
+
+/// Rule 2 of [`check_model_conditioning`] (four points only; more points pass with `false`).
+pub(crate) fn check_four_points(u: &[Vector2<f64>], q: &[Vector2<f64>]) -> Result<bool> {
     if let ([u0, u1, u2, u3], [q0, q1, q2, q3]) = (u, q) {
         let bound = four_point_error_bound(&[*u0, *u1, *u2, *u3], &[*q0, *q1, *q2, *q3]);
         if bound <= FOUR_POINT_REFUSAL_LIMIT {
             return Ok(bound > FOUR_POINT_ERROR_LIMIT);
         }
+        check_general_position(u)?;
         if bound == f64::INFINITY {
             // An exactly singular system with the model in general position: the image points
             // are coincident or three of them collinear, which the estimators name.
@@ -224,30 +283,35 @@ pub const FOUR_POINT_BOUND_FACTOR: f64 = 6.1;
 /// `ε·κ(Â)·‖N_q⁻¹‖·‖H_n‖ / ‖N_q⁻¹·H_n[:, :2]‖`: the second factor grows when the image points
 /// are far from the optical axis relative to their spread (their rounding is relative to the
 /// offset). Infinite when `Â` is singular (three points collinear in either set, or coincident
-/// points). Fixed-size, no allocation: one 8 × 8 LU.
+/// points). Fixed-size, no allocation: one 8 × 8 LU with partial pivoting.
 pub fn four_point_error_bound(u: &[Vector2<f64>; 4], q: &[Vector2<f64>; 4]) -> f64 {
     use crate::homography::normalization::Normalization;
     let (Ok(nu), Ok(nq)) = (Normalization::of(u), Normalization::of(q)) else {
         return f64::INFINITY;
     };
-    let mut a = SMatrix::<f64, 8, 8>::zeros();
-    let mut rhs = SMatrix::<f64, 8, 1>::zeros();
+    let mut a = [[0.0f64; 8]; 8];
+    let mut h = [0.0f64; 8];
     for i in 0..4 {
         let (p, w) = (nu.apply(&u[i]), nq.apply(&q[i]));
-        let rx = [p.x, p.y, 1.0, 0.0, 0.0, 0.0, -w.x * p.x, -w.x * p.y];
-        let ry = [0.0, 0.0, 0.0, p.x, p.y, 1.0, -w.y * p.x, -w.y * p.y];
-        for j in 0..8 {
-            a[(2 * i, j)] = rx[j];
-            a[(2 * i + 1, j)] = ry[j];
-        }
-        rhs[2 * i] = w.x;
-        rhs[2 * i + 1] = w.y;
+        a[2 * i] = [p.x, p.y, 1.0, 0.0, 0.0, 0.0, -w.x * p.x, -w.x * p.y];
+        a[2 * i + 1] = [0.0, 0.0, 0.0, p.x, p.y, 1.0, -w.y * p.x, -w.y * p.y];
+        h[2 * i] = w.x;
+        h[2 * i + 1] = w.y;
     }
-    let lu = a.lu();
-    let (Some(inv), Some(h)) = (lu.try_inverse(), lu.solve(&rhs)) else {
+    let norm_a = a.iter().flatten().map(|x| x * x).sum::<f64>().sqrt();
+    let Some((lu, perm)) = lu8(a) else {
         return f64::INFINITY;
     };
-    let kappa = a.norm() * inv.norm();
+    // ‖Â⁻¹‖_F from the columns Â⁻¹·eⱼ, and h = Â⁻¹·b̂, with the same factors.
+    let mut inv_norm2 = 0.0;
+    for j in 0..8 {
+        let mut e = [0.0; 8];
+        e[j] = 1.0;
+        let x = lu8_solve(&lu, &perm, e);
+        inv_norm2 += x.iter().map(|v| v * v).sum::<f64>();
+    }
+    let h = lu8_solve(&lu, &perm, h);
+    let kappa = norm_a * inv_norm2.sqrt();
     let hn = nalgebra::Matrix3::new(h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], 1.0);
     let nq_inv = nq.inverse_matrix();
     let cols = (nq_inv * hn.fixed_view::<3, 2>(0, 0)).norm();
@@ -257,6 +321,49 @@ pub fn four_point_error_bound(u: &[Vector2<f64>; 4], q: &[Vector2<f64>; 4]) -> f
     } else {
         bound
     }
+}
+
+/// LU factors (unit lower and upper in one array) of an 8 × 8 matrix with partial pivoting,
+/// and the row permutation; `None` when a pivot vanishes. Fixed-size, on the stack.
+// Indexed loops: the row update reads row k while writing row i of the same array (an iterator
+// form copies the pivot row and measured 15 % more instructions on the four-point path).
+#[allow(clippy::needless_range_loop)]
+fn lu8(mut a: [[f64; 8]; 8]) -> Option<([[f64; 8]; 8], [usize; 8])> {
+    let mut perm: [usize; 8] = std::array::from_fn(|i| i);
+    for k in 0..8 {
+        let p = (k..8).max_by(|&i, &j| a[i][k].abs().total_cmp(&a[j][k].abs()))?;
+        if !(a[p][k] != 0.0) {
+            return None;
+        }
+        a.swap(k, p);
+        perm.swap(k, p);
+        let inv = 1.0 / a[k][k];
+        for i in k + 1..8 {
+            let f = a[i][k] * inv;
+            a[i][k] = f;
+            for j in k + 1..8 {
+                a[i][j] -= f * a[k][j];
+            }
+        }
+    }
+    Some((a, perm))
+}
+
+/// Solves `A·x = b` with the factors of [`lu8`].
+fn lu8_solve(lu: &[[f64; 8]; 8], perm: &[usize; 8], b: [f64; 8]) -> [f64; 8] {
+    let mut x: [f64; 8] = std::array::from_fn(|i| b[perm[i]]);
+    for i in 1..8 {
+        for k in 0..i {
+            x[i] -= lu[i][k] * x[k];
+        }
+    }
+    for i in (0..8).rev() {
+        for k in i + 1..8 {
+            x[i] -= lu[i][k] * x[k];
+        }
+        x[i] /= lu[i][i];
+    }
+    x
 }
 
 /// The finishing check of every entry point (solve, solve_normalized, solve_square*,

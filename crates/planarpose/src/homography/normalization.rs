@@ -106,23 +106,37 @@ pub struct Whitening {
 
 impl Whitening {
     /// Fails when the points are collinear or coincident (relative to their spread and centroid).
+    ///
+    /// One pass: the first and second moments about the first point (inside the set, so the
+    /// centring `Σdᵢdᵢᵀ − n·d̄d̄ᵀ` loses at most a factor n of precision however far the set lies
+    /// from the origin, as in [`centred_moments`]).
     pub fn of(p: &[Vector2<f64>]) -> Result<Self> {
         let n = p.len() as f64;
-        let (c, ss) = centred_moments(p);
-        let rms = (ss / n).sqrt();
+        let p0 = p.first().copied().unwrap_or_else(Vector2::zeros);
+        let (mut sx, mut sy, mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        for x in p {
+            let (dx, dy) = (x.x - p0.x, x.y - p0.y);
+            sx += dx;
+            sy += dy;
+            sxx += dx * dx;
+            sxy += dx * dy;
+            syy += dy * dy;
+        }
+        let (mx, my) = (sx / n, sy / n);
+        let c = Vector2::new(p0.x + mx, p0.y + my);
+        let (a, b, d) = (
+            (sxx - sx * mx).max(0.0) / n,
+            (sxy - sx * my) / n,
+            (syy - sy * my).max(0.0) / n,
+        );
+        let ms = a + d;
+        let rms = ms.sqrt();
         if !(rms > 1e-14 * c.norm()) || !(rms > 0.0) || !rms.is_finite() {
             return Err(Error::DegenerateHomography);
         }
-        // Scatter about the centroid in units of the RMS radius (no overflow for any finite set).
+        // The covariance in units of the RMS radius (its eigenvalues sum to 1).
         let inv = 1.0 / rms;
-        let (mut a, mut b, mut d) = (0.0, 0.0, 0.0);
-        for x in p {
-            let e = (x - c) * inv;
-            a += e.x * e.x;
-            b += e.x * e.y;
-            d += e.y * e.y;
-        }
-        let (a, b, d) = (a / n, b / n, d / n);
+        let (a, b, d) = (a / ms, b / ms, d / ms);
         let disc = ((a - d) * (a - d) + 4.0 * b * b).sqrt();
         let l1 = 0.5 * (a + d + disc);
         let l2 = (a * d - b * b) / l1;
