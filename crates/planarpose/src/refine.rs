@@ -273,17 +273,6 @@ fn run(cost: &PoseCost<'_>, pose: &Pose, max_iterations: usize) -> Result<(Pose,
     ))
 }
 
-fn check_pose(pose: &Pose) -> Result<()> {
-    if pose.r.iter().chain(pose.t.iter()).all(|x| x.is_finite()) {
-        Ok(())
-    } else {
-        Err(Error::NonFinite {
-            what: "pose",
-            index: 0,
-        })
-    }
-}
-
 /// Refines a pose of canonical model points `u` (centred, z = 0) seen at undistorted normalised
 /// image points `q`; residuals in normalised units.
 pub fn refine_canonical(
@@ -293,7 +282,7 @@ pub fn refine_canonical(
     opts: &RefineOptions,
 ) -> Result<(Pose, RefineReport)> {
     crate::validate::check_counts(u.len(), q.len(), 3)?;
-    check_pose(pose)?;
+    crate::validate::check_finite_pose(pose)?;
     let w2 = match opts.cost {
         RefineCost::Reprojection => 0.0,
         RefineCost::SymmetricTransfer => {
@@ -361,7 +350,7 @@ pub fn refine_pose(
     opts: &RefineOptions,
 ) -> Result<(Pose, RefineReport)> {
     crate::validate::check_counts(model.len(), obs.len(), 3)?;
-    check_pose(pose)?;
+    crate::validate::check_finite_pose(pose)?;
     let mut q = Vec::with_capacity(obs.len());
     let symmetric = opts.cost == RefineCost::SymmetricTransfer;
     let pixels = match obs {
@@ -369,14 +358,8 @@ pub fn refine_pose(
             // Undistortion is only needed for the back-projection term.
             if symmetric {
                 camera.normalize_all(points, &mut q)?;
-            } else if let Some(i) = points
-                .iter()
-                .position(|p| !(p[0].is_finite() && p[1].is_finite()))
-            {
-                return Err(Error::NonFinite {
-                    what: "image_points",
-                    index: i,
-                });
+            } else {
+                crate::validate::check_finite_rows("image_points", points)?;
             }
             Some((camera, points))
         }

@@ -1,7 +1,7 @@
 //! Observations and the honest fit of a pose to them: RMS reprojection error and the in-front flag.
 
 use crate::camera::Camera;
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::plane::ModelPoints;
 use crate::pose::{Candidate, Pose};
 use nalgebra::{Vector2, Vector3};
@@ -37,17 +37,9 @@ impl Observations<'_> {
         match self {
             Observations::Pixels { camera, points } => camera.normalize_all(points, out),
             Observations::Normalized(points) => {
+                crate::validate::check_finite_rows("image_points", points)?;
                 out.clear();
-                out.reserve(points.len());
-                for (i, p) in points.iter().enumerate() {
-                    if !(p[0].is_finite() && p[1].is_finite()) {
-                        return Err(Error::NonFinite {
-                            what: "image_points",
-                            index: i,
-                        });
-                    }
-                    out.push(Vector2::new(p[0], p[1]));
-                }
+                out.extend(points.iter().map(|p| Vector2::new(p[0], p[1])));
                 Ok(())
             }
         }

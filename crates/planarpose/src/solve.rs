@@ -2,7 +2,7 @@
 //! → two candidates → the user's frame, sorted by RMS reprojection error.
 
 use crate::camera::Camera;
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::homography::{self, square, HomographyMethod};
 use crate::ippe;
 use crate::plane::{canonicalize, CanonicalFrame, ModelPoints, DEFAULT_PLANE_TOLERANCE};
@@ -85,12 +85,7 @@ fn solve_points(
     opts: &SolveOptions,
 ) -> Result<Solution> {
     if let Some(p) = opts.u0 {
-        if !p.iter().all(|x| x.is_finite()) {
-            return Err(Error::NonFinite {
-                what: "u0",
-                index: 0,
-            });
-        }
+        crate::validate::check_finite_rows("u0", &[[p.x, p.y, p.z]])?;
     }
     let mut u = Vec::new();
     let frame = canonicalize(model, opts.plane_tolerance, &mut u)?;
@@ -156,14 +151,9 @@ pub fn square_object_points(side: f64) -> [[f64; 3]; 4] {
 /// IPPE for a square marker from its 4 image corners in pixels (OpenCV's corner order).
 /// No heap allocation.
 pub fn solve_square(corners: &[[f64; 2]; 4], side: f64, camera: &Camera) -> Result<Solution> {
+    crate::validate::check_finite_rows("corners", corners)?;
     let mut q = [Vector2::zeros(); 4];
     for (i, p) in corners.iter().enumerate() {
-        if !(p[0].is_finite() && p[1].is_finite()) {
-            return Err(Error::NonFinite {
-                what: "corners",
-                index: i,
-            });
-        }
         q[i] = camera.normalize(Vector2::new(p[0], p[1]), i)?;
     }
     solve_square_points(
@@ -178,18 +168,8 @@ pub fn solve_square(corners: &[[f64; 2]; 4], side: f64, camera: &Camera) -> Resu
 
 /// [`solve_square`] with corners in undistorted normalised coordinates.
 pub fn solve_square_normalized(corners: &[[f64; 2]; 4], side: f64) -> Result<Solution> {
-    // The same loop as solve_square with another conversion: sharing it through a closure
-    // measured 6 % slower on the square path (250 -> 265 ns), so it stays written out.
-    let mut q = [Vector2::zeros(); 4];
-    for (i, p) in corners.iter().enumerate() {
-        if !(p[0].is_finite() && p[1].is_finite()) {
-            return Err(Error::NonFinite {
-                what: "corners",
-                index: i,
-            });
-        }
-        q[i] = Vector2::new(p[0], p[1]);
-    }
+    crate::validate::check_finite_rows("corners", corners)?;
+    let q = corners.map(|p| Vector2::new(p[0], p[1]));
     solve_square_points(&q, side, Observations::Normalized(corners))
 }
 

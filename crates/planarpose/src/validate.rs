@@ -4,7 +4,7 @@
 
 use crate::error::{Error, Result};
 use crate::homography::normalization::Whitening;
-use crate::pose::Candidate;
+use crate::pose::{Candidate, Pose};
 use nalgebra::{SMatrix, Vector2};
 
 /// Below this [`general_position`] measure the model points are refused as having fewer than
@@ -22,6 +22,34 @@ pub const FOUR_POINT_ERROR_LIMIT: f64 = 1e-10;
 /// noise the noise-free gate tells apart from none ([`crate::refine::NOISE_FREE_RMS`], 1e-6),
 /// so the answer would no longer be the data's.
 pub const FOUR_POINT_REFUSAL_LIMIT: f64 = 1e-7;
+
+/// Below this ratio of the second to the first principal variance, model points are collinear
+/// (the rule of `plane::canonicalize`, applied again to a [`crate::methods::Problem`] given
+/// directly).
+pub const MODEL_COLLINEARITY: f64 = 1e-10;
+/// Below this ratio, image points are collinear: the plane passes through the camera centre.
+pub const IMAGE_COLLINEARITY: f64 = 1e-12;
+
+/// Checks a canonical problem given directly to a method (which [`crate::methods::estimate`]
+/// would have checked): equal counts, at least `needed` points, finite values, model points
+/// neither coincident nor collinear, image points not collinear.
+pub fn check_problem(u: &[Vector2<f64>], q: &[Vector2<f64>], needed: usize) -> Result<()> {
+    check_counts(u.len(), q.len(), needed)?;
+    check_finite_points("object_points", u)?;
+    check_finite_points("image_points", q)?;
+    let (l1, l2) = principal_variances("object_points", u)?;
+    if !(l1 > 0.0) {
+        return Err(Error::CoincidentPoints);
+    }
+    if !(l2 > MODEL_COLLINEARITY * l1) {
+        return Err(Error::CollinearPoints);
+    }
+    let (m1, m2) = principal_variances("image_points", q)?;
+    if !(m1 > 0.0) || !(m2 > IMAGE_COLLINEARITY * m1) {
+        return Err(Error::DegenerateHomography);
+    }
+    Ok(())
+}
 
 /// Checks that the model and image point arrays correspond one to one and hold at least
 /// `needed` points.
@@ -46,6 +74,27 @@ pub fn check_finite_points(what: &'static str, pts: &[Vector2<f64>]) -> Result<(
     {
         Some(index) => Err(Error::NonFinite { what, index }),
         None => Ok(()),
+    }
+}
+
+/// The first non-finite row of a row-major `(N, D)` array, as an error naming the array `what`.
+#[inline]
+pub fn check_finite_rows<const D: usize>(what: &'static str, rows: &[[f64; D]]) -> Result<()> {
+    match rows.iter().position(|r| !r.iter().all(|x| x.is_finite())) {
+        Some(index) => Err(Error::NonFinite { what, index }),
+        None => Ok(()),
+    }
+}
+
+/// A pose given as input (to a refinement) must be finite.
+pub fn check_finite_pose(pose: &Pose) -> Result<()> {
+    if pose.r.iter().chain(pose.t.iter()).all(|x| x.is_finite()) {
+        Ok(())
+    } else {
+        Err(Error::NonFinite {
+            what: "pose",
+            index: 0,
+        })
     }
 }
 
@@ -188,8 +237,8 @@ pub fn check_general_position(u: &[Vector2<f64>]) -> Result<()> {
 
 /// The two principal variances of a 2D point set (largest first) about its centroid, two-pass;
 /// the smaller one in the product form that keeps it accurate. `(0, 0)` when the points
-/// coincide; an error when their squares overflow.
-pub fn principal_variances(p: &[Vector2<f64>]) -> Result<(f64, f64)> {
+/// coincide; an error naming the array `what` when their squares overflow.
+pub fn principal_variances(what: &'static str, p: &[Vector2<f64>]) -> Result<(f64, f64)> {
     let (c, _) = crate::homography::normalization::centred_moments(p);
     let (mut a, mut b, mut d) = (0.0, 0.0, 0.0);
     for x in p {
@@ -201,10 +250,7 @@ pub fn principal_variances(p: &[Vector2<f64>]) -> Result<(f64, f64)> {
     let disc = ((a - d) * (a - d) + 4.0 * b * b).sqrt();
     let l1 = 0.5 * (a + d + disc);
     if !l1.is_finite() {
-        return Err(Error::NonFinite {
-            what: "object_points (their squares overflow: beyond the representable scale)",
-            index: 0,
-        });
+        return Err(Error::Overflow(what));
     }
     if !(l1 > 0.0) {
         return Ok((0.0, 0.0));

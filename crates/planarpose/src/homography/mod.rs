@@ -252,18 +252,7 @@ smallest_eigenvector_impl!(smallest_eigenvector7, 7);
 smallest_eigenvector_impl!(smallest_eigenvector9, 9);
 
 /// Checks the shared preconditions of the n ≥ 4 estimators.
+#[inline]
 pub(crate) fn check_inputs(u: &[Vector2<f64>], q: &[Vector2<f64>]) -> Result<()> {
-    if u.len() != q.len() {
-        return Err(Error::CountMismatch {
-            object: u.len(),
-            image: q.len(),
-        });
-    }
-    if u.len() < 4 {
-        return Err(Error::TooFewPoints {
-            needed: 4,
-            got: u.len(),
-        });
-    }
-    Ok(())
+    crate::validate::check_counts(u.len(), q.len(), 4)
 }

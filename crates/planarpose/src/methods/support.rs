@@ -6,67 +6,17 @@
 //! make them loop forever.
 
 use super::Problem;
-use crate::error::{Error, Result};
+use crate::error::Result;
 use arrayvec::ArrayVec;
 use nalgebra::{Complex, DMatrix, Matrix3, Vector2, Vector3};
 
-/// Below this ratio of the second to the first principal variance, model points are collinear
-/// (the same limit as `plane::canonicalize`).
-const MODEL_COLLINEARITY: f64 = 1e-10;
-/// Below this ratio, image points are collinear: the plane passes through the camera centre.
-const IMAGE_COLLINEARITY: f64 = 1e-12;
 /// Iteration cap of every SVD / eigen / Schur call here (each converges in a few dozen).
 pub(crate) const DECOMPOSITION_ITERATIONS: usize = 1000;
 
-/// Checks what a PnP baseline needs and [`super::estimate`] may not have checked (a method can
-/// be run directly on a [`Problem`]): equal counts, at least `needed` points, finite values,
-/// non-degenerate model and image point sets.
+/// [`crate::validate::check_problem`] on a [`Problem`].
+#[inline]
 pub(crate) fn check_problem(p: &Problem<'_>, needed: usize) -> Result<()> {
-    crate::validate::check_counts(p.u.len(), p.q.len(), needed)?;
-    for (what, pts) in [("object_points", p.u), ("image_points", p.q)] {
-        if let Some(index) = pts
-            .iter()
-            .position(|x| !(x.x.is_finite() && x.y.is_finite()))
-        {
-            return Err(Error::NonFinite { what, index });
-        }
-    }
-    let (l1, l2) = principal_variances(p.u)?;
-    if !(l1 > 0.0) {
-        return Err(Error::CoincidentPoints);
-    }
-    if !(l2 > MODEL_COLLINEARITY * l1) {
-        return Err(Error::CollinearPoints);
-    }
-    let (m1, m2) = principal_variances(p.q)?;
-    if !(m1 > 0.0) || !(m2 > IMAGE_COLLINEARITY * m1) {
-        return Err(Error::DegenerateHomography);
-    }
-    Ok(())
-}
-
-/// The two principal variances of a 2D point set (largest first), two-pass for accuracy.
-fn principal_variances(p: &[Vector2<f64>]) -> Result<(f64, f64)> {
-    let c = mean2(p);
-    let (mut a, mut b, mut d) = (0.0, 0.0, 0.0);
-    for x in p {
-        let e = x - c;
-        a += e.x * e.x;
-        b += e.x * e.y;
-        d += e.y * e.y;
-    }
-    let disc = ((a - d) * (a - d) + 4.0 * b * b).sqrt();
-    let l1 = 0.5 * (a + d + disc);
-    if !l1.is_finite() {
-        return Err(Error::Numerical(
-            "point coordinates overflow when squared: rescale the data",
-        ));
-    }
-    if !(l1 > 0.0) {
-        return Ok((0.0, 0.0));
-    }
-    // The product form keeps the small eigenvalue accurate.
-    Ok((l1, (a * d - b * b) / l1))
+    crate::validate::check_problem(p.u, p.q, needed)
 }
 
 pub(crate) fn mean2(p: &[Vector2<f64>]) -> Vector2<f64> {
