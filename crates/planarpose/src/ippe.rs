@@ -6,7 +6,8 @@
 //! Neither allocates.
 
 use crate::error::{Error, Result};
-use crate::homography::{jacobian, transfer};
+use crate::homography::normalization::centred_moments;
+use crate::plane::rotation_z_to;
 use crate::pose::Pose;
 use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
 
@@ -64,15 +65,10 @@ pub fn ippe(v: &Vector2<f64>, j: &Matrix2<f64>) -> Result<IppeRotations> {
         let (x, y, o) = (v.x / vmax, v.y / vmax, 1.0 / vmax);
         vmax * (o * o + x * x + y * y).sqrt()
     };
-    let (inv_s, inv_s1) = (1.0 / s, 1.0 / (s + 1.0));
-    let (ax, ay) = (v.x * inv_s, v.y * inv_s);
-    let (kxx, kxy, kyy) = (
-        ax * (v.x * inv_s1),
-        ax * (v.y * inv_s1),
-        ay * (v.y * inv_s1),
-    );
-    let rv = Matrix3::new(1.0 - kxx, -kxy, ax, -kxy, 1.0 - kyy, ay, -ax, -ay, inv_s);
-    let b_inv = Matrix2::new(1.0 - kxx, -kxy, -kxy, 1.0 - kyy);
+    let inv_s = 1.0 / s;
+    let rv = rotation_z_to(&Vector3::new(v.x * inv_s, v.y * inv_s, inv_s));
+    // B⁻¹ = I − v·vᵀ/(s(s + 1)) is the top-left block of R_v.
+    let b_inv: Matrix2<f64> = rv.fixed_view::<2, 2>(0, 0).into_owned();
     let a = b_inv * j;
     let ascale = a.abs().max();
     if !(ascale > 0.0) || !ascale.is_finite() {
@@ -143,6 +139,35 @@ pub fn ippe(v: &Vector2<f64>, j: &Matrix2<f64>) -> Result<IppeRotations> {
     })
 }
 
+/// Point `u0` mapped by `H` (Eq. 13): `v = π(H·[u0, 1])`.
+#[inline]
+pub fn transfer(h: &Matrix3<f64>, u0: &Vector2<f64>) -> Vector2<f64> {
+    let w = h[(2, 0)] * u0.x + h[(2, 1)] * u0.y + h[(2, 2)];
+    Vector2::new(
+        (h[(0, 0)] * u0.x + h[(0, 1)] * u0.y + h[(0, 2)]) / w,
+        (h[(1, 0)] * u0.x + h[(1, 1)] * u0.y + h[(1, 2)]) / w,
+    )
+}
+
+/// Jacobian of `u ↦ π(H·[u, 1])` at `u0` (Eq. 14, for any `H[2,2]`).
+///
+/// Note: the paper's Eq. (14) prints the `u0` correction terms with `u_x` and `u_y` swapped;
+/// differentiating the quotient gives `J11·w² = H11·w − H31·(H11·ux + H12·uy + H13)`, which is
+/// what is computed here (see PARITY.md).
+#[inline]
+pub fn jacobian(h: &Matrix3<f64>, u0: &Vector2<f64>) -> Matrix2<f64> {
+    let w = h[(2, 0)] * u0.x + h[(2, 1)] * u0.y + h[(2, 2)];
+    let nx = h[(0, 0)] * u0.x + h[(0, 1)] * u0.y + h[(0, 2)];
+    let ny = h[(1, 0)] * u0.x + h[(1, 1)] * u0.y + h[(1, 2)];
+    let iw2 = 1.0 / (w * w);
+    Matrix2::new(
+        (h[(0, 0)] * w - h[(2, 0)] * nx) * iw2,
+        (h[(0, 1)] * w - h[(2, 1)] * nx) * iw2,
+        (h[(1, 0)] * w - h[(2, 0)] * ny) * iw2,
+        (h[(1, 1)] * w - h[(2, 1)] * ny) * iw2,
+    )
+}
+
 /// Translation of Eq. (36) for rotation `r`: the linear least-squares `t` minimising
 /// `Σ ‖R₁₂·[uᵢ, 0] + t₁₂ − (r₃·[uᵢ, 0] + t₃)·qᵢ‖²`.
 ///
@@ -191,12 +216,6 @@ pub fn translations<const K: usize>(
     })
 }
 
-/// Mean and centred sum of squares of the image points (two passes, so a tight far-off cluster
-/// keeps its digits).
-pub fn image_moments(q: &[Vector2<f64>]) -> (Vector2<f64>, f64) {
-    crate::homography::normalization::centred_moments(q)
-}
-
 /// Algorithm 2 in the canonical frame: the two IPPE poses (unsorted: R1's pose first).
 ///
 /// `u`: canonical model points (centred on their centroid, on z = 0); `q`: normalised image
@@ -209,7 +228,7 @@ pub fn solve_canonical(
     h: &Matrix3<f64>,
     u0: &Vector2<f64>,
 ) -> Result<[Pose; 2]> {
-    let (q_mean, q_spread2) = image_moments(q);
+    let (q_mean, q_spread2) = centred_moments(q);
     solve_canonical_with_moments(u, q, h, u0, &q_mean, q_spread2)
 }
 
@@ -234,21 +253,8 @@ pub fn solve_canonical_with_moments(
             return Err(Error::DegenerateHomography);
         }
     }
-    let (v, j) = if at_centroid {
-        // Algorithm 2, lines 5–9: the centroid with H₃₃ = 1 needs no quotient.
-        let (h13, h23) = (h[(0, 2)], h[(1, 2)]);
-        (
-            Vector2::new(h13, h23),
-            Matrix2::new(
-                h[(0, 0)] - h[(2, 0)] * h13,
-                h[(0, 1)] - h[(2, 1)] * h13,
-                h[(1, 0)] - h[(2, 0)] * h23,
-                h[(1, 1)] - h[(2, 1)] * h23,
-            ),
-        )
-    } else {
-        (transfer(h, u0), jacobian(h, u0))
-    };
+    // Algorithm 2, lines 5–9 (at the centroid with H₃₃ = 1, w = 1 and the quotients are exact).
+    let (v, j) = (transfer(h, u0), jacobian(h, u0));
     // J = 0 relative to the data: compare with the image spread per unit of model spread.
     let u_spread2: f64 = u.iter().map(|x| (x - u0).norm_squared()).sum::<f64>();
     let data_scale = (q_spread2 / u_spread2.max(f64::MIN_POSITIVE)).sqrt();

@@ -95,25 +95,32 @@ impl CanonicalFrame {
     }
 }
 
-/// The smallest rotation taking the z axis to the unit vector `n` (Eq. 23 in closed form).
+/// A proper rotation whose third column is the unit vector `n`: Eq. 23's `R_v` (the smallest
+/// rotation taking the z axis to `n`) for `n_z ≥ 0`, the one home of that formula.
 ///
 /// Written as `I + K + K²/(1 + n_z)` with `K` the cross-product matrix of `e_z × n`, which needs
-/// no division by `|n_xy|` and so is exact at `n = e_z`. Requires `n_z > -1`; callers pass
-/// `n_z ≥ 0`.
+/// no division by `|n_xy|` and so is exact at `n = e_z`; its third column is `n` itself. For `n_z < 0`, where `1 + n_z` cancels,
+/// the same formula at `−n` is followed by the half-turn about x (`diag(1, −1, −1)`), which keeps
+/// the rotation proper and its third column `n`.
 #[inline]
 pub fn rotation_z_to(n: &Vector3<f64>) -> Matrix3<f64> {
+    if n.z < 0.0 {
+        let r = rotation_z_to(&-n);
+        return Matrix3::from_columns(&[r.column(0).into_owned(), -r.column(1), -r.column(2)]);
+    }
     let (x, y, z) = (n.x, n.y, n.z);
     let d = 1.0 / (1.0 + z);
+    let (xd, yd) = (x * d, y * d);
     Matrix3::new(
-        1.0 - x * x * d,
-        -x * y * d,
+        1.0 - x * xd,
+        -y * xd,
         x,
-        -x * y * d,
-        1.0 - y * y * d,
+        -y * xd,
+        1.0 - y * yd,
         y,
         -x,
         -y,
-        1.0 - (x * x + y * y) * d,
+        z,
     )
 }
 
@@ -255,7 +262,7 @@ pub fn canonicalize(
                 "the model points' plane normal is not finite",
             ));
         }
-        // Either normal is a valid canonical frame; n_z ≥ 0 keeps rotation_z_to regular.
+        // Either normal is a valid canonical frame; n_z ≥ 0 gives Eq. 23's smallest rotation.
         if normal.z < 0.0 {
             normal = -normal;
         }
@@ -300,11 +307,22 @@ mod tests {
     #[test]
     fn rotation_z_to_is_proper_and_exact_at_z() {
         assert_eq!(rotation_z_to(&Vector3::z()), Matrix3::identity());
-        let n = Vector3::new(0.3, -0.5, 0.2).normalize();
-        let r = rotation_z_to(&n);
-        assert!((r.column(2) - n).norm() < 1e-15);
-        assert!((r.transpose() * r - Matrix3::identity()).norm() < 1e-14);
-        assert!((r.determinant() - 1.0).abs() < 1e-14);
+        for n in [
+            Vector3::new(0.3, -0.5, 0.2),
+            Vector3::new(0.3, -0.5, -0.2),
+            Vector3::new(1.0, 0.0, 0.0),
+            Vector3::new(1e-9, -2e-9, -1.0),
+            -Vector3::z(),
+        ] {
+            let n = n.normalize();
+            let r = rotation_z_to(&n);
+            assert!((r.column(2) - n).norm() < 1e-15, "{n:?}");
+            assert!(
+                (r.transpose() * r - Matrix3::identity()).norm() < 1e-14,
+                "{n:?}"
+            );
+            assert!((r.determinant() - 1.0).abs() < 1e-14, "{n:?}");
+        }
     }
 
     #[test]

@@ -600,8 +600,9 @@ fn numerical_jacobian_uncertainty(
     q: &[Vector2<f64>],
     u0: &Vector2<f64>,
 ) -> f64 {
-    let jac =
-        |q: &[Vector2<f64>]| homography::jacobian(&homography::dlt::homography(u, q).unwrap(), u0);
+    let jac = |q: &[Vector2<f64>]| {
+        planarpose::ippe::jacobian(&homography::dlt::homography(u, q).unwrap(), u0)
+    };
     let mut sum = 0.0;
     let mut qp = q.to_vec();
     for i in 0..q.len() {

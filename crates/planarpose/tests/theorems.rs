@@ -16,7 +16,7 @@ mod common;
 
 use common::*;
 use nalgebra::{Matrix2, Matrix3, Matrix3x2, Vector2, Vector3};
-use planarpose::homography::{jacobian, transfer};
+use planarpose::ippe::{jacobian, transfer};
 use planarpose::methods::{estimate, Method, MethodOptions};
 use planarpose::reprojection::Observations;
 use planarpose::rng::SplitMix64;

@@ -14,7 +14,7 @@ pub mod symmetric_transfer;
 pub mod taubin;
 
 use crate::error::{Error, Result};
-use nalgebra::{Matrix2, Matrix3, SMatrix, SVector, Vector2};
+use nalgebra::{Matrix3, SMatrix, SVector, Vector2};
 
 /// The homography estimators available to IPPE and to homography decomposition.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
@@ -99,35 +99,6 @@ pub fn estimate(
         HomographyMethod::MlGaussNewton => ml_gauss_newton::homography(u, q),
         HomographyMethod::SymmetricTransfer => symmetric_transfer::homography(u, q),
     }
-}
-
-/// Point `u0` mapped by `H` (Eq. 13): `v = π(H·[u0, 1])`.
-#[inline]
-pub fn transfer(h: &Matrix3<f64>, u0: &Vector2<f64>) -> Vector2<f64> {
-    let w = h[(2, 0)] * u0.x + h[(2, 1)] * u0.y + h[(2, 2)];
-    Vector2::new(
-        (h[(0, 0)] * u0.x + h[(0, 1)] * u0.y + h[(0, 2)]) / w,
-        (h[(1, 0)] * u0.x + h[(1, 1)] * u0.y + h[(1, 2)]) / w,
-    )
-}
-
-/// Jacobian of `u ↦ π(H·[u, 1])` at `u0` (Eq. 14, for any `H[2,2]`).
-///
-/// Note: the paper's Eq. (14) prints the `u0` correction terms with `u_x` and `u_y` swapped;
-/// differentiating the quotient gives `J11·w² = H11·w − H31·(H11·ux + H12·uy + H13)`, which is
-/// what is computed here (see PARITY.md).
-#[inline]
-pub fn jacobian(h: &Matrix3<f64>, u0: &Vector2<f64>) -> Matrix2<f64> {
-    let w = h[(2, 0)] * u0.x + h[(2, 1)] * u0.y + h[(2, 2)];
-    let nx = h[(0, 0)] * u0.x + h[(0, 1)] * u0.y + h[(0, 2)];
-    let ny = h[(1, 0)] * u0.x + h[(1, 1)] * u0.y + h[(1, 2)];
-    let iw2 = 1.0 / (w * w);
-    Matrix2::new(
-        (h[(0, 0)] * w - h[(2, 0)] * nx) * iw2,
-        (h[(0, 1)] * w - h[(2, 1)] * nx) * iw2,
-        (h[(1, 0)] * w - h[(2, 0)] * ny) * iw2,
-        (h[(1, 1)] * w - h[(2, 1)] * ny) * iw2,
-    )
 }
 
 /// Rescales so that `H[2,2] = 1`, rejecting homographies that send the model centroid to

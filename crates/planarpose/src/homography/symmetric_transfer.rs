@@ -71,8 +71,8 @@ pub fn symmetric_transfer_error(h: &Matrix3<f64>, u: &[Vector2<f64>], q: &[Vecto
 
 /// `s_q / s_u`, the ratio of RMS spreads (image over model).
 fn spread_ratio(u: &[Vector2<f64>], q: &[Vector2<f64>]) -> Option<f64> {
-    let (_, su2) = crate::ippe::image_moments(u);
-    let (_, sq2) = crate::ippe::image_moments(q);
+    let (_, su2) = super::normalization::centred_moments(u);
+    let (_, sq2) = super::normalization::centred_moments(q);
     let w = (sq2 / su2).sqrt();
     (w.is_finite() && w > 0.0).then_some(w)
 }

@@ -23,8 +23,8 @@ use super::support::{
 };
 use super::{MethodInfo, MethodOptions, Poses, Problem};
 use crate::error::{Error, Result};
+use crate::homography::normalization::centred_moments;
 use crate::homography::{refine_null_vector9, smallest_eigenvector9};
-use crate::ippe::image_moments;
 use crate::pose::Pose;
 use nalgebra::{Matrix3, SMatrix, SVector, SymmetricEigen, Vector2, Vector3};
 
@@ -77,7 +77,7 @@ pub fn solve(p: &Problem<'_>, _opts: &MethodOptions) -> Result<Poses> {
             .collect();
 
     // MᵀM on normalised image points q' = k·(q − q̄).
-    let (qm, qs2) = image_moments(p.q);
+    let (qm, qs2) = centred_moments(p.q);
     let k = (2.0 * n as f64 / qs2).sqrt();
     if !k.is_finite() || !(k > 0.0) {
         return Err(Error::DegenerateHomography);

@@ -43,8 +43,8 @@ pub fn affine_fit(
     }
     // Coincident image points: the same error (and the same relative test) as the homographies.
     Normalization::of(q)?;
-    let (um, _) = crate::ippe::image_moments(u);
-    let (qm, _) = crate::ippe::image_moments(q);
+    let (um, _) = crate::homography::normalization::centred_moments(u);
+    let (qm, _) = crate::homography::normalization::centred_moments(q);
     let mut suu = Matrix2::zeros();
     let mut squ = Matrix2::zeros();
     for (ui, qi) in u.iter().zip(q) {

@@ -240,7 +240,7 @@ pub(crate) fn virtual_image_point(h: &Matrix3<f64>, u: &Vector2<f64>) -> Option<
     if !(w > 1e-12 * scale) {
         return None;
     }
-    let v = crate::homography::transfer(h, u);
+    let v = crate::ippe::transfer(h, u);
     (v.x.is_finite() && v.y.is_finite()).then_some(v)
 }
 

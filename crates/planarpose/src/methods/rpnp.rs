@@ -30,11 +30,11 @@
 //!    Gauss–Newton ([`crate::refine::polish_noise_free`]). Noisy data never pass that gate.
 
 use super::support::{
-    check_problem, frame_with_z, lift, poly_derivative, poly_eval, poly_mul, real_roots,
-    similarity_alignment,
+    check_problem, lift, poly_derivative, poly_eval, poly_mul, real_roots, similarity_alignment,
 };
 use super::{MethodInfo, MethodOptions, Poses, Problem};
 use crate::error::{Error, Result};
+use crate::plane::rotation_z_to;
 use crate::pose::Pose;
 use nalgebra::{Matrix3, SMatrix, SVector, Vector2, Vector3};
 
@@ -104,7 +104,7 @@ pub fn solve(p: &Problem<'_>, _opts: &MethodOptions) -> Result<Poses> {
     }
 
     let axis_o = (p2 - p1) / l2.sqrt();
-    let r_o = frame_with_z(&axis_o);
+    let r_o = rotation_z_to(&axis_o);
     let mid = (p1 + p2) * 0.5;
     let scale = l2.sqrt();
     // Axis-frame model points in units of the edge length (balances the linear system).
@@ -118,7 +118,7 @@ pub fn solve(p: &Problem<'_>, _opts: &MethodOptions) -> Result<Poses> {
         let Some(axis_c) = (b2 * x - b1).try_normalize(0.0) else {
             continue;
         };
-        let r_c = frame_with_z(&axis_c);
+        let r_c = rotation_z_to(&axis_c);
         let Some(z) = rotation_about_axis(p.q, &xs, &r_c) else {
             continue;
         };

@@ -163,22 +163,6 @@ pub(crate) fn similarity_alignment(
     (s.is_finite() && t.iter().all(|x| x.is_finite())).then_some((r, t))
 }
 
-/// A proper rotation whose third column is the unit vector `z` (any completion).
-pub(crate) fn frame_with_z(z: &Vector3<f64>) -> Matrix3<f64> {
-    // Cross with the axis least aligned with z.
-    let a = z.abs();
-    let helper = if a.x <= a.y && a.x <= a.z {
-        Vector3::x()
-    } else if a.y <= a.z {
-        Vector3::y()
-    } else {
-        Vector3::z()
-    };
-    let x = helper.cross(z).normalize();
-    let y = z.cross(&x);
-    Matrix3::from_columns(&[x, y, *z])
-}
-
 // ---------------------------------------------------------------------------------------------
 // Polynomials: coefficient slices, lowest degree first.
 
