@@ -12,12 +12,12 @@ import numpy as np
 import pytest
 
 import planarpose
+from conftest import DATA
 from planarpose.apps import BoardSpec, MarkerDetector, detect_markers, get_dictionary, parse_board, to_jsonable
 from planarpose.apps.boards import dictionary_names
-from planarpose.apps.geometry import Camera, pose_error, rotation_angle_deg
+from planarpose.apps.geometry import pose_error, rotation_deg
 from planarpose.apps.render import board_scene, corner_truth, look_at_pose, marker_truth, render
 
-DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
 ARUCO = DATA / "opencv_contrib_aruco"
 APRIL = DATA / "apriltag_nasa_swarmathon"
 CHARUCO_IMAGES = ["img_00.jpg", "img_01.jpg", "img_02.jpg", "img_03.jpg", "chocclusion_original.jpg"]
@@ -123,14 +123,14 @@ def test_synthetic_board_poses_match_ground_truth():
     truth, corners = marker_truth(board, R, t), corner_truth(board, R, t, K)
     for m in rec.markers:
         assert np.sqrt(np.mean(np.sum((m.corners - corners[m.id]) ** 2, 1))) < 0.5
-        near = min(rotation_angle_deg(c.R, truth[m.id][0]) for c in m.candidates)
+        near = min(rotation_deg(c.R, truth[m.id][0]) for c in m.candidates)
         assert near < 3.0
-    e = pose_error(rec.board.pose.R, rec.board.pose.tvec, R, t)
+    e = pose_error(rec.board.pose.R, rec.board.pose.t, R, t)
     assert e["rotation_deg"] < 0.5 and e["translation_pct"] < 1.5
-    # Records are plain data: JSON round trip keeps candidates, rvec/tvec/R/rms/in_front.
+    # Records are plain data: JSON round trip keeps candidates, R/t/rvec/rms/in_front.
     data = json.loads(json.dumps(to_jsonable(rec)))
     c0 = data["markers"][0]["candidates"][0]
-    assert set(c0) == {"rvec", "tvec", "R", "rms", "in_front"}
+    assert set(c0) == {"rvec", "t", "R", "rms", "in_front"}
     assert data["board"]["kind"] == "grid" and len(data["markers"]) == 6
 
 
@@ -173,4 +173,3 @@ def test_custom_dictionary_gridboard_photo():
     assert sorted(m.id for m in rec.markers) == list(range(35))
     print(f"\ngboriginal board rms {rec.board.pose.rms:.2f} px")
     assert rec.board.pose.rms < 3.0
-    assert Camera(K, D).to_dict()["camera_matrix"].shape == (3, 3)

@@ -1,15 +1,21 @@
-"""Square fiducial markers (ArUco, ArUco MIP, AprilTag families via OpenCV) and boards: §5.3.
+"""Square fiducial markers (ArUco, ArUco MIP, AprilTag families via OpenCV), boards and ChArUco
+diamonds: §5.3.
 
 OpenCV finds the markers and refines their corners (``CORNER_REFINE_SUBPIX`` by default);
 every pose comes from planarpose:
 
 * each marker: both IPPE candidates from its four corners (``solve_square_batch``), with their
   RMS reprojection errors and the ambiguity rms2/rms1; optionally the refined best pose;
-* with a board: the board pose from all of its detected markers (and, for ChArUco, the
-  interpolated chessboard corners) — IPPE start, then refinement — and every marker's error
-  against that pose, as in the paper's §5.3 protocol (the board pose is the gold standard, each
-  marker's single-marker pose is compared with it: rotation error, translation error and depth
-  error of the marker centre).
+* with a board (GridBoard, ChArUco or any layout, :mod:`~planarpose.apps.boards`): the board
+  pose from its detected markers with wrong ones rejected (a consensus over the markers' IPPE
+  poses, :mod:`~planarpose.apps.fusion`), then from the inliers' corners (and, for ChArUco,
+  the chessboard corners OpenCV interpolates from the inlier markers) solved together and
+  refined; every marker's RMS residual under that pose and its inlier flag; and every marker's
+  error against that pose, as in the paper's §5.3 protocol (the board pose is the gold
+  standard, each marker's single-marker pose is compared with it: rotation error, translation
+  error and depth error of the marker centre);
+* with a diamond: every ChArUco diamond OpenCV finds (``CharucoDetector.detectDiamonds``), both
+  IPPE candidates of its centre square.
 """
 
 from __future__ import annotations
@@ -18,24 +24,17 @@ import threading
 from dataclasses import dataclass, field
 from typing import Any, Sequence
 
-import cv2
 import numpy as np
 
 import planarpose
 
-from .boards import BoardSpec, get_dictionary, parse_board
-from .geometry import (
-    Camera,
-    CandidateRecord,
-    ambiguity_of,
-    as_camera,
-    candidates_of,
-    pose_error,
-    project,
-    solve_refined,
-    solve_square_refined,
-)
-from .io import InputError, check_image, to_gray
+from ._opencv import cv2
+from .boards import BoardSpec, DiamondSpec, LayoutBoard, get_dictionary, parse_board
+from .fusion import fit_board, marker_consensus
+from .geometry import CandidateRecord, as_camera, batch_candidates, candidates_of, pose_error
+from .media import InputError, check_image, to_gray
+from .outputs import vector_cells, vector_columns
+from .validation import flag, positive_finite
 
 REFINE_METHODS = {
     "subpix": cv2.aruco.CORNER_REFINE_SUBPIX,
@@ -48,7 +47,9 @@ REFINE_METHODS = {
 @dataclass
 class MarkerRecord:
     """One detected marker: corners (4, 2) in ArUco order, both IPPE candidates best first,
-    ambiguity = rms2/rms1, the refined pose (if asked) and its error against the board pose."""
+    ambiguity = rms2/rms1, the refined pose (if asked); with a board, its RMS residual under the
+    board pose (pixels), whether the board pose used it (``board_inlier``) and its error against
+    the board pose."""
 
     id: int
     corners: np.ndarray
@@ -56,6 +57,8 @@ class MarkerRecord:
     ambiguity: float
     refined: CandidateRecord | None = None
     in_board: bool = False
+    board_rms: float | None = None
+    board_inlier: bool | None = None
     board_error: dict | None = None
     error: str | None = None
 
@@ -66,9 +69,9 @@ class MarkerRecord:
 
 @dataclass
 class BoardRecord:
-    """The board pose from all its detected points: the IPPE candidates (start) and the refined
-    pose (``refined`` False when the planarpose build has no refinement: then ``pose`` is the best
-    IPPE candidate), with the ids used and the ids rejected as outliers."""
+    """The board pose from its inlier markers: the IPPE candidates (start) and the refined
+    ``pose``, the inlier ids, the ids rejected as outliers (their corners disagree with the
+    others' by more than ``inlier_bound_px``, RMS in pixels), the points used."""
 
     kind: str
     marker_ids: list[int]
@@ -78,7 +81,20 @@ class BoardRecord:
     initial: list[CandidateRecord]
     pose: CandidateRecord
     ambiguity: float
-    refined: bool = True
+    inlier_bound_px: float = float("nan")
+
+
+@dataclass
+class DiamondRecord:
+    """One ChArUco diamond: its four marker ids (OpenCV's order), the corners (4, 2) of its
+    centre square in ArUco order, both IPPE candidates of that square (side ``square_length``)
+    best first, ambiguity rms2/rms1, the refined pose (if asked)."""
+
+    ids: list[int]
+    corners: np.ndarray
+    candidates: list[CandidateRecord]
+    ambiguity: float
+    refined: CandidateRecord | None = None
 
 
 @dataclass
@@ -92,45 +108,73 @@ class MarkerImageRecord:
     marker_length: float
     markers: list[MarkerRecord] = field(default_factory=list)
     board: BoardRecord | None = None
+    diamonds: list[DiamondRecord] | None = None
     status: str = "ok"
 
-    def csv_rows(self) -> list[dict]:
-        rows = []
-        for m in self.markers:
-            row = {"source": self.source, "frame": self.frame, "id": m.id, "ambiguity": m.ambiguity}
-            for k, c in enumerate(m.candidates[:2]):
-                row.update({f"rvec{k}": c.rvec, f"tvec{k}": c.tvec, f"rms{k}": c.rms, f"in_front{k}": c.in_front})
-            if m.board_error:
-                row.update(
-                    {
-                        "board_rot_deg": m.board_error["rotation_deg"],
-                        "board_trans_pct": m.board_error["translation_pct"],
-                        "board_depth_err": m.board_error["depth_error"],
-                        "branch_correct": m.board_error["branch_correct"],
-                    }
-                )
-            rows.append(row)
-        return rows
+
+def _candidate_columns(k: int) -> list[str]:
+    return vector_columns(f"rvec{k}") + vector_columns(f"t{k}") + [f"rms{k}", f"in_front{k}"]
 
 
-CSV_FIELDS = [
-    "source",
-    "frame",
-    "id",
-    "ambiguity",
-    "rvec0",
-    "tvec0",
-    "rms0",
-    "in_front0",
-    "rvec1",
-    "tvec1",
-    "rms1",
-    "in_front1",
-    "board_rot_deg",
-    "board_trans_pct",
-    "board_depth_err",
-    "branch_correct",
-]
+#: Columns of the markers CSV: one row per marker, in image order then marker id order;
+#: candidate 0 is the best RMS, 1 the other branch; board_* when a board is given (the marker's
+#: RMS residual under the board pose in pixels and whether the board pose used it; rotation in
+#: degrees, translation in % of the distance, depth error in board units). Diamonds get one row
+#: each after the markers, ``id`` holding their four marker ids as ``a_b_c_d``.
+CSV_FIELDS = (
+    ["source", "frame", "id", "ambiguity"]
+    + _candidate_columns(0)
+    + _candidate_columns(1)
+    + [
+        "board_rms_px",
+        "board_inlier",
+        "board_rotation_deg",
+        "board_translation_pct",
+        "board_depth_error",
+        "branch_correct",
+    ]
+)
+
+
+def _candidate_cells(row: dict, candidates: list) -> None:
+    for k in range(2):
+        c = candidates[k] if k < len(candidates) else {}
+        row.update(vector_cells(f"rvec{k}", c.get("rvec")))
+        row.update(vector_cells(f"t{k}", c.get("t")))
+        row.update({f"rms{k}": c.get("rms"), f"in_front{k}": c.get("in_front")})
+
+
+def csv_rows(record: dict) -> list[dict]:
+    """CSV rows (one per marker, then one per diamond) of a marker image record in its JSON form."""
+    rows = []
+    for m in record.get("markers", []):
+        row = {"source": record["source"], "frame": record["frame"], "id": m["id"], "ambiguity": m["ambiguity"]}
+        _candidate_cells(row, m["candidates"])
+        err = m.get("board_error") or {}
+        row.update(
+            {
+                "board_rms_px": m.get("board_rms"),
+                "board_inlier": m.get("board_inlier"),
+                "board_rotation_deg": err.get("rotation_deg"),
+                "board_translation_pct": err.get("translation_pct"),
+                "board_depth_error": err.get("depth_error"),
+                "branch_correct": err.get("branch_correct"),
+            }
+        )
+        rows.append(row)
+    for d in record.get("diamonds") or []:
+        row = dict.fromkeys(CSV_FIELDS)
+        row.update(
+            {
+                "source": record["source"],
+                "frame": record["frame"],
+                "id": "_".join(str(i) for i in d["ids"]),
+                "ambiguity": d["ambiguity"],
+            }
+        )
+        _candidate_cells(row, d["candidates"])
+        rows.append(row)
+    return rows
 
 
 class MarkerDetector:
@@ -138,8 +182,15 @@ class MarkerDetector:
 
     ``dictionary``: a name such as ``DICT_6X6_250`` / ``DICT_APRILTAG_36h11``, a dictionary file
     or a cv2 Dictionary. ``marker_length``: side of the black square, in the unit wanted for the
-    translations (taken from the board when a board is given). ``refine``: also the refined pose
-    of each marker. ``corner_refinement``: subpix (default), contour, apriltag or none.
+    translations (taken from the board when a board is given; a layout board's markers are posed
+    with their own sides). ``board``: a GridBoard, ChArUco or layout board, or a ChArUco diamond
+    (anything :func:`~planarpose.apps.boards.parse_board` reads). ``refine``: also the refined
+    pose of each marker. ``corner_refinement``: subpix (default), contour, apriltag or none.
+    ``reject_px``: a board's markers agree with a board pose when the RMS of their corners'
+    reprojection errors is at most this many pixels (see :mod:`~planarpose.apps.fusion`).
+    ``covariance``: both candidates of every marker refined to the maximum-likelihood pose, each
+    with its (6, 6) covariance over (rvec, t) for corner noise ``sigma_px`` (pixels, required:
+    four corners are too few to estimate it); the board pose too.
     """
 
     def __init__(
@@ -153,22 +204,39 @@ class MarkerDetector:
         corner_refinement: str = "subpix",
         detector_params: cv2.aruco.DetectorParameters | None = None,
         reject_px: float = 3.0,
+        covariance: bool = False,
+        sigma_px: float | None = None,
     ):
-        self.camera: Camera = as_camera(camera)
-        self.board: BoardSpec | None = None
+        self.camera = as_camera(camera)
+        self.board: BoardSpec | LayoutBoard | None = None
+        self.diamond: DiamondSpec | None = None
         if board is not None:
-            self.board = parse_board(board, dictionary if isinstance(dictionary, str) else None)
-            dictionary = self.board.dictionary
-            marker_length = self.board.marker_length
-        if marker_length is None or not marker_length > 0:
-            raise planarpose.PlanarPoseError("marker_length must be a positive number")
+            spec = parse_board(board, dictionary if isinstance(dictionary, str) else None)
+            if isinstance(spec, DiamondSpec):
+                self.diamond = spec
+            else:
+                self.board = spec
+            dictionary = spec.dictionary
+            marker_length = spec.marker_length
+        if marker_length is None:
+            raise planarpose.PlanarPoseError(
+                "marker_length is needed (the side of a marker's black square), or a board"
+            )
+        marker_length = positive_finite(marker_length, "marker_length")
         self.dictionary_name = dictionary if isinstance(dictionary, str) else "custom"
         self.dictionary = get_dictionary(dictionary)
-        if self.board is not None:
-            self.board.cv_board(self.dictionary)
+        for spec in (self.board, self.diamond):
+            if spec is not None:
+                spec.cv_board(self.dictionary)
         self.marker_length = float(marker_length)
         self.refine = refine
-        self.reject_px = reject_px
+        self.reject_px = positive_finite(reject_px, "reject_px")
+        self.covariance = flag(covariance, "covariance")
+        self.sigma_px = None if sigma_px is None else positive_finite(sigma_px, "sigma_px")
+        if self.covariance and self.sigma_px is None:
+            raise planarpose.PlanarPoseError(
+                "covariance=True needs sigma_px (the corner noise, pixels): four corners are too few to estimate it"
+            )
         if corner_refinement not in REFINE_METHODS:
             raise planarpose.PlanarPoseError(f"corner refinement must be one of {', '.join(REFINE_METHODS)}")
         if detector_params is None:
@@ -185,10 +253,10 @@ class MarkerDetector:
             self._local.det = det
         return det
 
-    def _charuco(self) -> cv2.aruco.CharucoDetector:
+    def _charuco(self, spec: BoardSpec | DiamondSpec) -> cv2.aruco.CharucoDetector:
         det = getattr(self._local, "charuco", None)
         if det is None:
-            det = cv2.aruco.CharucoDetector(self.board.cv_board(self.dictionary))
+            det = cv2.aruco.CharucoDetector(spec.cv_board(self.dictionary))
             self._local.charuco = det
         return det
 
@@ -203,118 +271,126 @@ class MarkerDetector:
         order = np.lexsort((c[:, 0, 0], i))
         return c[order], i[order]
 
+    def marker_side(self, marker_id: int) -> float:
+        """The side a marker is posed with: its board's (a layout's markers may differ), else
+        ``marker_length``."""
+        if self.board is not None and int(marker_id) in self.board.marker_corners():
+            return self.board.marker_side(marker_id)
+        return self.marker_length
+
     def poses(self, corners: np.ndarray, ids: np.ndarray) -> list[MarkerRecord]:
         """Both IPPE candidates of every marker (and the refined pose when ``refine``)."""
-        K, dist = self.camera.K, self.camera.dist
         if len(ids) == 0:
             return []
-        batch = planarpose.solve_square_batch(corners, self.marker_length, K, dist)
-        records = []
-        for m in range(len(ids)):
-            if not bool(batch.ok[m]):
-                records.append(
-                    MarkerRecord(int(ids[m]), corners[m], [], float("nan"), error="pose failed (degenerate corners)")
-                )
-                continue
-            cands = [
-                CandidateRecord.from_arrays(
-                    batch.R[m, k], batch.t[m, k], batch.rvec[m, k], batch.rms[m, k], batch.in_front[m, k]
-                )
-                for k in range(2)
-            ]
-            cands.sort(key=lambda c: c.rms)
-            rec = MarkerRecord(int(ids[m]), corners[m], cands, ambiguity_of(cands))
-            if self.refine:
-                try:
-                    sol = solve_square_refined(corners[m], self.marker_length, K, dist)
-                    rec.refined = None if sol is None else CandidateRecord.from_candidate(sol.best)
-                except planarpose.PlanarPoseError as e:
-                    rec.error = f"refinement failed: {e}"
-            records.append(rec)
+        sides = np.array([self.marker_side(i) for i in ids])
+        records: list[MarkerRecord | None] = [None] * len(ids)
+        for side in np.unique(sides):
+            members = np.flatnonzero(sides == side)
+            batch = self._solve_squares(corners[members], float(side))
+            for k, m in enumerate(members):
+                records[m] = self._marker_record(int(ids[m]), corners[m], float(side), batch, k)
         return records
 
+    def _solve_squares(self, corners: np.ndarray, side: float) -> planarpose.BatchSolution:
+        """Both candidates of each marker; refined, with covariances, under ``covariance``."""
+        if not self.covariance:
+            return planarpose.solve_square_batch(corners, side, self.camera)
+        return planarpose.solve_square_batch(
+            corners, side, self.camera, refine=True, covariance=True, sigma_px=self.sigma_px
+        )
+
+    def _marker_record(self, marker_id, corners, side, batch, k) -> MarkerRecord:
+        if not bool(batch.ok[k]):
+            return MarkerRecord(marker_id, corners, [], float("nan"), error="pose failed (degenerate corners)")
+        rec = MarkerRecord(marker_id, corners, batch_candidates(batch, k), float(batch.ambiguity[k]))
+        if self.refine and self.covariance:
+            rec.refined = rec.candidates[0]  # the candidates are refined already
+        elif self.refine:
+            try:
+                sol = planarpose.solve_square(corners, side, self.camera, refine=True)
+                rec.refined = CandidateRecord.from_candidate(sol.best)
+            except planarpose.PlanarPoseError as e:
+                rec.error = f"refinement failed: {e}"
+        return rec
+
     def board_pose(self, image: np.ndarray | None, markers: Sequence[MarkerRecord]) -> BoardRecord | None:
-        """Board pose from all detected markers of the board (IPPE start, then refinement), and
-        each marker's error against it (fills ``MarkerRecord.board_error``). None if the board
-        has fewer than one usable marker."""
+        """Board pose from the detected markers of the board, wrong ones rejected (see
+        :mod:`~planarpose.apps.fusion`), and each marker's residual, inlier flag and error
+        against it (fills ``MarkerRecord.board_*``). None without a board marker."""
         if self.board is None:
             return None
-        K, dist = self.camera.K, self.camera.dist
         layout = self.board.marker_corners()
-        used = [m for m in markers if m.id in layout and m.candidates]
         for m in markers:
             m.in_board = m.id in layout
+        used = [m for m in markers if m.in_board]
         if not used:
             return None
-        n_charuco = 0
-        extra_obj = np.zeros((0, 3))
-        extra_img = np.zeros((0, 2))
-        if self.board.kind == "charuco" and image is not None:
-            mc = [m.corners.reshape(1, 4, 2).astype(np.float32) for m in used]
-            mi = np.array([[m.id] for m in used], dtype=np.int32)
-            ch_corners, ch_ids, _, _ = self._charuco().detectBoard(to_gray(image), markerCorners=mc, markerIds=mi)
-            if ch_ids is not None and len(ch_ids) >= 4:
-                allc = self.board.chessboard_corners()
-                extra_obj = allc[np.asarray(ch_ids).ravel()]
-                extra_img = np.asarray(ch_corners, dtype=float).reshape(-1, 2)
-                n_charuco = len(extra_img)
-
-        def solve(ms):
-            obj = np.concatenate([layout[m.id] for m in ms] + [extra_obj])
-            img = np.concatenate([m.corners for m in ms] + [extra_img])
-            initial = planarpose.solve(obj, img, K, dist)
-            refined = solve_refined(obj, img, K, dist)
-            return initial, (refined if refined is not None else initial), len(obj)
-
-        initial, refined, n_points = solve(used)
-        rejected: list[int] = []
-        if len(used) >= 3:
-            best = refined.best
-            per = []
-            for m in used:
-                p = project(layout[m.id], np.asarray(best.R), np.asarray(best.t), K, dist)
-                per.append(float(np.sqrt(np.mean(np.sum((p - m.corners) ** 2, 1)))))
-            per = np.array(per)
-            bound = max(self.reject_px, 5.0 * float(np.median(per)))
-            keep = [m for m, e in zip(used, per) if e <= bound]
-            if len(keep) < len(used) and keep:
-                rejected = sorted(m.id for m, e in zip(used, per) if e > bound)
-                used = keep
-                initial, refined, n_points = solve(used)
-        pose = CandidateRecord.from_candidate(refined.best)
-        init = candidates_of(initial)
-        for m in markers:
-            if m.in_board and m.candidates:
+        board_corners = np.stack([layout[m.id] for m in used])
+        image_corners = np.stack([np.asarray(m.corners, float) for m in used])
+        consensus = marker_consensus(self.camera, board_corners, image_corners, self.reject_px)
+        if consensus is None:
+            return None
+        inliers = consensus.inliers
+        extra_obj, extra_img = self._charuco_points(image, [m for m, keep in zip(used, inliers) if keep])
+        fit = fit_board(
+            self.camera,
+            board_corners,
+            image_corners,
+            inliers,
+            self.reject_px,
+            extra_obj,
+            extra_img,
+            covariance=self.covariance,
+            sigma_px=self.sigma_px,
+        )
+        pose = CandidateRecord.from_candidate(fit.refined.best)
+        for m, rms, keep in zip(used, fit.marker_rms, fit.marker_inliers):
+            m.board_rms = float(rms)
+            m.board_inlier = bool(keep)
+            if m.candidates:
                 m.board_error = self.marker_error(m, pose)
         return BoardRecord(
             self.board.kind,
-            [m.id for m in used],
-            rejected,
-            n_points,
-            n_charuco,
-            init,
+            [m.id for m, keep in zip(used, fit.marker_inliers) if keep],
+            sorted(m.id for m, keep in zip(used, fit.marker_inliers) if not keep),
+            fit.n_points,
+            int(np.count_nonzero(fit.point_inliers)),
+            candidates_of(fit.initial),
             pose,
-            ambiguity_of(init),
-            refined is not initial,
+            fit.initial.ambiguity,
+            fit.bound_px,
         )
+
+    def _charuco_points(
+        self, image: np.ndarray | None, inliers: Sequence[MarkerRecord]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """ChArUco's chessboard corners (board frame, pixels) interpolated by OpenCV from the
+        inlier markers only; none for other boards or fewer than 4."""
+        none = np.zeros((0, 3)), np.zeros((0, 2))
+        if self.board is None or self.board.kind != "charuco" or image is None or not inliers:
+            return none
+        mc = [m.corners.reshape(1, 4, 2).astype(np.float32) for m in inliers]
+        mi = np.array([[m.id] for m in inliers], dtype=np.int32)
+        ch_corners, ch_ids, _, _ = self._charuco(self.board).detectBoard(to_gray(image), markerCorners=mc, markerIds=mi)
+        if ch_ids is None or len(ch_ids) < 4:
+            return none
+        return self.board.chessboard_corners()[np.asarray(ch_ids).ravel()], np.asarray(ch_corners, float).reshape(-1, 2)
 
     def marker_error(self, marker: MarkerRecord, board_pose: CandidateRecord) -> dict:
         """Errors of a single-marker pose against the pose implied by the board (§5.3)."""
-        Rbm, tbm = self.board.marker_in_board(marker.id)
-        R_ref = board_pose.R @ Rbm
-        t_ref = board_pose.R @ tbm + board_pose.tvec
+        R_ref, t_ref = self.board.marker_pose(marker.id, board_pose.R, board_pose.t)
         best = marker.candidates[0]
-        err = pose_error(best.R, best.tvec, R_ref, t_ref)
+        err = pose_error(best.R, best.t, R_ref, t_ref)
         other = marker.candidates[1] if len(marker.candidates) > 1 else None
         if other is not None:
-            alt = pose_error(other.R, other.tvec, R_ref, t_ref)
+            alt = pose_error(other.R, other.t, R_ref, t_ref)
             err["alternative_rotation_deg"] = alt["rotation_deg"]
             err["branch_correct"] = err["rotation_deg"] <= alt["rotation_deg"]
         else:
             err["alternative_rotation_deg"] = float("nan")
             err["branch_correct"] = True
         if marker.refined is not None:
-            ref = pose_error(marker.refined.R, marker.refined.tvec, R_ref, t_ref)
+            ref = pose_error(marker.refined.R, marker.refined.t, R_ref, t_ref)
             err["refined_rotation_deg"] = ref["rotation_deg"]
             err["refined_translation_pct"] = ref["translation_pct"]
             err["refined_depth_error"] = ref["depth_error"]
@@ -322,8 +398,38 @@ class MarkerDetector:
         err["reference_t"] = t_ref
         return err
 
+    def diamonds(self, image: np.ndarray, corners: np.ndarray, ids: np.ndarray) -> list[DiamondRecord]:
+        """Every ChArUco diamond of the markers found (those of ``ids`` only when the diamond
+        specification names them), both IPPE candidates of each, in detection order."""
+        if self.diamond is None or len(ids) == 0:
+            return []
+        mc = [c.reshape(1, 4, 2).astype(np.float32) for c in corners]
+        mi = np.asarray(ids, dtype=np.int32).reshape(-1, 1)
+        d_corners, d_ids, _, _ = self._charuco(self.diamond).detectDiamonds(
+            to_gray(image), markerCorners=mc, markerIds=mi
+        )
+        if d_ids is None or len(d_ids) == 0:
+            return []
+        d_corners = np.asarray(d_corners, float).reshape(-1, 4, 2)
+        d_ids = np.asarray(d_ids).reshape(-1, 4).astype(int)
+        if self.diamond.ids is not None:
+            keep = np.all(d_ids == np.array(self.diamond.ids), axis=1)
+            d_corners, d_ids = d_corners[keep], d_ids[keep]
+            if len(d_ids) == 0:
+                return []
+        side = self.diamond.square_length
+        batch = self._solve_squares(d_corners, side)
+        out = []
+        for k in range(len(d_ids)):
+            marker = self._marker_record(-1, d_corners[k], side, batch, k)
+            out.append(
+                DiamondRecord(d_ids[k].tolist(), d_corners[k], marker.candidates, marker.ambiguity, marker.refined)
+            )
+        return out
+
     def analyse(self, image: np.ndarray, source: str = "<image>", frame: int | None = None) -> MarkerImageRecord:
-        """Detection, per-marker poses and (with a board) the board pose of one image.
+        """Detection, per-marker poses and (with a board) the board pose, or (with a diamond)
+        the diamonds, of one image.
 
         Raises :class:`InputError` for an empty image and when no marker is found.
         """
@@ -341,6 +447,10 @@ class MarkerDetector:
             rec.board = self.board_pose(image, rec.markers)
             if rec.board is None:
                 rec.status = "no_board_markers"
+        if self.diamond is not None:
+            rec.diamonds = self.diamonds(image, corners, ids)
+            if not rec.diamonds:
+                rec.status = "no_diamonds"
         return rec
 
 

@@ -1,7 +1,9 @@
 """Pose of a textured planar template from keypoint matches (§5.1).
 
-OpenCV finds SIFT keypoints in the template and in each image, keeps Lowe's ratio-test matches
-and the inliers of a RANSAC homography; planarpose gives the pose of the template from the
+OpenCV finds SIFT keypoints in the template and in each image and keeps Lowe's ratio-test
+matches; planarpose finds the pose among them robustly (:func:`planarpose.solve_ransac`: LO-MSAC
+around the 4-point homography + IPPE, the threshold on the reprojection error in pixels through
+the camera model, matches drawn best ratio first), then gives the pose of the template from the
 inlier correspondences (both IPPE+HO candidates, and the refined pose).
 
 Template frame: origin at the template image's top-left corner, x right, y down, z into the
@@ -20,14 +22,16 @@ import threading
 from dataclasses import dataclass, field
 from typing import Any, Sequence
 
-import cv2
 import numpy as np
 
 import planarpose
 
-from .geometry import Camera, CandidateRecord, ambiguity_of, as_camera, candidates_of, solve_refined
-from .io import InputError, check_image, to_gray
-from .protocol import PAPER_METHODS, available_methods, score_methods
+from ._opencv import cv2
+from .geometry import CandidateRecord, as_camera, candidates_of
+from .media import InputError, check_image, to_gray
+from .outputs import REFINED_POSE_COLUMNS, refined_pose_cells
+from .protocol import PAPER_METHODS, check_methods, score_methods
+from .validation import flag, integer, positive_finite
 
 #: Window radii as fractions of the template width: the paper's 5.22 … 41.1 mm on a 120 mm wide
 #: surface.
@@ -42,60 +46,48 @@ class TemplateRecord:
     frame: int | None
     template_size: tuple[float, float]
     n_image_keypoints: int
-    n_matches: int
-    n_inliers: int
-    homography: np.ndarray
+    n_matches: int  # ratio-test matches (one per image point)
+    n_inliers: int  # of them, the robust pose's inliers
+    homography: np.ndarray  # (3, 3) template pixels -> image pixels, fitted to the inliers
     candidates: list[CandidateRecord]
     ambiguity: float
     refined: CandidateRecord | None
     object_points: np.ndarray  # (n_inliers, 3) template-frame points
     image_points: np.ndarray  # (n_inliers, 2) pixels
     windows: list[dict] = field(default_factory=list)
+    inlier_ratio: float = float("nan")  # n_inliers / n_matches
+    iterations: int = 0  # minimal samples the robust estimator drew
 
     @property
     def pose(self) -> CandidateRecord:
         return self.refined or self.candidates[0]
 
-    def csv_rows(self) -> list[dict]:
-        p = self.pose
-        return [
-            {
-                "source": self.source,
-                "frame": self.frame,
-                "matches": self.n_matches,
-                "inliers": self.n_inliers,
-                "rvec": p.rvec,
-                "tvec": p.tvec,
-                "rms": p.rms,
-                "ippe_rvec": self.candidates[0].rvec,
-                "ippe_tvec": self.candidates[0].tvec,
-                "ippe_rms": self.candidates[0].rms,
-                "ambiguity": self.ambiguity,
-            }
-        ]
+
+#: Columns of the template CSV, one row per image in input order: the final (refined) pose,
+#: the IPPE+HO pose it started from, RMS errors in pixels.
+CSV_FIELDS = ["source", "frame", "matches", "inliers"] + REFINED_POSE_COLUMNS
 
 
-CSV_FIELDS = [
-    "source",
-    "frame",
-    "matches",
-    "inliers",
-    "rvec",
-    "tvec",
-    "rms",
-    "ippe_rvec",
-    "ippe_tvec",
-    "ippe_rms",
-    "ambiguity",
-]
+def csv_rows(record: dict) -> list[dict]:
+    """The CSV row of a template record in its JSON form."""
+    return [
+        {
+            "source": record["source"],
+            "frame": record["frame"],
+            "matches": record["n_matches"],
+            "inliers": record["n_inliers"],
+            **refined_pose_cells(record),
+        }
+    ]
 
 
 class TemplateMatcher:
     """SIFT features of one template, matched against many images (thread-safe).
 
-    ``ratio``: Lowe's ratio test threshold. ``ransac_threshold``: RANSAC inlier threshold in
-    image pixels (the paper used 5). ``min_inliers``: fewer inliers → "template not found".
-    ``max_features``: cap on SIFT keypoints per image (0 = no cap).
+    ``ratio``: Lowe's ratio test threshold. ``ransac_threshold``: inlier threshold of the robust
+    pose, reprojection error in image pixels (the paper's RANSAC used 5). ``min_inliers``: fewer
+    inliers → "template not found". ``max_features``: cap on SIFT keypoints per image (0 = no
+    cap). ``seed``: the robust estimator's seed.
     """
 
     def __init__(
@@ -112,17 +104,19 @@ class TemplateMatcher:
         seed: int = 0,
     ):
         template = check_image(template, "template")
-        self.camera: Camera = as_camera(camera)
-        W, H = (float(v) for v in template_size)
-        if not (W > 0 and H > 0):
-            raise planarpose.PlanarPoseError("template size must be positive")
+        self.camera = as_camera(camera)
+        if not isinstance(template_size, (tuple, list)) or len(template_size) != 2:
+            raise planarpose.PlanarPoseError(f"template size must be (width, height), got {template_size!r}")
+        W, H = (positive_finite(v, f"template {name}") for v, name in zip(template_size, ("width", "height")))
         self.template_size = (W, H)
-        self.ratio = float(ratio)
-        self.ransac_threshold = float(ransac_threshold)
-        self.min_inliers = int(min_inliers)
-        self.refine = refine
-        self.max_features = int(max_features)
-        self.seed = int(seed)
+        self.ratio = positive_finite(ratio, "ratio")
+        if self.ratio > 1:
+            raise planarpose.PlanarPoseError(f"Lowe's ratio must be in (0, 1], got {self.ratio:g}")
+        self.ransac_threshold = positive_finite(ransac_threshold, "RANSAC threshold (px)")
+        self.min_inliers = integer(min_inliers, "min_inliers", 4, 1_000_000)
+        self.refine = flag(refine, "refine")
+        self.max_features = integer(max_features, "max_features", 0, 10_000_000)
+        self.seed = integer(seed, "seed", 0, 2**31 - 1)
         self._local = threading.local()
         gray = to_gray(template)
         self.template_shape = gray.shape
@@ -150,58 +144,66 @@ class TemplateMatcher:
         W, H = self.template_size
         return np.array([[0, 0, 0], [W, 0, 0], [W, H, 0], [0, H, 0]], float)
 
-    def match(self, image: np.ndarray, source: str = "<image>") -> tuple[np.ndarray, np.ndarray, int, int, np.ndarray]:
-        """(template px (n,2), image px (n,2), image keypoints, ratio-test matches, H) of the
-        RANSAC inliers. Raises :class:`InputError` when the template is not found."""
+    def match(self, image: np.ndarray, source: str = "<image>") -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+        """(template px (n, 2), image px (n, 2), quality (n,), image keypoints) of the ratio-test
+        matches, one per image point; quality = 1 − d₁/d₂, higher for a more distinctive match.
+        Raises :class:`InputError` when there are too few."""
         gray = to_gray(check_image(image, source))
         kps, desc = self._sift().detectAndCompute(gray, None)
         n_kp = 0 if kps is None else len(kps)
         if desc is None or n_kp < 4:
             raise InputError(f"{source}: too few SIFT keypoints ({n_kp}); template not found")
         knn = cv2.BFMatcher(cv2.NORM_L2).knnMatch(self.t_desc, desc, k=2)
-        good = [m[0] for m in knn if len(m) == 2 and m[0].distance < self.ratio * m[1].distance]
-        if len(good) < self.min_inliers:
-            raise InputError(f"{source}: only {len(good)} ratio-test matches; template not found")
-        src = self.t_pts[[m.queryIdx for m in good]]
-        dst = np.array([kps[m.trainIdx].pt for m in good], dtype=float)
-        cv2.setRNGSeed(self.seed)
-        H, mask = cv2.findHomography(src, dst, cv2.RANSAC, self.ransac_threshold, maxIters=5000, confidence=0.999)
-        if H is None or mask is None:
-            raise InputError(f"{source}: RANSAC found no homography; template not found")
-        inl = mask.ravel().astype(bool)
-        if inl.sum() < self.min_inliers:
-            raise InputError(
-                f"{source}: only {int(inl.sum())} RANSAC inliers (< {self.min_inliers}); template not found"
-            )
-        # One image point per template keypoint and vice versa (duplicates bias the pose).
-        src, dst = src[inl], dst[inl]
-        _, keep = np.unique(np.round(dst, 3), axis=0, return_index=True)
-        keep = np.sort(keep)
-        return src[keep], dst[keep], n_kp, len(good), H
+        good = [m for m in knn if len(m) == 2 and m[0].distance < self.ratio * m[1].distance]
+        src = self.t_pts[[m[0].queryIdx for m in good]].reshape(-1, 2)
+        dst = np.array([kps[m[0].trainIdx].pt for m in good], dtype=float).reshape(-1, 2)
+        quality = np.array([1.0 - m[0].distance / max(m[1].distance, 1e-12) for m in good])
+        # One template keypoint per image point (duplicates bias the pose): the best match kept.
+        order = np.argsort(-quality, kind="stable")
+        _, first = np.unique(np.round(dst[order], 3), axis=0, return_index=True)
+        keep = np.sort(order[first])
+        if len(keep) < self.min_inliers:
+            raise InputError(f"{source}: only {len(keep)} ratio-test matches; template not found")
+        return src[keep], dst[keep], quality[keep], n_kp
 
     def pose(self, image: np.ndarray, source: str = "<image>", frame: int | None = None) -> TemplateRecord:
-        t_px, img_px, n_kp, n_good, H = self.match(image, source)
+        t_px, img_px, quality, n_kp = self.match(image, source)
         obj = self.to_object(t_px)
-        K, dist = self.camera.K, self.camera.dist
-        sol = planarpose.solve(obj, img_px, K, dist)
+        try:
+            robust = planarpose.solve_ransac(
+                obj,
+                img_px,
+                self.camera,
+                threshold=self.ransac_threshold,
+                seed=self.seed,
+                quality=quality,
+                refine=False,
+                min_inliers=self.min_inliers,
+            )
+        except planarpose.NoConsensusError as e:
+            raise InputError(f"{source}: {e}; template not found") from None
+        inl = robust.inliers
+        obj, img_in = obj[inl], img_px[inl]
+        # The candidates: IPPE+HO on the inliers (the robust estimator's final model).
+        cands = candidates_of(robust)
         refined = None
         if self.refine:
-            r = solve_refined(obj, img_px, K, dist)
-            refined = None if r is None else CandidateRecord.from_candidate(r.best)
-        cands = candidates_of(sol)
+            refined = CandidateRecord.from_candidate(planarpose.solve(obj, img_in, self.camera, refine=True).best)
         return TemplateRecord(
             source,
             frame,
             self.template_size,
             n_kp,
-            n_good,
-            len(obj),
-            H,
+            len(img_px),
+            robust.num_inliers,
+            planarpose.homography(t_px[inl], img_in),
             cands,
-            ambiguity_of(cands),
+            robust.ambiguity,
             refined,
             obj,
-            img_px,
+            img_in,
+            inlier_ratio=robust.inlier_ratio,
+            iterations=robust.iterations,
         )
 
 
@@ -252,20 +254,23 @@ def window_errors(
     obj = np.asarray(object_points, float).reshape(-1, 3)
     img = np.asarray(image_points, float).reshape(-1, 2)
     if gold is None:
-        r = solve_refined(obj, img, cam.K, cam.dist) or planarpose.solve(obj, img, cam.K, cam.dist)
-        gold = CandidateRecord.from_candidate(r.best)
-    methods = available_methods(methods)
+        gold = CandidateRecord.from_candidate(planarpose.solve(obj, img, cam, refine=True).best)
+    methods = check_methods(methods)
+    radii = [positive_finite(r, "window radius") for r in radii]
     centres = np.arange(len(obj))
+    if max_centres is not None:
+        max_centres = integer(max_centres, "max_centres", 1)
     if max_centres is not None and len(centres) > max_centres:
         centres = np.sort(np.random.default_rng(seed).choice(centres, max_centres, replace=False))
-    d = np.linalg.norm(obj[:, None, :2] - obj[None, :, :2], axis=2)
+    # Distances from the sampled centres only: (centres, n), not (n, n), for large inlier sets.
+    d = np.linalg.norm(obj[centres, None, :2] - obj[None, :, :2], axis=2)
     out = []
     for r in radii:
-        for c in centres:
-            idx = np.flatnonzero(d[c] <= r)
+        for row, c in enumerate(centres):
+            idx = np.flatnonzero(d[row] <= r)
             if len(idx) < 4:
                 continue
-            res = score_methods(methods, obj[idx], img[idx], cam.K, cam.dist, gold)
+            res = score_methods(methods, obj[idx], img[idx], cam, gold)
             for meth, e in res.items():
                 out.append(
                     {
