@@ -10,6 +10,7 @@ import hashlib
 import json
 import math
 import os
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -206,14 +207,14 @@ def test_json_is_always_valid_with_non_finite_values_named():
 
 
 def test_solve_json_of_an_exact_fit_is_valid(tmp_path, capsys):
-    """An exact, noise-free square: rms 0, so rms2/rms1 is infinite: null plus non_finite."""
+    """An exact, noise-free square: rms 0, so rms2/rms1 is unbounded: the largest float (finite)."""
     s = 0.05
     px = np.array([[300, 200], [340, 200], [340, 240], [300, 240.0]])  # fronto-parallel: rms exactly 0
     np.savetxt(tmp_path / "c.csv", px, delimiter=",")
     argv = ["solve", "--camera", "800,800,320,240", "--image", str(tmp_path / "c.csv"), "--square", str(s)]
     assert main([*argv, "--json"]) == 0
     doc = _strict_json(capsys.readouterr().out)
-    assert doc["ambiguity"] is None and doc["non_finite"] == {"/ambiguity": "inf"}
+    assert doc["ambiguity"] == sys.float_info.max and not doc.get("non_finite")
     assert doc["candidates"][0]["rms"] == 0.0 and set(doc["candidates"][0]) == {"R", "t", "rvec", "rms", "in_front"}
     assert main(argv) == 0
     assert "ambiguity (rms2 / rms1): unbounded" in capsys.readouterr().out

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import math
 import os
 import re
 import sys
@@ -212,7 +211,9 @@ def cmd_solve(args) -> int:
         sys.stdout.write(dumps(record, indent=2) + "\n")
         sys.stdout.flush()
         return 0
-    ambiguity = "unbounded (the best candidate fits exactly)" if math.isinf(sol.ambiguity) else f"{sol.ambiguity:.6g}"
+    ambiguity = (
+        "unbounded (the best candidate fits exactly)" if sol.ambiguity >= sys.float_info.max else f"{sol.ambiguity:.6g}"
+    )
     print(f"ambiguity (rms2 / rms1): {ambiguity}")
     for i, c in enumerate(sol, 1):
         label = "best" if i == 1 else "alternative"
@@ -277,8 +278,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="pose of a planar target from point correspondences",
         description="Prints both IPPE candidates (rvec, t, RMS in pixels, in front) and the ambiguity. "
         "--json prints the same fields as planarpose.Solution.to_dict(): candidates (R, t, rvec, rms in "
-        "pixels, in_front, and with --covariance the 6x6 covariance over (rvec, t)) and ambiguity (null "
-        "when unbounded, listed in non_finite).",
+        "pixels, in_front, and with --covariance the 6x6 covariance over (rvec, t)) and ambiguity (the "
+        "largest float, 1.7976931348623157e308, when the best candidate fits exactly).",
     )
     p.add_argument(
         "--camera",
