@@ -95,7 +95,11 @@ pub fn estimate(
             return Ok(cands.into_iter().map(PyCandidate::plain).collect());
         };
         if let [a, b] = cands[..] {
-            let s = planarpose::Solution { candidates: [a, b] };
+            // Only the candidates enter the covariance.
+            let s = planarpose::Solution {
+                candidates: [a, b],
+                plane_deviation: 0.0,
+            };
             let [ca, cb] = crate::covariance::pair(&s, model.model(), obs, c)?;
             return Ok(vec![
                 PyCandidate {

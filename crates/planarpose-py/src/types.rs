@@ -444,6 +444,8 @@ impl PyBatchSolution {
         Ok(PySolution {
             s: Solution {
                 candidates: [candidate(0), candidate(1)],
+                // TODO(core): batch rows do not keep the plane deviation yet.
+                plane_deviation: 0.0,
             },
             cov,
         })

@@ -184,7 +184,7 @@ pub fn pose_covariance(
     }
     let at = if opts.refine {
         let ropts = RefineOptions {
-            planarity_tolerance: f64::INFINITY,
+            plane_tolerance: f64::INFINITY,
             ..RefineOptions::default()
         };
         refine_pose(pose, model, obs, &ropts)?.0

@@ -32,6 +32,7 @@ pub mod rng;
 pub mod robust;
 pub mod smoothing;
 pub mod solve;
+pub mod validate;
 
 pub use camera::{Camera, Distortion, LensModel};
 pub use error::{Error, Result};

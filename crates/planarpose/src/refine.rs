@@ -20,7 +20,7 @@
 use crate::camera::Camera;
 use crate::error::{Error, Result};
 use crate::lm::{minimize, LeastSquares};
-use crate::plane::{canonicalize, ModelPoints, DEFAULT_PLANARITY_TOLERANCE};
+use crate::plane::{canonicalize, ModelPoints, DEFAULT_PLANE_TOLERANCE};
 use crate::pose::{rvec_to_rotation, skew, sort_candidates, Candidate, Pose, Solution};
 use crate::reprojection::{check_finite, score, Observations};
 use nalgebra::{Matrix2x3, Matrix3, SMatrix, SVector, Vector2, Vector3};
@@ -41,8 +41,9 @@ pub struct RefineOptions {
     pub cost: RefineCost,
     /// Cap on accepted Levenberg–Marquardt steps.
     pub max_iterations: usize,
-    /// Largest accepted off-plane distance of 3D model points, relative to their spread.
-    pub planarity_tolerance: f64,
+    /// Largest accepted distance of 3D model points from their fitted plane, relative to their
+    /// RMS in-plane spread (default 1e-3).
+    pub plane_tolerance: f64,
 }
 
 impl Default for RefineOptions {
@@ -50,7 +51,7 @@ impl Default for RefineOptions {
         RefineOptions {
             cost: RefineCost::Reprojection,
             max_iterations: 100,
-            planarity_tolerance: DEFAULT_PLANARITY_TOLERANCE,
+            plane_tolerance: DEFAULT_PLANE_TOLERANCE,
         }
     }
 }
@@ -58,8 +59,8 @@ impl Default for RefineOptions {
 /// What a refinement did.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RefineReport {
-    /// Cost (sum of squares) of the input pose; infinite when undefined there (a model point on
-    /// the camera plane), in which case the pose is returned unchanged.
+    /// Cost (sum of squares) of the input pose (always finite: where it is undefined, a model
+    /// point on the camera plane, the refinement is an error).
     pub initial_cost: f64,
     /// Cost of the returned pose, `≤ initial_cost`.
     pub final_cost: f64,
@@ -238,38 +239,31 @@ fn spread(points: impl Iterator<Item = Vector2<f64>> + Clone) -> f64 {
     (points.map(|p| (p - mean).norm_squared()).sum::<f64>() / n).sqrt()
 }
 
-fn run(cost: &PoseCost<'_>, pose: &Pose, max_iterations: usize) -> (Pose, RefineReport) {
-    match minimize(cost, *pose, max_iterations) {
-        Some(o) => (
-            o.params,
-            RefineReport {
-                initial_cost: o.initial_cost,
-                final_cost: o.final_cost,
-                iterations: o.iterations,
-                converged: o.converged,
-            },
-        ),
-        None => (
-            *pose,
-            RefineReport {
-                initial_cost: f64::INFINITY,
-                final_cost: f64::INFINITY,
-                iterations: 0,
-                converged: false,
-            },
-        ),
-    }
-}
-
-fn check_pose(pose: &Pose) -> Result<()> {
-    if pose.r.iter().chain(pose.t.iter()).all(|x| x.is_finite()) {
-        Ok(())
-    } else {
-        Err(Error::NonFinite {
-            what: "pose",
-            index: 0,
-        })
-    }
+/// Levenberg–Marquardt from `pose`; an error when the cost is undefined there (never an
+/// infinite cost reported as a result).
+fn run(cost: &PoseCost<'_>, pose: &Pose, max_iterations: usize) -> Result<(Pose, RefineReport)> {
+    let Some(o) = minimize(cost, *pose, max_iterations) else {
+        let on_camera_plane = cost
+            .u
+            .iter()
+            .any(|u| pose.transform(&Vector3::new(u.x, u.y, 0.0)).z == 0.0);
+        return Err(if on_camera_plane {
+            Error::PointOnCameraPlane
+        } else {
+            // Only the back-projection can be undefined otherwise: H = [r1 r2 t] is singular
+            // when the plane passes through the camera centre.
+            Error::DegenerateHomography
+        });
+    };
+    Ok((
+        o.params,
+        RefineReport {
+            initial_cost: o.initial_cost,
+            final_cost: o.final_cost,
+            iterations: o.iterations,
+            converged: o.converged,
+        },
+    ))
 }
 
 /// Refines a pose of canonical model points `u` (centred, z = 0) seen at undistorted normalised
@@ -280,8 +274,8 @@ pub fn refine_canonical(
     q: &[Vector2<f64>],
     opts: &RefineOptions,
 ) -> Result<(Pose, RefineReport)> {
-    crate::solve::check_counts(u.len(), q.len(), 3)?;
-    check_pose(pose)?;
+    crate::validate::check_counts(u.len(), q.len(), 3)?;
+    crate::validate::check_finite_pose(pose)?;
     let w2 = match opts.cost {
         RefineCost::Reprojection => 0.0,
         RefineCost::SymmetricTransfer => {
@@ -294,7 +288,51 @@ pub fn refine_canonical(
         pixels: None,
         w2: if w2.is_finite() { w2 } else { 0.0 },
     };
-    Ok(run(&cost, pose, opts.max_iterations))
+    run(&cost, pose, opts.max_iterations)
+}
+
+/// Below this RMS reprojection error, relative to the RMS spread of the image points, the data
+/// count as noise-free for [`polish_noise_free`]: 1e-6 is above the residual a closed form's
+/// rounding leaves on noise-free thin targets (a rotation error about the long axis barely
+/// moves the image: RPnP's 3e-5 rad left 2e-8 of the spread) and below any real measurement
+/// noise (1e-6 of a 100 px target is 1e-4 px).
+pub const NOISE_FREE_RMS: f64 = 1e-6;
+
+/// A pose of canonical points `u` that fits the normalised image points `q` to within
+/// `max(NOISE_FREE_RMS, rounding_misfit)` of their RMS spread, polished by up to three
+/// Gauss–Newton steps on the reprojection error; any other pose is returned unchanged.
+///
+/// For the closed forms whose intermediate quantities lose digits on noise-free thin or
+/// fronto-parallel configurations (a polynomial root, a square root of rounding-sized
+/// quantities): the reprojection error vanishes at the true pose, so the steps take such a
+/// pose to rounding, while on noisy data (the gate fails) the method's own answer is kept and
+/// its statistics are unchanged. `rounding_misfit` is the relative misfit the caller's own
+/// rounding can cause (0 when it is below [`NOISE_FREE_RMS`]): a pose that fits within it is
+/// no better determined by the closed form than by its rounding, so it is polished too.
+pub fn polish_noise_free(
+    pose: &Pose,
+    u: &[Vector2<f64>],
+    q: &[Vector2<f64>],
+    rounding_misfit: f64,
+) -> Pose {
+    let (_, spread2) = crate::homography::normalization::centred_moments(q);
+    let mut sse = 0.0;
+    for (ui, qi) in u.iter().zip(q) {
+        let x = pose.transform(&Vector3::new(ui.x, ui.y, 0.0));
+        sse += (Vector2::new(x.x / x.z, x.y / x.z) - qi).norm_squared();
+    }
+    // Both sums are over the same points: the ratio of RMS values is √(sse / spread²).
+    let gate = NOISE_FREE_RMS.max(rounding_misfit);
+    if !(sse <= gate * gate * spread2) || u.len() != q.len() {
+        return *pose;
+    }
+    let cost = PoseCost {
+        u,
+        q,
+        pixels: None,
+        w2: 0.0,
+    };
+    run(&cost, pose, 3).map_or(*pose, |(p, _)| p)
 }
 
 /// Refines `pose` (object → camera, in the user's frame) of `model` seen at `obs`.
@@ -304,8 +342,8 @@ pub fn refine_pose(
     obs: Observations<'_>,
     opts: &RefineOptions,
 ) -> Result<(Pose, RefineReport)> {
-    crate::solve::check_counts(model.len(), obs.len(), 3)?;
-    check_pose(pose)?;
+    crate::validate::check_counts(model.len(), obs.len(), 3)?;
+    crate::validate::check_finite_pose(pose)?;
     let mut q = Vec::with_capacity(obs.len());
     let symmetric = opts.cost == RefineCost::SymmetricTransfer;
     let pixels = match obs {
@@ -313,14 +351,8 @@ pub fn refine_pose(
             // Undistortion is only needed for the back-projection term.
             if symmetric {
                 camera.normalize_all(points, &mut q)?;
-            } else if let Some(i) = points
-                .iter()
-                .position(|p| !(p[0].is_finite() && p[1].is_finite()))
-            {
-                return Err(Error::NonFinite {
-                    what: "image_points",
-                    index: i,
-                });
+            } else {
+                crate::validate::check_finite_rows("image_points", points)?;
             }
             Some((camera, points))
         }
@@ -330,7 +362,7 @@ pub fn refine_pose(
         }
     };
     let mut u = Vec::new();
-    let frame = canonicalize(model, opts.planarity_tolerance, &mut u)?;
+    let frame = canonicalize(model, opts.plane_tolerance, &mut u)?;
     let w2 = match opts.cost {
         RefineCost::Reprojection => 0.0,
         RefineCost::SymmetricTransfer => {
@@ -347,7 +379,7 @@ pub fn refine_pose(
         pixels,
         w2: if w2.is_finite() { w2 } else { 0.0 },
     };
-    let (p, report) = run(&cost, &frame.pose_to_canonical(pose), opts.max_iterations);
+    let (p, report) = run(&cost, &frame.pose_to_canonical(pose), opts.max_iterations)?;
     Ok((frame.pose_to_user(&p), report))
 }
 
@@ -387,13 +419,14 @@ pub fn refine_solution(
 ) -> Result<Solution> {
     // The solve has validated the model already (with its own planarity tolerance).
     let opts = RefineOptions {
-        planarity_tolerance: f64::INFINITY,
+        plane_tolerance: f64::INFINITY,
         ..RefineOptions::default()
     };
     let refined = refine_candidates(&solution.candidates, model, obs, &opts)?;
     match refined.as_slice() {
         [a, b] => Ok(Solution {
             candidates: [*a, *b],
+            plane_deviation: solution.plane_deviation,
         }),
         _ => Err(Error::Numerical("refinement lost a candidate")),
     }

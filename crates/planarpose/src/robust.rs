@@ -37,7 +37,7 @@ use crate::error::{Error, Result};
 use crate::homography::{self, four_point, HomographyMethod};
 use crate::ippe;
 use crate::lm::{minimize, LeastSquares};
-use crate::plane::{canonicalize, CanonicalFrame, ModelPoints, DEFAULT_PLANARITY_TOLERANCE};
+use crate::plane::{canonicalize, CanonicalFrame, ModelPoints, DEFAULT_PLANE_TOLERANCE};
 use crate::pose::{rvec_to_rotation, Candidate, Pose, Solution};
 use crate::refine::projection_residual;
 use crate::reprojection::{check_finite, score_pair, Observations};
@@ -113,7 +113,7 @@ impl Default for RansacOptions<'_> {
             quality: None,
             refine: true,
             min_inliers: 5,
-            plane_tolerance: DEFAULT_PLANARITY_TOLERANCE,
+            plane_tolerance: DEFAULT_PLANE_TOLERANCE,
         }
     }
 }
@@ -1029,7 +1029,10 @@ fn score_on_inliers(
     if c[1].rms < c[0].rms {
         c.swap(0, 1);
     }
-    Ok(Solution { candidates: c })
+    Ok(Solution {
+        candidates: c,
+        plane_deviation: frame.plane_deviation,
+    })
 }
 
 #[cfg(test)]

@@ -2,10 +2,10 @@
 //! → two candidates → the user's frame, sorted by RMS reprojection error.
 
 use crate::camera::Camera;
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::homography::{self, square, HomographyMethod};
 use crate::ippe;
-use crate::plane::{canonicalize, CanonicalFrame, ModelPoints, DEFAULT_PLANARITY_TOLERANCE};
+use crate::plane::{canonicalize, CanonicalFrame, ModelPoints, DEFAULT_PLANE_TOLERANCE};
 use crate::pose::{Candidate, Pose, Solution};
 use crate::reprojection::{check_finite, score_pair, Observations};
 use nalgebra::{Vector2, Vector3};
@@ -18,8 +18,10 @@ pub struct SolveOptions {
     /// Where on the plane to take `v` and `J`, in object coordinates (projected onto the plane).
     /// `None`: the centroid of the model points (the paper's choice, Theorem 1).
     pub u0: Option<Vector3<f64>>,
-    /// Largest accepted off-plane distance of 3D model points, relative to their RMS spread.
-    pub planarity_tolerance: f64,
+    /// Largest accepted distance of 3D model points from their fitted plane, relative to their
+    /// RMS in-plane spread (default [`DEFAULT_PLANE_TOLERANCE`], 1e-3); the points are projected
+    /// onto that plane and the measured deviation is reported in [`Solution::plane_deviation`].
+    pub plane_tolerance: f64,
     /// Refine both candidates on the reprojection error ([`crate::refine::refine_solution`])
     /// and re-sort them. Default: false.
     pub refine: bool,
@@ -30,25 +32,13 @@ impl Default for SolveOptions {
         SolveOptions {
             homography: HomographyMethod::HarkerOLeary,
             u0: None,
-            planarity_tolerance: DEFAULT_PLANARITY_TOLERANCE,
+            plane_tolerance: DEFAULT_PLANE_TOLERANCE,
             refine: false,
         }
     }
 }
 
-/// Checks counts and minimum size of a correspondence set.
-pub fn check_counts(model: usize, image: usize, needed: usize) -> Result<()> {
-    if model != image {
-        return Err(Error::CountMismatch {
-            object: model,
-            image,
-        });
-    }
-    if model < needed {
-        return Err(Error::TooFewPoints { needed, got: model });
-    }
-    Ok(())
-}
+pub use crate::validate::check_counts;
 
 /// IPPE for n ≥ 4 points on any plane, image points in pixels.
 ///
@@ -94,14 +84,23 @@ fn solve_points(
     obs: Observations<'_>,
     opts: &SolveOptions,
 ) -> Result<Solution> {
+    if let Some(p) = opts.u0 {
+        crate::validate::check_finite_rows("u0", &[[p.x, p.y, p.z]])?;
+    }
     let mut u = Vec::new();
-    let frame = canonicalize(model, opts.planarity_tolerance, &mut u)?;
+    let frame = canonicalize(model, opts.plane_tolerance, &mut u)?;
+    let polish = crate::validate::check_model_conditioning(&u, q)?;
     let h = homography::estimate(opts.homography, &u, q)?;
     let u0 = opts
         .u0
         .map(|p| frame.to_canonical(&p))
         .unwrap_or_else(Vector2::zeros);
-    let poses = ippe::solve_canonical(&u, q, &h, &u0)?;
+    let mut poses = ippe::solve_canonical(&u, q, &h, &u0)?;
+    if polish {
+        for p in &mut poses {
+            *p = crate::refine::polish_noise_free(p, &u, q, 0.0);
+        }
+    }
     let solution = finish(&frame, poses, model, obs)?;
     if opts.refine {
         crate::refine::refine_solution(&solution, model, obs)
@@ -117,7 +116,9 @@ fn finish(
     model: ModelPoints<'_>,
     obs: Observations<'_>,
 ) -> Result<Solution> {
-    rank(poses.map(|p| frame.pose_to_user(&p)), model, obs)
+    let mut s = rank(poses.map(|p| frame.pose_to_user(&p)), model, obs)?;
+    s.plane_deviation = frame.plane_deviation;
+    Ok(s)
 }
 
 /// Scores poses of the user's points and sorts them, best first.
@@ -127,7 +128,10 @@ fn rank(poses: [Pose; 2], model: ModelPoints<'_>, obs: Observations<'_>) -> Resu
         check_finite(cand)?;
     }
     sort_pair(&mut c);
-    Ok(Solution { candidates: c })
+    Ok(Solution {
+        candidates: c,
+        plane_deviation: 0.0,
+    })
 }
 
 #[inline]
@@ -147,14 +151,9 @@ pub fn square_object_points(side: f64) -> [[f64; 3]; 4] {
 /// IPPE for a square marker from its 4 image corners in pixels (OpenCV's corner order).
 /// No heap allocation.
 pub fn solve_square(corners: &[[f64; 2]; 4], side: f64, camera: &Camera) -> Result<Solution> {
+    crate::validate::check_finite_rows("corners", corners)?;
     let mut q = [Vector2::zeros(); 4];
     for (i, p) in corners.iter().enumerate() {
-        if !(p[0].is_finite() && p[1].is_finite()) {
-            return Err(Error::NonFinite {
-                what: "corners",
-                index: i,
-            });
-        }
         q[i] = camera.normalize(Vector2::new(p[0], p[1]), i)?;
     }
     solve_square_points(
@@ -169,18 +168,8 @@ pub fn solve_square(corners: &[[f64; 2]; 4], side: f64, camera: &Camera) -> Resu
 
 /// [`solve_square`] with corners in undistorted normalised coordinates.
 pub fn solve_square_normalized(corners: &[[f64; 2]; 4], side: f64) -> Result<Solution> {
-    // The same loop as solve_square with another conversion: sharing it through a closure
-    // measured 6 % slower on the square path (250 -> 265 ns), so it stays written out.
-    let mut q = [Vector2::zeros(); 4];
-    for (i, p) in corners.iter().enumerate() {
-        if !(p[0].is_finite() && p[1].is_finite()) {
-            return Err(Error::NonFinite {
-                what: "corners",
-                index: i,
-            });
-        }
-        q[i] = Vector2::new(p[0], p[1]);
-    }
+    crate::validate::check_finite_rows("corners", corners)?;
+    let q = corners.map(|p| Vector2::new(p[0], p[1]));
     solve_square_points(&q, side, Observations::Normalized(corners))
 }
 

@@ -6,67 +6,17 @@
 //! make them loop forever.
 
 use super::Problem;
-use crate::error::{Error, Result};
+use crate::error::Result;
 use arrayvec::ArrayVec;
 use nalgebra::{Complex, DMatrix, Matrix3, Vector2, Vector3};
 
-/// Below this ratio of the second to the first principal variance, model points are collinear
-/// (the same limit as `plane::canonicalize`).
-const MODEL_COLLINEARITY: f64 = 1e-10;
-/// Below this ratio, image points are collinear: the plane passes through the camera centre.
-const IMAGE_COLLINEARITY: f64 = 1e-12;
 /// Iteration cap of every SVD / eigen / Schur call here (each converges in a few dozen).
 pub(crate) const DECOMPOSITION_ITERATIONS: usize = 1000;
 
-/// Checks what a PnP baseline needs and [`super::estimate`] may not have checked (a method can
-/// be run directly on a [`Problem`]): equal counts, at least `needed` points, finite values,
-/// non-degenerate model and image point sets.
+/// [`crate::validate::check_problem`] on a [`Problem`].
+#[inline]
 pub(crate) fn check_problem(p: &Problem<'_>, needed: usize) -> Result<()> {
-    crate::solve::check_counts(p.u.len(), p.q.len(), needed)?;
-    for (what, pts) in [("object_points", p.u), ("image_points", p.q)] {
-        if let Some(index) = pts
-            .iter()
-            .position(|x| !(x.x.is_finite() && x.y.is_finite()))
-        {
-            return Err(Error::NonFinite { what, index });
-        }
-    }
-    let (l1, l2) = principal_variances(p.u)?;
-    if !(l1 > 0.0) {
-        return Err(Error::CoincidentPoints);
-    }
-    if !(l2 > MODEL_COLLINEARITY * l1) {
-        return Err(Error::CollinearPoints);
-    }
-    let (m1, m2) = principal_variances(p.q)?;
-    if !(m1 > 0.0) || !(m2 > IMAGE_COLLINEARITY * m1) {
-        return Err(Error::DegenerateHomography);
-    }
-    Ok(())
-}
-
-/// The two principal variances of a 2D point set (largest first), two-pass for accuracy.
-fn principal_variances(p: &[Vector2<f64>]) -> Result<(f64, f64)> {
-    let c = mean2(p);
-    let (mut a, mut b, mut d) = (0.0, 0.0, 0.0);
-    for x in p {
-        let e = x - c;
-        a += e.x * e.x;
-        b += e.x * e.y;
-        d += e.y * e.y;
-    }
-    let disc = ((a - d) * (a - d) + 4.0 * b * b).sqrt();
-    let l1 = 0.5 * (a + d + disc);
-    if !l1.is_finite() {
-        return Err(Error::Numerical(
-            "point coordinates overflow when squared: rescale the data",
-        ));
-    }
-    if !(l1 > 0.0) {
-        return Ok((0.0, 0.0));
-    }
-    // The product form keeps the small eigenvalue accurate.
-    Ok((l1, (a * d - b * b) / l1))
+    crate::validate::check_problem(p.u, p.q, needed)
 }
 
 pub(crate) fn mean2(p: &[Vector2<f64>]) -> Vector2<f64> {
@@ -138,6 +88,48 @@ pub(crate) fn kabsch(m: &Matrix3<f64>) -> Option<Matrix3<f64>> {
     finite3(&r).then_some(r)
 }
 
+/// One Gauss–Newton step of the absolute orientation `min_R Σ ‖b′ᵢ − s·R·a′ᵢ‖²` (centred point
+/// pairs `a′ᵢ = aᵢ − ā`, `b′ᵢ = bᵢ − b̄`, scale `s`) from `r`, with the residuals computed from
+/// the points themselves: `R ← exp([ω]ₓ)·R`, `ω = H⁻¹·Σ pᵢ × eᵢ`, `pᵢ = s·R·a′ᵢ`,
+/// `eᵢ = b′ᵢ − pᵢ`, `H = Σ (‖pᵢ‖²·I − pᵢpᵢᵀ)`.
+///
+/// The SVD of the cross-covariance determines the rotation about a thin set's long axis only
+/// to ε·(σ₁/σ₂)² of its principal spreads (rounding of size ε·σ₁² mixes the two smaller
+/// singular directions); the explicit residuals of this step bring it to ε·σ₁/σ₂. At the
+/// least-squares optimum (any noise) the step is zero to rounding, so it changes nothing there.
+/// Returns `r` when the step is undefined (collinear or non-finite points).
+pub(crate) fn polish_rotation(
+    r: &Matrix3<f64>,
+    s: f64,
+    a: impl Iterator<Item = Vector3<f64>> + Clone,
+    b: impl Iterator<Item = Vector3<f64>> + Clone,
+) -> Matrix3<f64> {
+    let (mut am, mut bm, mut n) = (Vector3::zeros(), Vector3::zeros(), 0.0);
+    for (x, y) in a.clone().zip(b.clone()) {
+        am += x;
+        bm += y;
+        n += 1.0;
+    }
+    am /= n;
+    bm /= n;
+    let (mut h, mut g) = (Matrix3::zeros(), Vector3::zeros());
+    for (x, y) in a.zip(b) {
+        let p = r * (x - am) * s;
+        let e = (y - bm) - p;
+        h += Matrix3::identity() * p.norm_squared() - p * p.transpose();
+        g += p.cross(&e);
+    }
+    let Some(w) = h.lu().solve(&g) else {
+        return *r;
+    };
+    let polished = crate::pose::rvec_to_rotation(&w) * r;
+    if w.iter().all(|x| x.is_finite()) && finite3(&polished) {
+        polished
+    } else {
+        *r
+    }
+}
+
 /// Least-squares similarity `b ≈ s·R·a + t` (Umeyama 1991) from point pairs; returns `(R, t)`
 /// with the scale folded into `t` (`t = b̄ − s·R·ā`), as RPnP's final 3D alignment does.
 /// `None` when the pairs are degenerate or non-finite.
@@ -166,24 +158,9 @@ pub(crate) fn similarity_alignment(
     let r = kabsch(&m)?;
     // s = tr(Rᵀ m) / Σ‖aᵢ − ā‖².
     let s = (r.transpose() * m).trace() / var_a;
+    let r = polish_rotation(&r, s, a[..n].iter().copied(), b[..n].iter().copied());
     let t = bm - r * am * s;
     (s.is_finite() && t.iter().all(|x| x.is_finite())).then_some((r, t))
-}
-
-/// A proper rotation whose third column is the unit vector `z` (any completion).
-pub(crate) fn frame_with_z(z: &Vector3<f64>) -> Matrix3<f64> {
-    // Cross with the axis least aligned with z.
-    let a = z.abs();
-    let helper = if a.x <= a.y && a.x <= a.z {
-        Vector3::x()
-    } else if a.y <= a.z {
-        Vector3::y()
-    } else {
-        Vector3::z()
-    };
-    let x = helper.cross(z).normalize();
-    let y = z.cross(&x);
-    Matrix3::from_columns(&[x, y, *z])
 }
 
 // ---------------------------------------------------------------------------------------------
