@@ -45,6 +45,8 @@ def test_result_objects(rng):
     sol = planarpose.solve_square(project_px(obj, R, t), 0.1, K)
     assert isinstance(sol, collections.abc.Sequence) and len(sol) == 2
     assert sol.best.rms == sol[0].rms <= sol[1].rms == sol[-1].rms
+    best, alternative = sol  # an __iter__ of its own (type checkers see it), best first
+    assert "__iter__" in vars(planarpose.Solution) and (best.rms, alternative.rms) == (sol[0].rms, sol[1].rms)
     assert sol.ambiguity >= 1
     c = sol.best
     assert c.R.shape == (3, 3) and c.t.shape == (3,) and c.rvec.shape == (3,)

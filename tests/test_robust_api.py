@@ -70,6 +70,7 @@ def test_a_solution_interface_with_the_consensus():
     model, image, _, _, _ = outlier_scene(rng)
     rs = planarpose.solve_ransac(model, image, K)
     assert len(rs) == 2 and [c.rms for c in rs] == [rs[0].rms, rs[1].rms] and rs[-1].rms == rs[1].rms
+    assert "__iter__" in vars(planarpose.RobustSolution)  # iterable for type checkers too
     assert isinstance(rs.solution, planarpose.Solution)
     assert np.array_equal(rs.solution.best.R, rs.best.R) and rs.ambiguity == rs.solution.ambiguity >= 1
     assert rs.best.rms <= rs[1].rms and rs.best.covariance is None

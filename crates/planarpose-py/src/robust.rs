@@ -4,7 +4,7 @@
 use crate::camera::camera_arg;
 use crate::convert::{bad, count, err, flag, iterations, points, real, shape_str, with_f64, Opt};
 use crate::covariance as cov;
-use crate::types::{read_only, PyCandidate, PySolution};
+use crate::types::{candidates_iter, read_only, PyCandidate, PySolution};
 use numpy::ndarray::Array1;
 use numpy::IntoPyArray;
 use planarpose::RansacOptions;
@@ -40,6 +40,12 @@ impl PyRobustSolution {
             ));
         }
         Ok(self.solution.get().candidate(k as usize))
+    }
+
+    /// ``best, alternative = result``: the two candidates, best first.
+    fn __iter__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let solution = self.solution.get();
+        candidates_iter(py, [solution.candidate(0), solution.candidate(1)])
     }
 
     /// The candidates of the final model as a :class:`Solution`.

@@ -12,7 +12,15 @@ use planarpose::{Candidate, Pose, Solution};
 use pyo3::exceptions::PyIndexError;
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
-use pyo3::types::{PyDict, PyList};
+use pyo3::types::{PyDict, PyList, PyTuple};
+
+/// An iterator over two candidates (the ``__iter__`` of `Solution` and `RobustSolution`).
+pub fn candidates_iter(py: Python<'_>, candidates: [PyCandidate; 2]) -> PyResult<Bound<'_, PyAny>> {
+    PyTuple::new(py, candidates)?
+        .into_any()
+        .try_iter()
+        .map(|it| it.into_any())
+}
 
 // ---- Candidate ------------------------------------------------------------------------------
 
@@ -198,6 +206,12 @@ impl PySolution {
             ));
         }
         Ok(self.candidate(k as usize))
+    }
+
+    /// ``best, alternative = solution``: the two candidates, best first (an ``__iter__`` of its
+    /// own, so that type checkers see a Solution as iterable, as it is through ``__getitem__``).
+    fn __iter__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        candidates_iter(py, [self.candidate(0), self.candidate(1)])
     }
 
     /// The candidate with the lower RMS.
