@@ -208,7 +208,7 @@ class _FlowParser:
             return self.parse_quoted()
         return resolve_plain(self.parse_plain())
 
-    def parse_sequence(self, depth: int) -> list:
+    def parse_sequence(self, depth: int) -> List[Any]:
         self.i += 1
         out: List[Any] = []
         while True:
@@ -227,7 +227,7 @@ class _FlowParser:
             else:
                 raise self.error("expected , or ] in a [...] list")
 
-    def parse_mapping(self, depth: int) -> dict:
+    def parse_mapping(self, depth: int) -> Dict[str, Any]:
         self.i += 1
         out: Dict[str, Any] = {}
         while True:
@@ -450,7 +450,7 @@ class _BlockParser:
                 raise YamlError(f"line {nxt.number}: multi-line plain scalars are not supported")
             raise YamlError(f"line {nxt.number}: unexpected indentation")
 
-    def parse_mapping(self, indent: int, depth: int) -> dict:
+    def parse_mapping(self, indent: int, depth: int) -> Dict[str, Any]:
         out: Dict[str, Any] = {}
         while self.k < len(self.lines):
             line = self.lines[self.k]
@@ -481,7 +481,7 @@ class _BlockParser:
             out[key] = {} if tag else None
         return out
 
-    def parse_sequence(self, indent: int, depth: int) -> list:
+    def parse_sequence(self, indent: int, depth: int) -> List[Any]:
         out: List[Any] = []
         while self.k < len(self.lines):
             line = self.lines[self.k]

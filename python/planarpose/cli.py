@@ -17,7 +17,7 @@ import importlib
 import os
 import re
 import sys
-from typing import List, NoReturn, Optional, Sequence
+from typing import Any, Dict, List, NoReturn, Optional, Sequence
 
 import numpy as np
 
@@ -172,7 +172,7 @@ def _is_header_word(field: str) -> bool:
 # ---------------------------------------------------------------------------------------------
 
 
-def _covariance_options(args, n_points: int) -> dict:
+def _covariance_options(args: argparse.Namespace, n_points: int) -> Dict[str, Any]:
     """The solve options of ``--covariance [--sigma-px S]``: the candidates refined to the ML
     pose, where the first-order covariance is calibrated, and sigma given or estimated."""
     if not args.covariance:
@@ -188,7 +188,7 @@ def _covariance_options(args, n_points: int) -> dict:
     return {"refine": True, "covariance": True, "sigma_px": args.sigma_px}
 
 
-def cmd_solve(args) -> int:
+def cmd_solve(args: argparse.Namespace) -> int:
     camera = read_camera_file(args.camera, camera=args.camera_name).camera()
     img = read_points(args.image, "image", (2,))
     if args.square is not None:
@@ -230,7 +230,7 @@ def cmd_solve(args) -> int:
     return 0
 
 
-def cmd_demo(args) -> int:
+def cmd_demo(args: argparse.Namespace) -> int:
     from .demo import run
 
     if args.out:
@@ -240,7 +240,9 @@ def cmd_demo(args) -> int:
     return run(trials=args.trials, seed=args.seed, out=args.out, timing=not args.no_timing, quick=args.quick)
 
 
-def _register_optional(sub, module: str, commands: List[str], extra: str) -> None:
+def _register_optional(
+    sub: argparse._SubParsersAction[OneLineParser], module: str, commands: List[str], extra: str
+) -> None:
     """Adds the subcommands of an optional module; if its dependencies are missing, the same
     commands print how to install them."""
     try:

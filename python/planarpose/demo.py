@@ -13,7 +13,7 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, List, Optional, Tuple
+from typing import Callable, Dict, List, Optional, TextIO, Tuple
 
 import numpy as np
 
@@ -60,7 +60,7 @@ def rotation_error_deg(Ra: np.ndarray, Rb: np.ndarray) -> float:
 @dataclass
 class Scene:
     name: str
-    object_points: Callable[[np.random.Generator], np.ndarray]
+    object_points: PointSampler
     depth: Tuple[float, float]
     max_tilt_deg: float
     noise_px: float
@@ -68,18 +68,25 @@ class Scene:
     square: Optional[float] = None
 
 
-def _marker(side: float):
+#: Object points of a scene, drawn from the scene's generator.
+PointSampler = Callable[[np.random.Generator], np.ndarray]
+
+#: Per solver: rotation errors (deg), translation errors (%), right-branch flags, ambiguities.
+SolverErrors = Tuple[List[float], List[float], List[bool], List[float]]
+
+
+def _marker(side: float) -> PointSampler:
     pts = square_object_points(side)
     return lambda rng: pts
 
 
-def _checkerboard(cols: int, rows: int, square: float):
+def _checkerboard(cols: int, rows: int, square: float) -> PointSampler:
     g = np.stack(np.meshgrid(np.arange(cols), np.arange(rows)), -1).reshape(-1, 2) * square
     pts = np.hstack([g, np.zeros((len(g), 1))])
     return lambda rng: pts
 
 
-def _keypoints(n: int, w: float, h: float):
+def _keypoints(n: int, w: float, h: float) -> PointSampler:
     return lambda rng: np.hstack([rng.uniform([0, 0], [w, h], (n, 2)), np.zeros((n, 1))])
 
 
@@ -95,14 +102,15 @@ def _inside(px: np.ndarray) -> bool:
     return bool(np.all((px[:, 0] >= 0) & (px[:, 0] < WIDTH) & (px[:, 1] >= 0) & (px[:, 1] < HEIGHT)))
 
 
-def evaluate(scene: Scene, trials: int, seed: int):
+def evaluate(scene: Scene, trials: int, seed: int) -> Tuple[Dict[str, SolverErrors], Dict[str, int]]:
     """Per solver: rotation errors (deg), translation errors (%), whether the best candidate was
     the branch nearer the truth, and the count of failures."""
     rng = np.random.default_rng(seed)
-    solvers = {"IPPE+HO": dict(homography="ho"), "IPPE+DLT": dict(homography="dlt")}
+    # Solver name -> the homography method of solve(), or None for solve_square.
+    solvers: Dict[str, Optional[str]] = {"IPPE+HO": "ho", "IPPE+DLT": "dlt"}
     if scene.square is not None:
         solvers = {"IPPE square (analytic H)": None, **solvers}
-    res = {k: ([], [], [], []) for k in solvers}
+    res: Dict[str, SolverErrors] = {k: ([], [], [], []) for k in solvers}
     failures = {k: 0 for k in solvers}
     done = 0
     while done < trials:
@@ -113,12 +121,13 @@ def evaluate(scene: Scene, trials: int, seed: int):
             continue
         done += 1
         noisy = px + rng.normal(0, scene.noise_px, px.shape)
-        for name, kw in solvers.items():
+        for name, homography in solvers.items():
             try:
-                if kw is None:
+                if homography is None:
+                    assert scene.square is not None  # solve_square is listed only for square scenes
                     sol = solve_square(noisy, scene.square, K, scene.dist)
                 else:
-                    sol = solve(obj, noisy, K, scene.dist, **kw)
+                    sol = solve(obj, noisy, K, scene.dist, homography=homography)
             except PlanarPoseError:
                 failures[name] += 1
                 continue
@@ -126,7 +135,7 @@ def evaluate(scene: Scene, trials: int, seed: int):
             rot, tra, branch, amb = res[name]
             amb.append(sol.ambiguity)
             rot.append(e[0])
-            tra.append(100 * np.linalg.norm(sol.best.t - t) / np.linalg.norm(t))
+            tra.append(float(100 * np.linalg.norm(sol.best.t - t) / np.linalg.norm(t)))
             branch.append(e[0] <= e[1])
     return res, failures
 
@@ -142,9 +151,9 @@ def _median_time(f: Callable[[], object], repeats: int = 7, number: int = 300) -
     return float(np.median(times))
 
 
-def time_against_opencv(seed: int, stream, blocks: Tuple[int, int] = (7, 300)) -> None:
+def time_against_opencv(seed: int, stream: TextIO, blocks: Tuple[int, int] = (7, 300)) -> None:
     try:
-        import cv2  # type: ignore
+        import cv2
     except ImportError:
         print("\nTiming against OpenCV skipped: OpenCV is not installed (pip install 'planarpose[cv]').", file=stream)
         return
@@ -177,7 +186,7 @@ def run(
     seed: int = 2014,
     out: Optional[str] = "planarpose_demo",
     timing: bool = True,
-    stream=None,
+    stream: Optional[TextIO] = None,
     quick: bool = False,
 ) -> int:
     """The demo; ``quick``: the same scenes, checks and sections on ``QUICK_TRIALS`` scenes per
@@ -212,17 +221,18 @@ def run(
             if not rot:
                 print(f"  {name:<26} all {failures[name]} failed", file=stream)
                 continue
-            rot, tra = np.array(rot), np.array(tra)
+            rot_deg, tra_pct = np.array(rot), np.array(tra)
             fail = f"  ({failures[name]} failed)" if failures[name] else ""
             print(
-                f"  {name:<26}{rot.mean():>10.4f}{np.median(rot):>12.4f}{tra.mean():>10.4f}{np.median(tra):>12.4f}"
+                f"  {name:<26}{rot_deg.mean():>10.4f}{np.median(rot_deg):>12.4f}"
+                f"{tra_pct.mean():>10.4f}{np.median(tra_pct):>12.4f}"
                 f"{100 * np.mean(branch):>13.1f}%{np.median(amb):>11.3g}{fail}",
                 file=stream,
             )
     if timing:
         time_against_opencv(seed, stream, QUICK_TIMING if quick else (7, 300))
     try:
-        from .apps import demo_pipeline  # type: ignore
+        from .apps import demo_pipeline
     except ImportError as e:
         print(f"\nImage pipeline skipped ({e}); install planarpose[cv] for it.", file=stream)
         return 0

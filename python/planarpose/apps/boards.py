@@ -165,9 +165,8 @@ class BoardSpec:
             raise planarpose.PlanarPoseError(f"board size must be [x, y], got {self.size!r}")
         low = 2 if self.kind == "charuco" else 1
         unit = "squares" if self.kind == "charuco" else "markers"
-        self.size = tuple(
-            integer(v, f"board size ({unit} {axis})", low, MAX_BOARD_SIDE) for v, axis in zip(self.size, "xy")
-        )
+        nx, ny = (integer(v, f"board size ({unit} {axis})", low, MAX_BOARD_SIDE) for v, axis in zip(self.size, "xy"))
+        self.size = (nx, ny)
         self.marker_length = positive_finite(self.marker_length, "marker_length")
         self.dictionary = text(self.dictionary, "dictionary")
         if self.kind == "charuco":
@@ -214,12 +213,14 @@ class BoardSpec:
                     f"{first + self.marker_count() - 1}, but the dictionary has {capacity} markers"
                 )
             if self.kind == "charuco":
+                assert self.square_length is not None  # __post_init__ requires it of charuco boards
                 b = cv2.aruco.CharucoBoard(self.size, float(self.square_length), float(self.marker_length), d)
                 if self.legacy:
                     b.setLegacyPattern(True)
             else:
                 n = self.size[0] * self.size[1]
                 ids = np.arange(self.first_id, self.first_id + n, dtype=np.int32)
+                assert self.separation is not None  # __post_init__ requires it of grid boards
                 b = cv2.aruco.GridBoard(self.size, float(self.marker_length), float(self.separation), d, ids)
             self._cv = b
         return self._cv
@@ -252,7 +253,9 @@ class BoardSpec:
     def extent(self) -> tuple[float, float]:
         """Width and height of the board in its units."""
         if self.kind == "charuco":
+            assert self.square_length is not None  # __post_init__ requires it of charuco boards
             return self.size[0] * self.square_length, self.size[1] * self.square_length
+        assert self.separation is not None  # __post_init__ requires it of grid boards
         nx, ny = self.size
         return (
             nx * self.marker_length + (nx - 1) * self.separation,
@@ -438,6 +441,7 @@ def _plane_view(points: np.ndarray) -> np.ndarray:
         area = float(np.linalg.det(np.cov(view.T)))
         if area > best_area:
             best, best_area = view, area
+    assert best is not None  # finite corners in front of the camera: every area is >= 0 > -1
     return best
 
 
@@ -466,7 +470,8 @@ class DiamondSpec:
         if self.ids is not None:
             if not isinstance(self.ids, (list, tuple)) or len(self.ids) != 4:
                 raise planarpose.PlanarPoseError(f"diamond ids must be 4 marker ids, got {self.ids!r}")
-            self.ids = tuple(integer(v, "diamond id", 0, 1_000_000) for v in self.ids)
+            id0, id1, id2, id3 = (integer(v, "diamond id", 0, 1_000_000) for v in self.ids)
+            self.ids = (id0, id1, id2, id3)
 
     def to_dict(self) -> dict:
         return {
@@ -520,12 +525,13 @@ def parse_board(spec: Any, dictionary: str | None = None) -> BoardSpec | LayoutB
     m = re.fullmatch(r"\s*diamond\s*:([^:]+):([^:]+)(?::([^:]*))?\s*", s)
     if m is not None:
         square, marker = (_length(v, f"board {s!r}") for v in m.groups()[:2])
-        ids = None
+        ids: tuple[int, int, int, int] | None = None
         if m.group(3) is not None:
             fields = [v.strip() for v in m.group(3).split(",")]
             if len(fields) != 4 or not all(v.isdigit() for v in fields):
                 raise planarpose.PlanarPoseError(f"board {s!r}: the diamond ids must be 4 whole numbers a,b,c,d")
-            ids = tuple(int(v) for v in fields)
+            id0, id1, id2, id3 = (int(v) for v in fields)
+            ids = (id0, id1, id2, id3)
         return DiamondSpec(square, marker, dictionary=dict_name, ids=ids)
     m = re.fullmatch(
         r"\s*(grid|charuco)\s*:\s*([0-9]{1,6})\s*[xX]\s*([0-9]{1,6})\s*:([^:]+):([^:]+)(?::([^:]*))?\s*", s
@@ -588,7 +594,9 @@ def _board_from_dict(d: dict, dictionary: str | None) -> BoardSpec | LayoutBoard
     unknown = sorted(set(d) - known)
     if unknown:
         raise planarpose.PlanarPoseError(f"unknown board entry {unknown[0]!r} (known: {', '.join(sorted(known))})")
-    dict_name = d.get("dictionary") if d.get("dictionary") is not None else (dictionary or "DICT_6X6_250")
+    dict_name = d.get("dictionary")
+    if dict_name is None:
+        dict_name = dictionary or "DICT_6X6_250"
     if kind == "layout":
         return LayoutBoard(
             _layout_markers(d.get("markers")), dictionary=dict_name, marker_length=d.get("marker_length")

@@ -518,6 +518,7 @@ def _image_items(
         data = json_record(rec)
         if files:
             if ".png" in files:
+                assert draw is not None  # .png is claimed only with a draw function
                 write_image(files[".png"], draw(rec, image))
             _write_record(files[".json"], data)  # last: its presence marks the item complete
         return False, data
@@ -529,6 +530,7 @@ def _image_items(
         if err is not None:
             _report(run.rep, path, err)
             continue
+        assert result is not None  # ordered_map gives work's result when there is no error
         replayed, data = result
         sink.emit(data)
         run.rep.skipped += replayed
@@ -544,7 +546,7 @@ class _PartialLines:
     def __init__(self, path: Path | None):
         self.path = path
         self._temp = None if path is None else path.with_name(f".{path.name}.{os.getpid()}.partial")
-        self._file = None if path is None else open(self._temp, "w", encoding="utf-8")  # noqa: SIM115
+        self._file = None if self._temp is None else open(self._temp, "w", encoding="utf-8")  # noqa: SIM115
 
     def write(self, data: dict) -> None:
         if self._file is not None:
@@ -554,12 +556,14 @@ class _PartialLines:
         if self._file is not None:
             self._file.close()
             self._file = None
+            assert self._temp is not None and self.path is not None  # a file is opened only with a path
             os.replace(self._temp, self.path)
 
     def abort(self) -> None:
         if self._file is not None:
             self._file.close()
             self._file = None
+            assert self._temp is not None  # a file is opened only with a path
             with contextlib.suppress(OSError):
                 os.unlink(self._temp)
 
@@ -711,6 +715,7 @@ def _markers_video(run: _Run, sink: OutputSink, path: Path, outputs: _ItemOutput
                     run.rep.warning(str(err) if isinstance(err, InputError) else f"{shown} frame {index}: {err}")
                     continue
                 raise err
+            assert data is not None  # ordered_map gives work's result when there is no error
             found += 1
             lines.write(data)
             sink.emit(data)
@@ -887,8 +892,8 @@ def cmd_track(args) -> int:
             raise CliError(f"--plot {display_path(plot_path)} would write over an input")
     plotted: list[dict] = []
     fields = CSV_FIELDS + (SMOOTHED_CSV_FIELDS if args.smooth else [])
-    for image in run.images:
-        run.rep.error(f"{display_path(image)}: not a video (track reads video files)")
+    for image_path in run.images:
+        run.rep.error(f"{display_path(image_path)}: not a video (track reads video files)")
     annotate = run.images_wanted and not args.no_video
     suffixes = [".jsonl"] + ([".tracked.avi"] if annotate else [])
     paths = run.claim(run.videos, suffixes)

@@ -99,7 +99,7 @@ def run(out_dir: Path | None = None, stream: TextIO | None = None) -> dict:
             )
         p(line + ("" if r["right_branch"] else "   <- best RMS is the wrong branch"))
     p()
-    if board_err:
+    if rec.board is not None and board_err and board_ippe:
         p(
             f"board pose from {rec.board.n_points} corners of {len(rec.board.marker_ids)} markers: "
             f"IPPE {board_ippe['rotation_deg']:.3f}°, {board_ippe['translation_pct']:.3f}%; "

@@ -133,7 +133,7 @@ def draw_reprojection(
     t,
     *,
     axis_length: float,
-    outline: Sequence | None = None,
+    outline: np.ndarray | Sequence | None = None,
     lines: Sequence[str] = (),
     in_front: bool = True,
 ) -> np.ndarray:

@@ -153,6 +153,7 @@ def marker_consensus(
             members = new_members
         if best is None or cost < best[0]:
             best = (cost, res, R, t)
+    assert best is not None  # scored is non-empty and its first hypothesis is always optimised
     _, res, R, t = best
     return Consensus(res <= threshold_px, res, np.asarray(R), np.asarray(t), hypotheses)
 

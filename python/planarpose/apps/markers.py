@@ -225,9 +225,9 @@ class MarkerDetector:
         marker_length = positive_finite(marker_length, "marker_length")
         self.dictionary_name = dictionary if isinstance(dictionary, str) else "custom"
         self.dictionary = get_dictionary(dictionary)
-        for spec in (self.board, self.diamond):
-            if spec is not None:
-                spec.cv_board(self.dictionary)
+        for target in (self.board, self.diamond):
+            if target is not None:
+                target.cv_board(self.dictionary)
         self.marker_length = float(marker_length)
         self.refine = refine
         self.reject_px = positive_finite(reject_px, "reject_px")
@@ -289,7 +289,9 @@ class MarkerDetector:
             batch = self._solve_squares(corners[members], float(side))
             for k, m in enumerate(members):
                 records[m] = self._marker_record(int(ids[m]), corners[m], float(side), batch, k)
-        return records
+        filled = [r for r in records if r is not None]
+        assert len(filled) == len(ids)  # every marker belongs to the group of its side
+        return filled
 
     def _solve_squares(self, corners: np.ndarray, side: float) -> planarpose.BatchSolution:
         """Both candidates of each marker; refined, with covariances, under ``covariance``."""
@@ -367,17 +369,21 @@ class MarkerDetector:
         """ChArUco's chessboard corners (board frame, pixels) interpolated by OpenCV from the
         inlier markers only; none for other boards or fewer than 4."""
         none = np.zeros((0, 3)), np.zeros((0, 2))
-        if self.board is None or self.board.kind != "charuco" or image is None or not inliers:
+        if not isinstance(self.board, BoardSpec) or self.board.kind != "charuco" or image is None or not inliers:
             return none
         mc = [m.corners.reshape(1, 4, 2).astype(np.float32) for m in inliers]
         mi = np.array([[m.id] for m in inliers], dtype=np.int32)
         ch_corners, ch_ids, _, _ = self._charuco(self.board).detectBoard(to_gray(image), markerCorners=mc, markerIds=mi)
         if ch_ids is None or len(ch_ids) < 4:
             return none
-        return self.board.chessboard_corners()[np.asarray(ch_ids).ravel()], np.asarray(ch_corners, float).reshape(-1, 2)
+        board_points = self.board.chessboard_corners()
+        assert board_points is not None  # a charuco board
+        return board_points[np.asarray(ch_ids).ravel()], np.asarray(ch_corners, float).reshape(-1, 2)
 
     def marker_error(self, marker: MarkerRecord, board_pose: CandidateRecord) -> dict:
         """Errors of a single-marker pose against the pose implied by the board (§5.3)."""
+        if self.board is None:
+            raise planarpose.PlanarPoseError("marker_error needs a MarkerDetector with a grid, charuco or layout board")
         R_ref, t_ref = self.board.marker_pose(marker.id, board_pose.R, board_pose.t)
         best = marker.candidates[0]
         err = pose_error(best.R, best.t, R_ref, t_ref)

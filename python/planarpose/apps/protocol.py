@@ -53,7 +53,7 @@ def best_pose(method: str, obj: np.ndarray, img: np.ndarray, camera: planarpose.
 
 def score_methods(methods: Sequence[str], obj, img, camera: planarpose.Camera, gold: CandidateRecord) -> dict:
     """Rotation (deg) and translation (%) errors of each method against the gold standard."""
-    out = {}
+    out: dict[str, dict[str, float] | None] = {}
     for m in methods:
         c = best_pose(m, obj, img, camera)
         if c is None:

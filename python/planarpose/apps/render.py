@@ -150,6 +150,7 @@ def render(
         # The plane-to-image homography K·[r1 r2 t] of the z = 0 plane, only to warp the texture.
         P = np.asarray(K, float) @ np.c_[np.asarray(Rk, float)[:, :2], np.asarray(tk, float).reshape(3)]
         if offsets is not None:
+            assert noise_points is not None  # set together with the offsets above
             moved = camera.project_points(noise_points, Rk, tk) + offsets
             P, _ = cv2.findHomography(noise_points, moved)
         Hm = S @ P @ scene.texture_to_plane()
@@ -162,6 +163,7 @@ def render(
             borderValue=int(background),
         ).astype(np.float32)
         acc = hi if acc is None else acc + hi
+    assert acc is not None  # poses is never empty
     img = cv2.resize(acc / len(poses), (w, h), interpolation=cv2.INTER_AREA).astype(np.float64)
     if blur_sigma > 0:
         img = cv2.GaussianBlur(img, (0, 0), blur_sigma)

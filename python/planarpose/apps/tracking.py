@@ -257,6 +257,7 @@ class Tracker:
         if tr is None or switched:
             self._tracks[mid] = _Track(Rc, int(frame))
         else:
+            assert R_pred is not None  # a live track (tr kept, gap within max_gap) always predicts
             r = rotation_to_rvec(Rc @ R_pred.T)
             w = 1.0 if len(cands) < 2 else min(1.0, (sep / cfg.coast_below_deg) ** 2)
             tr.R = rodrigues(cfg.alpha * w * r) @ R_pred
@@ -285,7 +286,8 @@ class Tracker:
     def _smooth(self, mid: int, frame: int, chosen: CandidateRecord, ambiguous: bool, restart: bool) -> SmoothedPose:
         """Rule 6: the chosen pose through the marker's filter."""
         cfg = self.config
-        if getattr(chosen, "covariance", None) is None:
+        covariance = getattr(chosen, "covariance", None)
+        if covariance is None:
             raise PlanarPoseError(
                 "Tracker(smooth=True) needs each candidate's covariance: detect with "
                 "MarkerDetector(covariance=True, sigma_px=...) (or solve with covariance=True)"
@@ -307,7 +309,7 @@ class Tracker:
             R, t, cov = estimate
             return SmoothedPose(R, t, rotation_to_rvec(R), cov, "coasting", float("nan"))
         s.coasting = 0
-        out = s.filter.update(chosen.R, chosen.t, chosen.covariance)
+        out = s.filter.update(chosen.R, chosen.t, covariance)
         return SmoothedPose(out.R, out.t, out.rvec, out.covariance, out.status, out.mahalanobis2)
 
 

@@ -124,6 +124,7 @@ def track_frames(
         if err is not None:
             yield FrameRecord(source, idx, [], status=f"error: {err}"), img
             continue
+        assert markers is not None  # ordered_map gives work's result when there is no error
         yield tracked_record(source, idx, markers, tracker), img
 
 
