@@ -25,7 +25,7 @@ Names are imported on first use, so the parts that need only numpy (:class:`Trac
 from __future__ import annotations
 
 import importlib
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 #: Public name -> the submodule defining it.
 _EXPORTS = {
@@ -70,7 +70,72 @@ _EXPORTS = {
     "window_errors": "template",
 }
 
-__all__ = sorted(_EXPORTS)
+if TYPE_CHECKING:
+    # The same names spelled out for type checkers, which cannot see through __getattr__;
+    # stubtest (.ci/run) fails when this __all__ and the runtime's differ.
+    from .boards import BoardSpec, DiamondSpec, LayoutBoard, dictionary_names, get_dictionary, parse_board
+    from .chessboard import ChessboardRecord, chessboard_pose, subpattern_errors
+    from .fusion import fit_board, marker_consensus
+    from .geometry import CandidateRecord, as_camera, pose_error, rotation_deg
+    from .markers import (
+        BoardRecord,
+        DiamondRecord,
+        MarkerDetector,
+        MarkerImageRecord,
+        MarkerRecord,
+        analyse_markers,
+        detect_markers,
+    )
+    from .media import InputError, load_image
+    from .outputs import json_record, to_jsonable
+    from .render import Motion, moving_marker_frames
+    from .template import TemplateMatcher, TemplateRecord, template_pose, window_errors
+    from .tracking import SmoothedPose, TrackedPose, Tracker, TrackerConfig
+    from .video import FrameRecord, plot_track, track_video
+
+    __all__ = [
+        "BoardRecord",
+        "BoardSpec",
+        "CandidateRecord",
+        "ChessboardRecord",
+        "DiamondRecord",
+        "DiamondSpec",
+        "FrameRecord",
+        "InputError",
+        "LayoutBoard",
+        "MarkerDetector",
+        "MarkerImageRecord",
+        "MarkerRecord",
+        "Motion",
+        "SmoothedPose",
+        "TemplateMatcher",
+        "TemplateRecord",
+        "TrackedPose",
+        "Tracker",
+        "TrackerConfig",
+        "analyse_markers",
+        "as_camera",
+        "chessboard_pose",
+        "detect_markers",
+        "dictionary_names",
+        "fit_board",
+        "get_dictionary",
+        "json_record",
+        "load_image",
+        "marker_consensus",
+        "moving_marker_frames",
+        "parse_board",
+        "plot_track",
+        "pose_error",
+        "rotation_deg",
+        "subpattern_errors",
+        "template_pose",
+        "to_jsonable",
+        "track_video",
+        "window_errors",
+    ]
+else:
+    __all__ = sorted(_EXPORTS)
 
 
 def __getattr__(name: str) -> Any:
