@@ -1,4 +1,4 @@
-"""The README's Python quick start and "Switching from OpenCV" snippets run as written."""
+"""The README's Python snippets (quick start, switching from OpenCV, outliers) run as written."""
 
 from __future__ import annotations
 
@@ -19,7 +19,11 @@ def python_blocks(start: str, stop: str) -> list[str]:
 
 @pytest.mark.parametrize(
     "start, stop",
-    [("## Python quick start", "Applications (needs"), ("## Switching from OpenCV", "\n## ")],
+    [
+        ("## Python quick start", "Applications (needs"),
+        ("## Switching from OpenCV", "\n## "),
+        ("## Outliers, uncertainty and smoothing", "\n## "),
+    ],
 )
 def test_readme_snippets_run(start, stop):
     blocks = python_blocks(start, stop)
