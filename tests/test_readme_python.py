@@ -1,4 +1,4 @@
-"""The README's Python snippets (quick start, switching from OpenCV, outliers) run as written."""
+"""Every Python block of the README runs as written, on data the package ships or makes."""
 
 from __future__ import annotations
 
@@ -10,26 +10,31 @@ import pytest
 README = Path(__file__).resolve().parents[1] / "README.md"
 
 
-def python_blocks(start: str, stop: str) -> list[str]:
+def python_blocks() -> list[tuple[str, str]]:
+    """(the heading above it, code) for each ```python block, in order."""
     text = README.read_text(encoding="utf-8")
-    section = text[text.index(start) :]
-    section = section[: section.index(stop, len(start))]
-    return re.findall(r"```python\n(.*?)```", section, flags=re.S)
+    blocks = []
+    for m in re.finditer(r"```python\n(.*?)```", text, flags=re.S):
+        headings = re.findall(r"^## (.+)$", text[: m.start()], flags=re.M)
+        blocks.append((headings[-1] if headings else "top", m.group(1)))
+    return blocks
 
 
-@pytest.mark.parametrize(
-    "start, stop",
-    [
-        ("## Python quick start", "Applications (needs"),
-        ("## Switching from OpenCV", "\n## "),
-        ("## Outliers, uncertainty and smoothing", "\n## "),
-    ],
-)
-def test_readme_snippets_run(start, stop):
-    blocks = python_blocks(start, stop)
-    assert blocks, f"no Python block under {start!r}"
-    if "import cv2" in "".join(blocks):
+BLOCKS = python_blocks()
+
+
+def test_the_readme_has_the_expected_python_blocks():
+    # The quick start, the applications, switching from OpenCV, outliers/uncertainty/smoothing.
+    sections = [h for h, _ in BLOCKS]
+    assert len(BLOCKS) >= 4, sections
+    for wanted in ("Python quick start", "Switching from OpenCV", "Outliers, uncertainty and smoothing"):
+        assert wanted in sections, sections
+
+
+@pytest.mark.parametrize("index", range(len(BLOCKS)), ids=[f"{i}-{h}" for i, (h, _) in enumerate(BLOCKS)])
+def test_readme_block_runs(index):
+    _, code = BLOCKS[index]
+    if re.search(r"^import cv2|^from planarpose\.apps", code, flags=re.M):
         pytest.importorskip("cv2", reason="the snippet uses OpenCV")
-    for code in blocks:
-        namespace: dict = {}
-        exec(compile(code, str(README), "exec"), namespace)
+    namespace: dict = {}
+    exec(compile(code, f"{README}:block{index}", "exec"), namespace)
