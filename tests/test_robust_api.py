@@ -125,6 +125,10 @@ def test_no_consensus_is_a_typed_error():
     assert issubclass(NoConsensusError, PlanarPoseError) and issubclass(NoConsensusError, ValueError)
     with pytest.raises(PlanarPoseError, match="at least 4"):
         planarpose.solve_ransac(model[:3], image[:3], K)
+    # Four correspondences cannot reach the default min_inliers = 5: said up front, not "no consensus".
+    with pytest.raises(PlanarPoseError, match="min_inliers = 5 exceeds the 4 correspondences") as info:
+        planarpose.solve_ransac(model[:4], image[:4], K)
+    assert not isinstance(info.value, NoConsensusError)
     with pytest.raises(PlanarPoseError, match="sigma_px is used only with covariance=True"):
         planarpose.solve_ransac(model, image, K, sigma_px=1.0)
 

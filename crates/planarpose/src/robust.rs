@@ -151,6 +151,14 @@ impl<'a> RansacOptions<'a> {
                 self.min_inliers
             )));
         }
+        if self.min_inliers > n {
+            // Named up front: no draw could reach it, and "no consensus" would blame outliers.
+            return Err(Error::InvalidOption(format!(
+                "min_inliers = {} exceeds the {n} correspondences given (solve without \
+                 outlier rejection, or lower min_inliers)",
+                self.min_inliers
+            )));
+        }
         if let Some(q) = self.quality {
             if q.len() != n {
                 return Err(Error::InvalidOption(format!(

@@ -262,6 +262,15 @@ fn bad_input_and_options_are_typed_errors() {
     let mut o = RansacOptions::default();
     o.min_inliers = 3;
     assert!(matches!(run(&o), Err(Error::InvalidOption(_))));
+    // More inliers asked for than correspondences given: named up front, not "no consensus".
+    let mut o = RansacOptions::default();
+    o.min_inliers = 21;
+    match run(&o) {
+        Err(Error::InvalidOption(m)) => {
+            assert!(m.contains("exceeds the 20 correspondences"), "{m}")
+        }
+        other => panic!("{other:?}"),
+    }
     let short = [1.0; 5];
     assert!(matches!(
         run(&RansacOptions::with_quality(&short)),
