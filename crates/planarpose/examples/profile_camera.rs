@@ -5,10 +5,11 @@
 //!     valgrind --tool=callgrind target/release/examples/profile_camera undistort k5 100
 //!     valgrind --tool=callgrind target/release/examples/profile_camera distort k14 100
 //!     valgrind --tool=callgrind target/release/examples/profile_camera solve k5 100
+//!     valgrind --tool=callgrind target/release/examples/profile_camera refine k5 100
 //!
 //! Operations: `undistort` (`Camera::normalize_all`), `distort` (`Camera::denormalize`),
 //! `construct` (`Camera::new` per call, as the Python binding pays it), `solve` (the IPPE
-//! pipeline on 500 points through the camera), `square` (`solve_square` through the camera).
+//! pipeline on 500 points through the camera), `refine` (the same with `refine: true`), `square` (`solve_square` through the camera).
 //! Each `undistort`/`distort` repetition runs over the same 1000 points of a 640 × 480 image
 //! (fisheye: up to 80° off axis); instructions per point = (total − total at 0 repetitions) /
 //! (1000 · repetitions).
@@ -88,7 +89,7 @@ fn main() {
                 );
             }
         }
-        "solve" | "square" => {
+        "solve" | "refine" | "square" => {
             // The whole pipeline through this camera: undistortion, homography, IPPE, both
             // candidates scored in pixels. A plane at 3–4 widths from the camera, 0.5 px noise.
             let n = if op == "square" { 4 } else { POINTS.min(500) };
@@ -114,7 +115,10 @@ fn main() {
                     [x.x + 0.5 * rng.normal(), x.y + 0.5 * rng.normal()]
                 })
                 .collect();
-            let opts = SolveOptions::default();
+            let opts = SolveOptions {
+                refine: op == "refine",
+                ..SolveOptions::default()
+            };
             for _ in 0..reps {
                 if op == "square" {
                     let c = [image[0], image[1], image[2], image[3]];
@@ -126,6 +130,8 @@ fn main() {
                 }
             }
         }
-        other => panic!("unknown operation {other}: undistort, distort, construct, solve, square"),
+        other => panic!(
+            "unknown operation {other}: undistort, distort, construct, solve, refine, square"
+        ),
     }
 }

@@ -316,11 +316,7 @@ pub fn polish_noise_free(
     rounding_misfit: f64,
 ) -> Pose {
     let (_, spread2) = crate::homography::normalization::centred_moments(q);
-    let mut sse = 0.0;
-    for (ui, qi) in u.iter().zip(q) {
-        let x = pose.transform(&Vector3::new(ui.x, ui.y, 0.0));
-        sse += (Vector2::new(x.x / x.z, x.y / x.z) - qi).norm_squared();
-    }
+    let sse = crate::reprojection::canonical_fit(pose, u, q).sse();
     // Both sums are over the same points: the ratio of RMS values is √(sse / spread²).
     let gate = NOISE_FREE_RMS.max(rounding_misfit);
     if !(sse <= gate * gate * spread2) || u.len() != q.len() {

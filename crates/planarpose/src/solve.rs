@@ -141,12 +141,7 @@ fn sort_pair(c: &mut [Candidate; 2]) {
     }
 }
 
-/// The model corners of a square marker of side `side` in OpenCV's SOLVEPNP_IPPE_SQUARE order:
-/// (−s/2, s/2, 0), (s/2, s/2, 0), (s/2, −s/2, 0), (−s/2, −s/2, 0).
-pub fn square_object_points(side: f64) -> [[f64; 3]; 4] {
-    let h = 0.5 * side;
-    [[-h, h, 0.0], [h, h, 0.0], [h, -h, 0.0], [-h, -h, 0.0]]
-}
+pub use crate::homography::square::square_object_points;
 
 /// IPPE for a square marker from its 4 image corners in pixels (OpenCV's corner order).
 /// No heap allocation.
@@ -183,8 +178,7 @@ fn solve_square_points(
     let poses = ippe::solve_canonical(&u, q, &h, &Vector2::zeros())?;
     // The square's canonical frame is its own frame: no transform back; its corners are scored
     // as z = 0 points.
-    let h = 0.5 * side;
-    let object = [[-h, h], [h, h], [h, -h], [-h, -h]];
+    let object = square_object_points(side).map(|p| [p[0], p[1]]);
     rank(poses, ModelPoints::Planar(&object), obs)
 }
 

@@ -9,15 +9,18 @@ use super::four_point::unit_square_to_quad;
 use crate::error::{Error, Result};
 use nalgebra::{Matrix3, Vector2};
 
-/// The canonical model corners of a square of side `side`, in OpenCV's order.
-pub fn square_corners(side: f64) -> [Vector2<f64>; 4] {
+/// The model corners of a square marker of side `side` (any unit; the corners are in that
+/// unit) in OpenCV's SOLVEPNP_IPPE_SQUARE order: (−s/2, s/2, 0), (s/2, s/2, 0), (s/2, −s/2, 0),
+/// (−s/2, −s/2, 0). The one definition of the square's corners.
+pub fn square_object_points(side: f64) -> [[f64; 3]; 4] {
     let h = 0.5 * side;
-    [
-        Vector2::new(-h, h),
-        Vector2::new(h, h),
-        Vector2::new(h, -h),
-        Vector2::new(-h, -h),
-    ]
+    [[-h, h, 0.0], [h, h, 0.0], [h, -h, 0.0], [-h, -h, 0.0]]
+}
+
+/// [`square_object_points`] on the plane z = 0, as 2D points (the square's canonical frame is
+/// its own frame: centred, on z = 0).
+pub fn square_corners(side: f64) -> [Vector2<f64>; 4] {
+    square_object_points(side).map(|p| Vector2::new(p[0], p[1]))
 }
 
 /// The homography from the square's plane to the image corners `q`.

@@ -18,9 +18,7 @@
 //! (β₁, β₂, β₃) as in §3.5. R, t follow from the camera-frame points by absolute orientation.
 //! `opts.seed` and `opts.max_iterations` are not used.
 
-use super::support::{
-    check_problem, kabsch, lift, polish_rotation, reprojection_sse, DECOMPOSITION_ITERATIONS,
-};
+use super::support::{check_problem, kabsch, lift, polish_rotation, DECOMPOSITION_ITERATIONS};
 use super::{MethodInfo, MethodOptions, Poses, Problem};
 use crate::error::{Error, Result};
 use crate::homography::normalization::centred_moments;
@@ -160,7 +158,8 @@ pub fn solve(p: &Problem<'_>, _opts: &MethodOptions) -> Result<Poses> {
         let Some(pose) = pose_from_betas(&betas, &v, &world, &alphas) else {
             continue;
         };
-        let err = reprojection_sse(p.u, p.q, &pose.r, &pose.t);
+        // A pose with a point behind the camera is never chosen over one in front.
+        let err = crate::reprojection::canonical_fit(&pose, p.u, p.q).in_front_sse();
         if best.as_ref().is_none_or(|(e, _)| err < *e) {
             best = Some((err, pose));
         }

@@ -14,7 +14,8 @@ use crate::error::{Error, Result};
 use crate::homography::{self, HomographyMethod};
 use crate::pose::Pose;
 use crate::refine::{refine_canonical, RefineOptions};
-use nalgebra::{Vector2, Vector3};
+use crate::reprojection::canonical_fit;
+use nalgebra::Vector2;
 
 pub const INFO: MethodInfo = MethodInfo {
     name: "geomref",
@@ -23,23 +24,6 @@ pub const INFO: MethodInfo = MethodInfo {
     exact: true,
     citation: "Collins & Bartoli, IJCV 2014, §4.5 (GEOMREF, Gauss-Newton on the ML cost)",
 };
-
-/// Sum of squared reprojection errors of canonical points (infinite when undefined).
-fn residual(pose: &Pose, u: &[Vector2<f64>], q: &[Vector2<f64>]) -> f64 {
-    let mut s = 0.0;
-    for (ui, qi) in u.iter().zip(q) {
-        let x = pose.transform(&Vector3::new(ui.x, ui.y, 0.0));
-        if x.z == 0.0 {
-            return f64::INFINITY;
-        }
-        s += (Vector2::new(x.x / x.z, x.y / x.z) - qi).norm_squared();
-    }
-    if s.is_nan() {
-        f64::INFINITY
-    } else {
-        s
-    }
-}
 
 pub fn solve(p: &Problem<'_>, opts: &MethodOptions) -> Result<Poses> {
     let h = homography::estimate(opts.homography, p.u, p.q)?;
@@ -54,9 +38,10 @@ pub fn solve(p: &Problem<'_>, opts: &MethodOptions) -> Result<Poses> {
             pool.push(s);
         }
     }
+    let sse = |pose: &Pose| canonical_fit(pose, p.u, p.q).sse();
     let best = pool
         .iter()
-        .min_by(|a, b| residual(a, p.u, p.q).total_cmp(&residual(b, p.u, p.q)))
+        .min_by(|a, b| sse(a).total_cmp(&sse(b)))
         .copied()
         .ok_or(Error::Numerical("GEOMREF: no candidate"))?;
     let other = if best.rotation_distance(&ippe[0]) > best.rotation_distance(&ippe[1]) {

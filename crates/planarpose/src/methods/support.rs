@@ -44,29 +44,6 @@ pub(crate) fn finite3(m: &Matrix3<f64>) -> bool {
     m.iter().all(|x| x.is_finite())
 }
 
-/// Sum of squared normalised reprojection errors of canonical points `u` under `(r, t)`;
-/// infinite when a point is at or behind the camera plane.
-pub(crate) fn reprojection_sse(
-    u: &[Vector2<f64>],
-    q: &[Vector2<f64>],
-    r: &Matrix3<f64>,
-    t: &Vector3<f64>,
-) -> f64 {
-    let mut sse = 0.0;
-    for (ui, qi) in u.iter().zip(q) {
-        let x = r * lift(ui) + t;
-        if !(x.z > 0.0) {
-            return f64::INFINITY;
-        }
-        sse += (Vector2::new(x.x / x.z, x.y / x.z) - qi).norm_squared();
-    }
-    if sse.is_nan() {
-        f64::INFINITY
-    } else {
-        sse
-    }
-}
-
 /// The rotation `R` maximising `tr(Rᵀ·m)` with det R = +1 (Kabsch): for
 /// `m = Σ (bᵢ − b̄)(aᵢ − ā)ᵀ` it is the rotation of the least-squares rigid motion `a → b`.
 /// Correct for rank-2 `m` (coplanar points). `None` for non-finite input.
