@@ -21,8 +21,10 @@ use crate::camera::Camera;
 use crate::error::{Error, Result};
 use crate::lm::{minimize, LeastSquares};
 use crate::plane::{canonicalize, ModelPoints, DEFAULT_PLANE_TOLERANCE};
-use crate::pose::{rvec_to_rotation, skew, sort_candidates, Candidate, Pose, Solution};
-use crate::reprojection::{check_finite, score, Observations};
+use crate::pose::{rvec_to_rotation, skew, Pose};
+use crate::reprojection::Observations;
+#[cfg(doc)]
+use crate::validate::check_finite;
 use nalgebra::{Matrix2x3, Matrix3, SMatrix, SVector, Vector2, Vector3};
 
 /// The geometric cost to refine on.
@@ -80,25 +82,16 @@ pub fn projection_residual(
     obs: &Vector2<f64>,
     camera: Option<&Camera>,
 ) -> Option<(Vector2<f64>, SMatrix<f64, 2, 6>)> {
-    let xc = pose.transform(x);
-    if xc.z == 0.0 || !xc.z.is_finite() {
-        return None;
-    }
-    let iz = 1.0 / xc.z;
-    let xn = Vector2::new(xc.x * iz, xc.y * iz);
+    let (xn, iz) = dehomogenise(&pose.transform(x))?;
     let jpi = Matrix2x3::new(iz, 0.0, -xn.x * iz, 0.0, iz, -xn.y * iz);
     // ∂(R·exp([δω]ₓ)·x)/∂δω = −R·[x]ₓ.
     let dx_dw = -(pose.r * skew(x));
     let (r, jimg) = match camera {
         None => (xn - obs, jpi),
         Some(cam) => {
-            let k2 = nalgebra::Matrix2::new(cam.k[(0, 0)], cam.k[(0, 1)], 0.0, cam.k[(1, 1)]);
-            let jd = if cam.distortion.is_zero() {
-                nalgebra::Matrix2::identity()
-            } else {
-                distortion_jacobian(cam, &xn)
-            };
-            (cam.denormalize(xn) - obs, k2 * jd * jpi)
+            // The pixel and ∂pixel/∂xn in one evaluation of the lens model.
+            let (px, jk) = cam.denormalize_with_jacobian(xn);
+            (px - obs, jk * jpi)
         }
     };
     let mut j = SMatrix::<f64, 2, 6>::zeros();
@@ -107,9 +100,31 @@ pub fn projection_residual(
     Some((r, j))
 }
 
-/// Jacobian of the lens model at the normalised point `p` (analytic: camera.rs).
-fn distortion_jacobian(cam: &Camera, p: &Vector2<f64>) -> nalgebra::Matrix2<f64> {
-    cam.distortion.distort_with_jacobian(*p).1
+/// `(x/z, y/z)` and `1/z` of a camera-frame point; `None` on the camera plane or for a
+/// non-finite depth.
+#[inline(always)]
+fn dehomogenise(xc: &Vector3<f64>) -> Option<(Vector2<f64>, f64)> {
+    if xc.z == 0.0 || !xc.z.is_finite() {
+        return None;
+    }
+    let iz = 1.0 / xc.z;
+    Some((Vector2::new(xc.x * iz, xc.y * iz), iz))
+}
+
+/// The residual of [`projection_residual`] alone (bit for bit the same value), for cost
+/// evaluations that need no Jacobian.
+#[inline]
+fn projection_residual_value(
+    pose: &Pose,
+    x: &Vector3<f64>,
+    obs: &Vector2<f64>,
+    camera: Option<&Camera>,
+) -> Option<Vector2<f64>> {
+    let (xn, _) = dehomogenise(&pose.transform(x))?;
+    Some(match camera {
+        None => xn - obs,
+        Some(cam) => cam.denormalize(xn) - obs,
+    })
 }
 
 /// Back-projection residual on the plane, `π(H⁻¹·[q, 1]) − u` with `H = [r1 r2 t]` the
@@ -205,7 +220,25 @@ impl LeastSquares<6> for PoseCost<'_> {
 
     fn cost(&self, pose: &Pose) -> Option<f64> {
         let mut c = 0.0;
-        self.for_each(pose, |r, _| c += r.norm_squared())?;
+        if self.w2 > 0.0 {
+            self.for_each(pose, |r, _| c += r.norm_squared())?;
+        } else {
+            // The reprojection cost without Jacobians: the same residuals, summed in the same
+            // order as `normal_equations`, so both report the same cost at the same pose.
+            for (i, ui) in self.u.iter().enumerate() {
+                let x = Vector3::new(ui.x, ui.y, 0.0);
+                let r = match self.pixels {
+                    None => projection_residual_value(pose, &x, &self.q[i], None)?,
+                    Some((cam, px)) => projection_residual_value(
+                        pose,
+                        &x,
+                        &Vector2::new(px[i][0], px[i][1]),
+                        Some(cam),
+                    )?,
+                };
+                c += r.norm_squared();
+            }
+        }
         c.is_finite().then_some(c)
     }
 
@@ -379,51 +412,27 @@ pub fn refine_pose(
     Ok((frame.pose_to_user(&p), report))
 }
 
-/// Refines every candidate, re-scores it (RMS reprojection error in the observations' units)
-/// and sorts the result best first.
-pub fn refine_candidates(
-    candidates: &[Candidate],
-    model: ModelPoints<'_>,
+/// Refines `pose` of the canonical points `u` (centred, z = 0) of a frame the caller has
+/// already computed, on the reprojection error against `obs` (pixels through its camera, or the
+/// normalised points, which must equal `q`): the refinement step of `solve(..., refine = true)`
+/// and [`crate::solve::solve_square_refined`], with no second canonicalisation and no scoring
+/// (the caller scores the refined poses once, in the user's frame). A pose whose cost is
+/// undefined (a point on the camera plane, a non-finite pose) is returned unchanged, for the
+/// caller's finishing check ([`check_finite`]) to name the problem.
+pub(crate) fn refine_in_frame(
+    pose: &Pose,
+    u: &[Vector2<f64>],
+    q: &[Vector2<f64>],
     obs: Observations<'_>,
-    opts: &RefineOptions,
-) -> Result<Vec<Candidate>> {
-    let mut out = Vec::with_capacity(candidates.len());
-    for c in candidates {
-        let (p, _) = refine_pose(&c.pose, model, obs, opts)?;
-        let mut scored = score(&p, model, obs);
-        check_finite(&scored)?;
-        if opts.cost == RefineCost::Reprojection {
-            // The cost never rises; keep the input if the frame round trip's rounding made the
-            // RMS a few ulps worse (a refinement that found nothing to improve).
-            let before = score(&c.pose, model, obs);
-            if !(scored.rms <= before.rms) && check_finite(&before).is_ok() {
-                scored = before;
-            }
-        }
-        out.push(scored);
-    }
-    sort_candidates(&mut out);
-    Ok(out)
-}
-
-/// Refines both candidates of an IPPE solution on the reprojection error (in the observations'
-/// units) and re-sorts them: the refinement step of `solve(..., refine = true)`.
-pub fn refine_solution(
-    solution: &Solution,
-    model: ModelPoints<'_>,
-    obs: Observations<'_>,
-) -> Result<Solution> {
-    // The solve has validated the model already (with its own planarity tolerance).
-    let opts = RefineOptions {
-        plane_tolerance: f64::INFINITY,
-        ..RefineOptions::default()
+) -> Pose {
+    let cost = PoseCost {
+        u,
+        q,
+        pixels: match obs {
+            Observations::Pixels { camera, points } => Some((camera, points)),
+            Observations::Normalized(_) => None,
+        },
+        w2: 0.0,
     };
-    let refined = refine_candidates(&solution.candidates, model, obs, &opts)?;
-    match refined.as_slice() {
-        [a, b] => Ok(Solution {
-            candidates: [*a, *b],
-            plane_deviation: solution.plane_deviation,
-        }),
-        _ => Err(Error::Numerical("refinement lost a candidate")),
-    }
+    minimize(&cost, *pose, RefineOptions::default().max_iterations).map_or(*pose, |o| o.params)
 }

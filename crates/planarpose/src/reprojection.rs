@@ -103,7 +103,34 @@ fn score_poses<const K: usize>(
             });
         }
     }
+    if let Observations::Pixels { camera, points } = obs {
+        // The lens model dispatched once, its projection inlined into the loop.
+        return camera.with_projection(ScoreThrough {
+            poses,
+            model,
+            points,
+        });
+    }
     score_with(poses, model, |i, x| obs.squared_error(i, x))
+}
+
+/// [`score_with`] through a camera's projection specialised to its lens model.
+struct ScoreThrough<'a, const K: usize> {
+    poses: &'a [Pose; K],
+    model: ModelPoints<'a>,
+    points: &'a [[f64; 2]],
+}
+
+impl<const K: usize> crate::camera::WithProjection for ScoreThrough<'_, K> {
+    type Output = [Candidate; K];
+
+    #[inline(always)]
+    fn run<P: Fn(&Vector3<f64>) -> Vector2<f64>>(self, project: P) -> [Candidate; K] {
+        let points = self.points;
+        score_with(self.poses, self.model, |i, x| {
+            (project(x) - Vector2::new(points[i][0], points[i][1])).norm_squared()
+        })
+    }
 }
 
 fn score_with<const K: usize>(

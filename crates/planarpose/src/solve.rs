@@ -22,8 +22,8 @@ pub struct SolveOptions {
     /// RMS in-plane spread (default [`DEFAULT_PLANE_TOLERANCE`], 1e-3); the points are projected
     /// onto that plane and the measured deviation is reported in [`Solution::plane_deviation`].
     pub plane_tolerance: f64,
-    /// Refine both candidates on the reprojection error ([`crate::refine::refine_solution`])
-    /// and re-sort them. Default: false.
+    /// Refine both candidates on the reprojection error (Levenberg–Marquardt in the canonical
+    /// frame of the solve, [`crate::refine`]) and re-sort them. Default: false.
     pub refine: bool,
 }
 
@@ -101,12 +101,14 @@ fn solve_points(
             *p = crate::refine::polish_noise_free(p, &u, q, 0.0);
         }
     }
-    let solution = finish(&frame, poses, model, obs)?;
     if opts.refine {
-        crate::refine::refine_solution(&solution, model, obs)
-    } else {
-        Ok(solution)
+        // In the frame just computed: the canonical points and normalised image points are
+        // already at hand, and the refined poses are scored once, below.
+        for p in &mut poses {
+            *p = crate::refine::refine_in_frame(p, &u, q, obs);
+        }
     }
+    finish(&frame, poses, model, obs)
 }
 
 /// Back to the user's frame, scored and sorted.
@@ -183,20 +185,22 @@ fn solve_square_points(
 }
 
 /// [`solve_square`], then both candidates refined on the pixel reprojection error
-/// (Levenberg–Marquardt, [`crate::refine::refine_solution`]) and re-sorted.
+/// (Levenberg–Marquardt in the square's own frame, [`crate::refine`]) and re-sorted.
 pub fn solve_square_refined(
     corners: &[[f64; 2]; 4],
     side: f64,
     camera: &Camera,
 ) -> Result<Solution> {
     let s = solve_square(corners, side, camera)?;
-    let object = square_object_points(side);
-    crate::refine::refine_solution(
-        &s,
-        ModelPoints::Spatial(&object),
-        Observations::Pixels {
-            camera,
-            points: corners,
-        },
-    )
+    let obs = Observations::Pixels {
+        camera,
+        points: corners,
+    };
+    // The square's frame is its own canonical frame; the pixel cost does not read `q`.
+    let u = square::square_corners(side);
+    let poses = s
+        .candidates
+        .map(|c| crate::refine::refine_in_frame(&c.pose, &u, &[], obs));
+    let object = square_object_points(side).map(|p| [p[0], p[1]]);
+    rank(poses, ModelPoints::Planar(&object), obs)
 }
