@@ -22,7 +22,7 @@
 //! models with their analytic Jacobians, and this is the hot path of every calibrated solve.
 
 use crate::error::{Error, Result};
-use crate::methods::support::poly_mul;
+use crate::poly::poly_mul;
 use nalgebra::{Matrix2, Matrix2x3, Matrix3, Vector2, Vector3};
 use std::f64::consts::FRAC_PI_2;
 

@@ -25,6 +25,7 @@ pub mod ippe;
 pub(crate) mod lm;
 pub mod methods;
 pub mod plane;
+pub(crate) mod poly;
 pub mod pose;
 pub mod refine;
 pub mod reprojection;
@@ -33,6 +34,10 @@ pub mod robust;
 pub mod smoothing;
 pub mod solve;
 pub mod validate;
+
+/// Iteration cap of every bounded SVD / eigen / Schur decomposition in the crate (each
+/// converges in a few dozen sweeps; the cap makes sure no input can make one loop forever).
+pub(crate) const DECOMPOSITION_ITERATIONS: usize = 1000;
 
 pub use camera::{Camera, Distortion, LensModel};
 pub use error::{Error, Result};

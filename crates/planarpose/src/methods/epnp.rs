@@ -18,12 +18,14 @@
 //! (β₁, β₂, β₃) as in §3.5. R, t follow from the camera-frame points by absolute orientation.
 //! `opts.seed` and `opts.max_iterations` are not used.
 
-use super::support::{check_problem, kabsch, lift, polish_rotation, DECOMPOSITION_ITERATIONS};
+use super::alignment::{kabsch, polish_rotation};
+use super::support::{check_problem, lift};
 use super::{MethodInfo, MethodOptions, Poses, Problem};
 use crate::error::{Error, Result};
 use crate::homography::normalization::centred_moments;
 use crate::homography::{refine_null_vector9, smallest_eigenvector9};
 use crate::pose::Pose;
+use crate::DECOMPOSITION_ITERATIONS;
 use nalgebra::{Matrix3, SMatrix, SVector, SymmetricEigen, Vector2, Vector3};
 
 pub const INFO: MethodInfo = MethodInfo {

@@ -7,6 +7,7 @@
 //! every method reports candidates the same way: best first, each with its RMS reprojection
 //! error and in-front flag.
 
+mod alignment;
 pub mod epnp;
 pub mod geomref;
 pub mod hd_sturm;
@@ -20,7 +21,7 @@ pub mod p3p_regular;
 pub mod rpnp;
 pub mod rpnp_virtual;
 pub mod rpp_sp;
-pub(crate) mod support;
+mod support;
 
 use crate::camera::Camera;
 use crate::error::{Error, Result};

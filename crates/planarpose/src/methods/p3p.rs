@@ -18,8 +18,9 @@
 //! equations (a near-double root of the quartic loses half the digits; the polish restores
 //! them), and the pose follows from the two congruent triangles.
 
-use super::support::{finite3, real_roots};
+use super::support::finite3;
 use crate::error::{Error, Result};
+use crate::poly::real_roots;
 use crate::pose::Pose;
 use arrayvec::ArrayVec;
 use nalgebra::{Matrix3, Vector2, Vector3};

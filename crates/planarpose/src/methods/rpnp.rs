@@ -29,12 +29,12 @@
 //!    the aspect ratio; when the pose fits the data to 1e-6 of their spread it is polished by
 //!    Gauss–Newton ([`crate::refine::polish_noise_free`]). Noisy data never pass that gate.
 
-use super::support::{
-    check_problem, lift, poly_derivative, poly_eval, poly_mul, real_roots, similarity_alignment,
-};
+use super::alignment::similarity_alignment;
+use super::support::{check_problem, lift};
 use super::{MethodInfo, MethodOptions, Poses, Problem};
 use crate::error::{Error, Result};
 use crate::plane::rotation_z_to;
+use crate::poly::{poly_derivative, poly_eval, poly_mul, real_roots};
 use crate::pose::Pose;
 use nalgebra::{Matrix3, SMatrix, SVector, Vector2, Vector3};
 

@@ -26,10 +26,12 @@
 //!    β starts one more descent (step 3).
 //! 5. Output: the minimum with the least E, then the least-E minimum distinct from it.
 
-use super::support::{check_problem, finite3, kabsch, lift, real_roots};
+use super::alignment::kabsch;
+use super::support::{check_problem, finite3, lift};
 use super::{MethodInfo, MethodOptions, Poses, Problem};
 use crate::error::{Error, Result};
 use crate::plane::rotation_z_to;
+use crate::poly::real_roots;
 use crate::pose::{rvec_to_rotation, skew, Pose};
 use nalgebra::{Matrix2, Matrix3, Matrix6, Vector2, Vector3, Vector6};
 
