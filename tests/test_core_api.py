@@ -52,7 +52,8 @@ def test_result_objects(rng):
     assert np.allclose(c.T[:3, :3], c.R) and np.allclose(c.T[:3, 3], c.t)
     assert isinstance(c.in_front, bool) and c.in_front
     d = sol.to_dict()
-    assert set(d) == {"candidates", "ambiguity"} and len(d["candidates"]) == 2
+    assert set(d) == {"candidates", "ambiguity", "plane_deviation"} and len(d["candidates"]) == 2
+    assert d["plane_deviation"] == sol.plane_deviation == 0.0
     assert set(d["candidates"][0]) == {"R", "t", "rvec", "rms", "in_front"}
     with pytest.raises(IndexError):
         sol[2]

@@ -74,7 +74,8 @@ def test_a_solution_interface_with_the_consensus():
     assert np.array_equal(rs.solution.best.R, rs.best.R) and rs.ambiguity == rs.solution.ambiguity >= 1
     assert rs.best.rms <= rs[1].rms and rs.best.covariance is None
     d = rs.to_dict()
-    assert set(d) == {"candidates", "ambiguity", "num_inliers", "inlier_ratio", "iterations"}
+    assert set(d) == {"candidates", "ambiguity", "plane_deviation", "num_inliers", "inlier_ratio", "iterations"}
+    assert d["plane_deviation"] == rs.solution.plane_deviation
     assert d["num_inliers"] == rs.num_inliers and "covariance" not in d["candidates"][0]
     with pytest.raises(ValueError):
         rs.inliers[0] = not rs.inliers[0]  # read-only

@@ -97,6 +97,10 @@ class Solution:
     @property
     def ambiguity(self) -> float:
         """rms of the second candidate / rms of the first (>= 1; near 1: ambiguous)."""
+    @property
+    def plane_deviation(self) -> float:
+        """Largest distance of (N, 3) object points from their fitted plane, relative to their
+        RMS in-plane spread (0 for (N, 2) points); at most the solve's plane_tolerance."""
     def to_dict(self) -> Dict[str, Any]: ...
 
 @final
@@ -125,6 +129,9 @@ class BatchSolution:
     @property
     def ambiguity(self) -> _F64:
         """(M,) rms2 / rms1 (NaN for failed items)."""
+    @property
+    def plane_deviation(self) -> _F64:
+        """(M,) each item's Solution.plane_deviation (NaN for failed items)."""
     @property
     def covariance(self) -> Optional[_F64]:
         """(M, 2, 6, 6) covariances over (rvec, t) (NaN for failed items), or None without
@@ -265,6 +272,7 @@ def solve(
     refine: bool = False,
     covariance: bool = False,
     sigma_px: Optional[float] = None,
+    plane_tolerance: float = 0.001,
 ) -> Solution: ...
 def solve_normalized(
     object_points: _ArrayLike,
@@ -273,6 +281,7 @@ def solve_normalized(
     homography: str = "ho",
     u0: Optional[_ArrayLike] = None,
     refine: bool = False,
+    plane_tolerance: float = 0.001,
 ) -> Solution: ...
 def solve_square(
     corners: _ArrayLike,
@@ -295,6 +304,7 @@ def refine_pose(
     dist_coeffs: Optional[_ArrayLike] = None,
     cost: str = "reprojection",
     max_iterations: int = 100,
+    plane_tolerance: float = 0.001,
 ) -> Tuple[Candidate, Dict[str, Any]]: ...
 def solve_batch(
     object_points: _ArrayLike,
@@ -306,6 +316,7 @@ def solve_batch(
     refine: bool = False,
     covariance: bool = False,
     sigma_px: Optional[float] = None,
+    plane_tolerance: float = 0.001,
 ) -> BatchSolution: ...
 def solve_square_batch(
     corners: Union[_ArrayLike, Sequence[_ArrayLike]],
@@ -332,6 +343,7 @@ def solve_ransac(
     min_inliers: int = 5,
     covariance: bool = False,
     sigma_px: Optional[float] = None,
+    plane_tolerance: float = 0.001,
 ) -> RobustSolution: ...
 def estimate(
     method: str,

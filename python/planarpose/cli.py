@@ -278,8 +278,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="pose of a planar target from point correspondences",
         description="Prints both IPPE candidates (rvec, t, RMS in pixels, in front) and the ambiguity. "
         "--json prints the same fields as planarpose.Solution.to_dict(): candidates (R, t, rvec, rms in "
-        "pixels, in_front, and with --covariance the 6x6 covariance over (rvec, t)) and ambiguity (the "
-        "largest float, 1.7976931348623157e308, when the best candidate fits exactly).",
+        "pixels, in_front, and with --covariance the 6x6 covariance over (rvec, t)), ambiguity (the "
+        "largest float, 1.7976931348623157e308, when the best candidate fits exactly) and plane_deviation.",
     )
     p.add_argument(
         "--camera",

@@ -25,6 +25,7 @@ struct Slots<'a> {
     in_front: &'a mut [bool],
     ok: &'a mut [bool],
     ambiguity: &'a mut [f64],
+    plane_deviation: &'a mut [f64],
     /// 72 values per item when covariances are requested, else empty.
     cov: &'a mut [f64],
     errors: &'a mut [Option<Box<Error>>],
@@ -46,6 +47,7 @@ impl Slots<'_> {
         let (f0, f1) = self.in_front.split_at_mut(2 * k);
         let (o0, o1) = self.ok.split_at_mut(k);
         let (a0, a1) = self.ambiguity.split_at_mut(k);
+        let (d0, d1) = self.plane_deviation.split_at_mut(k);
         let (c0, c1) = self
             .cov
             .split_at_mut(if self.cov.is_empty() { 0 } else { 72 * k });
@@ -59,6 +61,7 @@ impl Slots<'_> {
                 in_front: f0,
                 ok: o0,
                 ambiguity: a0,
+                plane_deviation: d0,
                 cov: c0,
                 errors: x0,
             },
@@ -70,6 +73,7 @@ impl Slots<'_> {
                 in_front: f1,
                 ok: o1,
                 ambiguity: a1,
+                plane_deviation: d1,
                 cov: c1,
                 errors: x1,
             },
@@ -104,6 +108,7 @@ impl Slots<'_> {
                 }
                 self.ok[j] = true;
                 self.ambiguity[j] = s.ambiguity();
+                self.plane_deviation[j] = s.plane_deviation;
             }
             Err(e) => {
                 self.r[18 * j..18 * j + 18].fill(f64::NAN);
@@ -111,6 +116,7 @@ impl Slots<'_> {
                 self.rvec[6 * j..6 * j + 6].fill(f64::NAN);
                 self.rms[2 * j..2 * j + 2].fill(f64::NAN);
                 self.ambiguity[j] = f64::NAN;
+                self.plane_deviation[j] = f64::NAN;
                 if !self.cov.is_empty() {
                     self.cov[72 * j..72 * j + 72].fill(f64::NAN);
                 }
@@ -155,6 +161,7 @@ where
         in_front: vec![false; 2 * m],
         ok: vec![false; m],
         ambiguity: vec![0.0; m],
+        plane_deviation: vec![0.0; m],
         covariance: with_covariance.then(|| vec![0.0; 72 * m]),
         failures: Vec::new(),
     };
@@ -168,6 +175,7 @@ where
         in_front: &mut b.in_front,
         ok: &mut b.ok,
         ambiguity: &mut b.ambiguity,
+        plane_deviation: &mut b.plane_deviation,
         cov: b.covariance.as_deref_mut().unwrap_or(&mut []),
         errors: &mut errors,
     };
@@ -185,13 +193,14 @@ where
 /// ``object_points``: (M, N, 3|2) per-problem points, or (N, 3|2) shared by every problem;
 /// ``image_points``: (M, N, 2) pixels (or a list of M (N, 2) / (N, 1, 2) arrays);
 /// ``camera_matrix``: (3, 3) K or a :class:`Camera`, shared; ``dist_coeffs``: OpenCV
-/// coefficients or None. ``refine``, ``covariance``, ``sigma_px``: as in :func:`solve`
+/// coefficients or None. ``refine``, ``covariance``, ``sigma_px``, ``plane_tolerance``: as in
+/// :func:`solve`
 /// (covariances in ``covariance``, (M, 2, 6, 6)). A bad item does not stop the batch: its
 /// outputs are NaN, ``ok[i]`` is False and ``reasons[i]`` says why.
 #[pyfunction]
-#[pyo3(signature = (object_points, image_points, camera_matrix, dist_coeffs=None, *, homography=Opt::Absent, refine=Opt::Absent, covariance=Opt::Absent, sigma_px=Opt::Absent))]
+#[pyo3(signature = (object_points, image_points, camera_matrix, dist_coeffs=None, *, homography=Opt::Absent, refine=Opt::Absent, covariance=Opt::Absent, sigma_px=Opt::Absent, plane_tolerance=Opt::Absent))]
 #[pyo3(
-    text_signature = "(object_points, image_points, camera_matrix, dist_coeffs=None, *, homography='ho', refine=False, covariance=False, sigma_px=None)"
+    text_signature = "(object_points, image_points, camera_matrix, dist_coeffs=None, *, homography='ho', refine=False, covariance=False, sigma_px=None, plane_tolerance=0.001)"
 )]
 #[allow(clippy::too_many_arguments)]
 pub fn solve_batch(
@@ -204,6 +213,7 @@ pub fn solve_batch(
     refine: Opt<'_>,
     covariance: Opt<'_>,
     sigma_px: Opt<'_>,
+    plane_tolerance: Opt<'_>,
 ) -> PyResult<PyBatchSolution> {
     let image = batch_points(image_points, "image_points", None, &[2])?;
     let (m, n) = (image.m, image.n);
@@ -228,6 +238,10 @@ pub fn solve_batch(
     let opts = SolveOptions {
         homography: homography.or(SolveOptions::default().homography, homography_method)?,
         refine: refine.or(false, |o| flag(o, "refine"))?,
+        plane_tolerance: crate::solve::plane_tolerance_arg(
+            &plane_tolerance,
+            SolveOptions::default().plane_tolerance,
+        )?,
         ..SolveOptions::default()
     };
     let cov_opts = cov::request(&covariance, &sigma_px)?;

@@ -3,8 +3,8 @@
 
 use crate::camera::camera_arg;
 use crate::convert::{
-    bad, count, err, homography_method, iterations, mat3_out, observations, points, shape_str,
-    text, u0, with_f64, Opt,
+    bad, count, err, homography_method, iterations, mat3_out, observations, points, real,
+    shape_str, text, u0, with_f64, Opt,
 };
 use crate::types::PyCandidate;
 use nalgebra::{Matrix2, Vector2, Vector3};
@@ -18,10 +18,11 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyTuple};
 
 /// The options `estimate` understands.
-const ESTIMATE_OPTIONS: [&str; 6] = [
+const ESTIMATE_OPTIONS: [&str; 7] = [
     "covariance",
     "homography",
     "max_iterations",
+    "plane_tolerance",
     "seed",
     "sigma_px",
     "u0",
@@ -34,6 +35,7 @@ const ESTIMATE_OPTIONS: [&str; 6] = [
 /// ``camera_matrix`` (a (3, 3) K or a :class:`Camera`) is given, else normalised coordinates.
 /// Options: ``homography`` (estimator of the homography-based methods), ``seed`` (methods that
 /// sample), ``max_iterations`` (iterative methods), ``u0`` (IPPE's expansion point),
+/// ``plane_tolerance`` (accepted deviation of (N, 3) points from their plane, as in :func:`solve`),
 /// ``covariance`` / ``sigma_px`` (each candidate's (6, 6) covariance over (rvec, t), centred on
 /// it, as :func:`solve` gives it; the other branch is folded in when the method returns
 /// exactly two candidates; ``sigma_px`` in pixels, or normalised units without a camera).
@@ -61,6 +63,7 @@ pub fn estimate(
                 "seed" => opts.seed = count(&v, "seed")?,
                 "max_iterations" => opts.max_iterations = iterations(&v, "max_iterations")?,
                 "u0" => opts.u0 = u0(Some(&v))?,
+                "plane_tolerance" => opts.plane_tolerance = real(&v, "plane_tolerance")?,
                 "covariance" => covariance = Opt::Given(v),
                 "sigma_px" => sigma_px = Opt::Given(v),
                 _ => unknown.push(key),
@@ -95,7 +98,8 @@ pub fn estimate(
             return Ok(cands.into_iter().map(PyCandidate::plain).collect());
         };
         if let [a, b] = cands[..] {
-            // Only the candidates enter the covariance.
+            // `cov::pair` reads only the candidates (their poses and residuals over the user's
+            // points), never the plane deviation, so the pair is wrapped without it.
             let s = planarpose::Solution {
                 candidates: [a, b],
                 plane_deviation: 0.0,

@@ -138,10 +138,11 @@ fn quality(obj: &Bound<'_, PyAny>, n: usize) -> PyResult<Vec<f64>> {
 /// inliers, as :func:`solve` gives it (σ estimated from the inliers' residuals when
 /// ``sigma_px`` is None). Raises :class:`NoConsensusError` (a PlanarPoseError) when no model
 /// has ``min_inliers`` inliers; image points that cannot be undistorted count as outliers.
+/// ``plane_tolerance``: as in :func:`solve`.
 #[pyfunction]
-#[pyo3(signature = (object_points, image_points, camera_matrix, dist_coeffs=None, *, threshold=Opt::Absent, confidence=Opt::Absent, max_iterations=Opt::Absent, seed=Opt::Absent, quality=None, refine=Opt::Absent, min_inliers=Opt::Absent, covariance=Opt::Absent, sigma_px=Opt::Absent))]
+#[pyo3(signature = (object_points, image_points, camera_matrix, dist_coeffs=None, *, threshold=Opt::Absent, confidence=Opt::Absent, max_iterations=Opt::Absent, seed=Opt::Absent, quality=None, refine=Opt::Absent, min_inliers=Opt::Absent, covariance=Opt::Absent, sigma_px=Opt::Absent, plane_tolerance=Opt::Absent))]
 #[pyo3(
-    text_signature = "(object_points, image_points, camera_matrix, dist_coeffs=None, *, threshold=2.0, confidence=0.9999, max_iterations=10000, seed=0, quality=None, refine=True, min_inliers=5, covariance=False, sigma_px=None)"
+    text_signature = "(object_points, image_points, camera_matrix, dist_coeffs=None, *, threshold=2.0, confidence=0.9999, max_iterations=10000, seed=0, quality=None, refine=True, min_inliers=5, covariance=False, sigma_px=None, plane_tolerance=0.001)"
 )]
 #[allow(clippy::too_many_arguments)]
 pub fn solve_ransac(
@@ -159,6 +160,7 @@ pub fn solve_ransac(
     min_inliers: Opt<'_>,
     covariance: Opt<'_>,
     sigma_px: Opt<'_>,
+    plane_tolerance: Opt<'_>,
 ) -> PyResult<PyRobustSolution> {
     let model = points(object_points, "object_points", &[2, 3])?;
     let image = points(image_points, "image_points", &[2])?;
@@ -177,6 +179,8 @@ pub fn solve_ransac(
         max_iterations.or(opts.max_iterations, |o| iterations(o, "max_iterations"))?;
     opts.seed = seed.or(opts.seed, |o| count(o, "seed"))?;
     opts.refine = refine.or(opts.refine, |o| flag(o, "refine"))?;
+    opts.plane_tolerance =
+        crate::solve::plane_tolerance_arg(&plane_tolerance, opts.plane_tolerance)?;
     opts.min_inliers = min_inliers.or(opts.min_inliers, |o| {
         count(o, "min_inliers").map(|k| usize::try_from(k).unwrap_or(usize::MAX))
     })?;

@@ -5,8 +5,8 @@
 use crate::camera::camera_arg;
 use crate::convert::maybe_detach;
 use crate::convert::{
-    bad, corners4, err, flag, homography_method, iterations, observations, points, side, text, u0,
-    vector3, Opt, Points,
+    bad, corners4, err, flag, homography_method, iterations, observations, points, real, side,
+    text, u0, vector3, Opt, Points,
 };
 use crate::covariance as cov;
 use crate::geometry::rotation_arg;
@@ -21,13 +21,21 @@ fn solve_options(
     homography: &Opt<'_>,
     u0_point: Option<&Bound<'_, PyAny>>,
     refine: &Opt<'_>,
+    plane_tolerance: &Opt<'_>,
 ) -> PyResult<SolveOptions> {
+    let d = SolveOptions::default();
     Ok(SolveOptions {
-        homography: homography.or(SolveOptions::default().homography, homography_method)?,
+        homography: homography.or(d.homography, homography_method)?,
         u0: u0(u0_point)?,
         refine: refine.or(false, |o| flag(o, "refine"))?,
-        ..SolveOptions::default()
+        plane_tolerance: plane_tolerance_arg(plane_tolerance, d.plane_tolerance)?,
+        ..d
     })
+}
+
+/// The ``plane_tolerance`` keyword: a number (the core checks its value), else `default`.
+pub(crate) fn plane_tolerance_arg(o: &Opt<'_>, default: f64) -> PyResult<f64> {
+    o.or(default, |o| real(o, "plane_tolerance"))
 }
 
 /// Point sets this large are solved without the GIL (below, the hand-over costs about as much
@@ -44,15 +52,18 @@ const LONG_SOLVE_POINTS: usize = 8;
 /// ``homography``: the estimator, "ho" (Harker & O'Leary, default), "dlt", "taubin", "mlgn",
 /// "stgn" or "four_point" (N = 4). ``u0``: a point on the plane (object coordinates) where IPPE
 /// takes its local transform (default: the centroid, the paper's choice). ``refine``: refine both
-/// candidates on the reprojection error and re-sort them.
+/// candidates on the reprojection error and re-sort them. ``plane_tolerance``: largest accepted
+/// distance of (N, 3) object points from their fitted plane, relative to their RMS in-plane
+/// spread (default 1e-3); the points are projected onto that plane and the measured deviation
+/// is :attr:`Solution.plane_deviation`.
 /// ``covariance``: give each candidate its (6, 6) covariance over (rvec, t), centred on it
 /// (σ²(JᵀJ)⁻¹ of the pixel residuals, the other branch folded in where the data cannot exclude
 /// it; calibrated with ``refine=True``, too small for the unrefined IPPE pose); ``sigma_px``:
 /// the per-coordinate image noise in pixels, else estimated from the residuals (needs N ≥ 7).
 #[pyfunction]
-#[pyo3(signature = (object_points, image_points, camera_matrix, dist_coeffs=None, *, homography=Opt::Absent, u0=None, refine=Opt::Absent, covariance=Opt::Absent, sigma_px=Opt::Absent))]
+#[pyo3(signature = (object_points, image_points, camera_matrix, dist_coeffs=None, *, homography=Opt::Absent, u0=None, refine=Opt::Absent, covariance=Opt::Absent, sigma_px=Opt::Absent, plane_tolerance=Opt::Absent))]
 #[pyo3(
-    text_signature = "(object_points, image_points, camera_matrix, dist_coeffs=None, *, homography='ho', u0=None, refine=False, covariance=False, sigma_px=None)"
+    text_signature = "(object_points, image_points, camera_matrix, dist_coeffs=None, *, homography='ho', u0=None, refine=False, covariance=False, sigma_px=None, plane_tolerance=0.001)"
 )]
 #[allow(clippy::too_many_arguments)]
 pub fn solve(
@@ -66,11 +77,12 @@ pub fn solve(
     refine: Opt<'_>,
     covariance: Opt<'_>,
     sigma_px: Opt<'_>,
+    plane_tolerance: Opt<'_>,
 ) -> PyResult<PySolution> {
     let model = points(object_points, "object_points", &[2, 3])?;
     let image = points(image_points, "image_points", &[2])?;
     let cam = camera_arg(camera_matrix, dist_coeffs)?;
-    let opts = solve_options(&homography, u0, &refine)?;
+    let opts = solve_options(&homography, u0, &refine, &plane_tolerance)?;
     let cov_opts = cov::request(&covariance, &sigma_px)?;
     if let Some(c) = &cov_opts {
         if model.n >= 4 && model.n == image.n {
@@ -104,9 +116,9 @@ pub fn solve(
 /// :func:`solve` with (N, 2) undistorted normalised image points (``K⁻¹ [x, y, 1]``); RMS in
 /// normalised image units.
 #[pyfunction]
-#[pyo3(signature = (object_points, normalized_points, *, homography=Opt::Absent, u0=None, refine=Opt::Absent))]
+#[pyo3(signature = (object_points, normalized_points, *, homography=Opt::Absent, u0=None, refine=Opt::Absent, plane_tolerance=Opt::Absent))]
 #[pyo3(
-    text_signature = "(object_points, normalized_points, *, homography='ho', u0=None, refine=False)"
+    text_signature = "(object_points, normalized_points, *, homography='ho', u0=None, refine=False, plane_tolerance=0.001)"
 )]
 pub fn solve_normalized(
     py: Python<'_>,
@@ -115,10 +127,11 @@ pub fn solve_normalized(
     homography: Opt<'_>,
     u0: Option<&Bound<'_, PyAny>>,
     refine: Opt<'_>,
+    plane_tolerance: Opt<'_>,
 ) -> PyResult<PySolution> {
     let model = points(object_points, "object_points", &[2, 3])?;
     let image = points(normalized_points, "normalized_points", &[2])?;
-    let opts = solve_options(&homography, u0, &refine)?;
+    let opts = solve_options(&homography, u0, &refine, &plane_tolerance)?;
     let long = model.n >= LONG_SOLVE_POINTS || opts.refine;
     let s = maybe_detach(py, long, || {
         planarpose::solve_normalized(model.model(), image.as_2d(), &opts)
@@ -230,10 +243,11 @@ fn refine_cost(obj: &Bound<'_, PyAny>) -> PyResult<RefineCost> {
 /// in the model too). Returns ``(Candidate, report)``: the refined pose with its RMS
 /// reprojection error, and a dict with ``initial_cost`` and ``final_cost`` (sums of squares, in
 /// ``cost_units``), ``iterations`` and ``converged``. The cost never rises.
+/// ``plane_tolerance``: as in :func:`solve`.
 #[pyfunction]
-#[pyo3(signature = (object_points, image_points, camera, rotation, t, *, dist_coeffs=None, cost=Opt::Absent, max_iterations=Opt::Absent))]
+#[pyo3(signature = (object_points, image_points, camera, rotation, t, *, dist_coeffs=None, cost=Opt::Absent, max_iterations=Opt::Absent, plane_tolerance=Opt::Absent))]
 #[pyo3(
-    text_signature = "(object_points, image_points, camera, rotation, t, *, dist_coeffs=None, cost='reprojection', max_iterations=100)"
+    text_signature = "(object_points, image_points, camera, rotation, t, *, dist_coeffs=None, cost='reprojection', max_iterations=100, plane_tolerance=0.001)"
 )]
 #[allow(clippy::too_many_arguments)]
 pub fn refine_pose<'py>(
@@ -246,6 +260,7 @@ pub fn refine_pose<'py>(
     dist_coeffs: Option<&Bound<'py, PyAny>>,
     cost: Opt<'py>,
     max_iterations: Opt<'py>,
+    plane_tolerance: Opt<'py>,
 ) -> PyResult<(PyCandidate, Bound<'py, PyDict>)> {
     let model: Points = points(object_points, "object_points", &[2, 3])?;
     let image = points(image_points, "image_points", &[2])?;
@@ -261,6 +276,10 @@ pub fn refine_pose<'py>(
     let opts = RefineOptions {
         cost: cost.or(RefineCost::Reprojection, refine_cost)?,
         max_iterations: max_iterations.or(100, |o| iterations(o, "max_iterations"))?,
+        plane_tolerance: plane_tolerance_arg(
+            &plane_tolerance,
+            RefineOptions::default().plane_tolerance,
+        )?,
         ..RefineOptions::default()
     };
     let (refined, report) = py

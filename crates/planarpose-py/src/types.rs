@@ -160,7 +160,8 @@ impl PyCandidate {
 
 /// The two IPPE candidates, best (lowest RMS) first: a sequence of 2 Candidates, ``best``,
 /// ``ambiguity`` = rms of the second / rms of the first (≥ 1; near 1 the data cannot tell the
-/// two poses apart), ``to_dict()``. With ``covariance=True`` each candidate carries its
+/// two poses apart), ``plane_deviation`` (of the object points from their plane, relative to
+/// their spread), ``to_dict()``. With ``covariance=True`` each candidate carries its
 /// ``covariance``.
 #[pyclass(name = "Solution", module = "planarpose", frozen, sequence)]
 pub struct PySolution {
@@ -212,7 +213,15 @@ impl PySolution {
         self.s.ambiguity()
     }
 
-    /// A JSON-serialisable dict: candidates (best first) and ambiguity.
+    /// Largest distance of the (N, 3) object points from the plane fitted to them, relative to
+    /// their RMS in-plane spread (0 for (N, 2) points and points exactly on a plane); at most
+    /// the ``plane_tolerance`` of the solve.
+    #[getter]
+    fn plane_deviation(&self) -> f64 {
+        self.s.plane_deviation
+    }
+
+    /// A JSON-serialisable dict: candidates (best first), ambiguity and plane_deviation.
     #[allow(clippy::wrong_self_convention)]
     pub(crate) fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
@@ -222,6 +231,7 @@ impl PySolution {
         }
         d.set_item("candidates", list)?;
         d.set_item("ambiguity", self.s.ambiguity())?;
+        d.set_item("plane_deviation", self.s.plane_deviation)?;
         Ok(d)
     }
 
@@ -239,7 +249,7 @@ impl PySolution {
 /// Results of a batch of M problems, both candidates each, best first, as arrays.
 ///
 /// ``R`` (M, 2, 3, 3), ``t`` (M, 2, 3), ``rvec`` (M, 2, 3), ``rms`` (M, 2) pixels, ``in_front``
-/// (M, 2), ``ambiguity`` (M,), ``ok`` (M,). A failed item has NaN poses and errors, ``ok``
+/// (M, 2), ``ambiguity`` (M,), ``plane_deviation`` (M,), ``ok`` (M,). A failed item has NaN poses and errors, ``ok``
 /// False, ``in_front`` False and its error message in ``reasons`` (None for solved items).
 /// With ``covariance=True``, ``covariance`` (M, 2, 6, 6) over (rvec, t) per candidate (NaN for
 /// failed items; None when not requested).
@@ -255,6 +265,7 @@ pub struct PyBatchSolution {
     in_front: Py<PyAny>,
     ok: Py<PyAny>,
     ambiguity: Py<PyAny>,
+    plane_deviation: Py<PyAny>,
     covariance: Option<Py<PyAny>>,
     failures: Vec<(usize, String)>,
     reasons: PyOnceLock<Py<PyList>>,
@@ -269,6 +280,8 @@ pub struct BatchBuffers {
     pub in_front: Vec<bool>,
     pub ok: Vec<bool>,
     pub ambiguity: Vec<f64>,
+    /// (M,) each item's `Solution::plane_deviation`.
+    pub plane_deviation: Vec<f64>,
     /// (M, 2, 6, 6) row-major, when requested.
     pub covariance: Option<Vec<f64>>,
     pub failures: Vec<(usize, String)>,
@@ -307,6 +320,7 @@ impl PyBatchSolution {
             ),
             ok: read_only(Array1::from(b.ok).into_pyarray(py)),
             ambiguity: read_only(Array1::from(b.ambiguity).into_pyarray(py)),
+            plane_deviation: read_only(Array1::from(b.plane_deviation).into_pyarray(py)),
             covariance: match b.covariance {
                 Some(c) => Some(read_only(
                     shaped((m, 2, 6, 6), c).map(|a: Array4<f64>| a.into_pyarray(py))?,
@@ -376,6 +390,13 @@ impl PyBatchSolution {
 
     /// (M, 2, 6, 6) covariances over (rvec, t) of both candidates (NaN for failed items), or
     /// None when the batch was solved without ``covariance=True``.
+    /// (M,) each item's plane deviation, as :attr:`Solution.plane_deviation` (NaN for failed
+    /// items).
+    #[getter]
+    fn plane_deviation(&self, py: Python<'_>) -> Py<PyAny> {
+        self.plane_deviation.clone_ref(py)
+    }
+
     #[getter]
     fn covariance(&self, py: Python<'_>) -> Option<Py<PyAny>> {
         self.covariance.as_ref().map(|c| c.clone_ref(py))
@@ -422,6 +443,11 @@ impl PyBatchSolution {
             .bind(py)
             .downcast::<PyArray2<bool>>()?
             .readonly();
+        let dev = self
+            .plane_deviation
+            .bind(py)
+            .downcast::<numpy::PyArray1<f64>>()?
+            .readonly();
         let (r, t, rms, inf) = (r.as_array(), t.as_array(), rms.as_array(), inf.as_array());
         let candidate = |j: usize| Candidate {
             pose: Pose::new(
@@ -444,8 +470,7 @@ impl PyBatchSolution {
         Ok(PySolution {
             s: Solution {
                 candidates: [candidate(0), candidate(1)],
-                // TODO(core): batch rows do not keep the plane deviation yet.
-                plane_deviation: 0.0,
+                plane_deviation: dev.as_array()[k],
             },
             cov,
         })

@@ -209,6 +209,12 @@ pub fn canonicalize(
     plane_tolerance: f64,
     out: &mut Vec<Vector2<f64>>,
 ) -> Result<CanonicalFrame> {
+    // NaN-rejecting: a NaN tolerance would refuse every 3D model with a misleading deviation.
+    if !(plane_tolerance >= 0.0) {
+        return Err(Error::InvalidOption(format!(
+            "plane_tolerance must be a number >= 0 (relative to the in-plane spread), got {plane_tolerance}"
+        )));
+    }
     let n = model.len();
     if let Some(frame) = canonicalize_level(model, out)? {
         return Ok(frame);
