@@ -956,6 +956,7 @@ impl Fisheye {
 /// A computation over the points of a camera that wants its projection specialised to the lens
 /// model (see [`Camera::with_projection`]).
 pub trait WithProjection {
+    /// What the computation returns.
     type Output;
     /// Runs with `project`, the camera's [`Camera::project`] for its lens model.
     fn run<P: Fn(&Vector3<f64>) -> Vector2<f64>>(self, project: P) -> Self::Output;
@@ -969,6 +970,7 @@ pub struct Camera {
     /// `cv2.fisheye`'s skew `alpha` (the K that `cv2.fisheye.calibrate` returns holds exactly
     /// that; `cv2.fisheye.projectPoints` ignores `K[0,1]` and takes `alpha` separately).
     pub k: Matrix3<f64>,
+    /// The lens model between undistorted and distorted normalised coordinates.
     pub distortion: Distortion,
     k_inv: Matrix3<f64>,
 }

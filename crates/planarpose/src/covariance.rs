@@ -94,6 +94,7 @@ pub struct PoseCovariance {
     pub sigma_estimated: bool,
     /// Residual degrees of freedom, 2N − 6.
     pub dof: usize,
+    /// How the covariance was computed.
     pub method: CovarianceMethod,
     /// Weight `p` of the other branch of the ambiguity folded into the covariance by
     /// [`solution_covariances`] (0 when not applied or when the other branch is excluded).
@@ -431,10 +432,13 @@ fn distortion_jacobian(cam: &Camera, p: &Vector2<f64>) -> Matrix2<f64> {
 /// and the rotation block is first-order through the Jacobian of those angles in `rvec`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RosPoseWithCovariance {
+    /// `t`, in the units of the model points.
     pub position: [f64; 3],
+    /// Unit quaternion `(x, y, z, w)` of `R`, `w ≥ 0`.
     pub orientation: [f64; 4],
     /// Roll, pitch, yaw of the orientation, radians (pitch in [−π/2, π/2]).
     pub rpy: [f64; 3],
+    /// 6 × 6 row-major covariance over `(x, y, z, roll, pitch, yaw)` (model units², rad²).
     pub covariance: [f64; 36],
 }
 

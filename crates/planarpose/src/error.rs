@@ -6,27 +6,55 @@ use std::fmt;
 #[derive(Debug, Clone, PartialEq)]
 pub enum Error {
     /// Fewer correspondences than the method needs.
-    TooFewPoints { needed: usize, got: usize },
+    TooFewPoints {
+        /// Correspondences the method needs.
+        needed: usize,
+        /// Correspondences given.
+        got: usize,
+    },
     /// Object and image point arrays differ in length.
-    CountMismatch { object: usize, image: usize },
+    CountMismatch {
+        /// Number of object (model) points.
+        object: usize,
+        /// Number of image points.
+        image: usize,
+    },
     /// A NaN or infinity in an input array (`what` names the array, `index` the point).
-    NonFinite { what: &'static str, index: usize },
+    NonFinite {
+        /// The input array (`"object_points"`, `"image_points"`, `"u0"`, ...).
+        what: &'static str,
+        /// Row (point) index of the first non-finite value.
+        index: usize,
+    },
     /// All model points coincide (or are within rounding of each other).
     CoincidentPoints,
     /// The model points lie on a line: a plane's pose is not defined by them.
     CollinearPoints,
     /// 3D model points are not coplanar: `deviation` is the largest distance to the best-fitting
     /// plane divided by the points' RMS distance from their centroid; `tolerance` is the limit.
-    NotPlanar { deviation: f64, tolerance: f64 },
+    NotPlanar {
+        /// Largest distance to the fitted plane over the RMS in-plane spread (unit-free).
+        deviation: f64,
+        /// The accepted limit of `deviation` (`plane_tolerance`).
+        tolerance: f64,
+    },
     /// Fewer than four model points in general position (all but at most one collinear, or
     /// ≤ 3 distinct points): no homography is defined. `measure` is
     /// [`crate::validate::general_position`], `tolerance` its limit.
-    NotInGeneralPosition { measure: f64, tolerance: f64 },
+    NotInGeneralPosition {
+        /// The general-position measure, in (0, 1] (unit-free).
+        measure: f64,
+        /// The smallest accepted measure.
+        tolerance: f64,
+    },
     /// The configuration determines the pose only to worse than `limit` (relative) in rounding
     /// alone: `what` names the configuration, `measure` is the predicted relative error.
     IllConditioned {
+        /// The configuration (e.g. "the four-point homography").
         what: &'static str,
+        /// Predicted relative error from rounding alone.
         measure: f64,
+        /// The largest accepted `measure`.
         limit: f64,
     },
     /// The estimated homography has rank < 2, or its Jacobian at the model centroid is zero:
@@ -38,10 +66,16 @@ pub enum Error {
     /// (it needs fx, fy != 0, a zero bottom-left block and K\[2,2\] = 1).
     InvalidCameraMatrix(&'static str),
     /// OpenCV distortion vectors have 4, 5, 8, 12 or 14 coefficients.
-    InvalidDistortion { len: usize },
+    InvalidDistortion {
+        /// Number of coefficients given.
+        len: usize,
+    },
     /// Image point `index` has no undistorted preimage on the lens model's one-to-one range (it
     /// lies beyond the model's fold-over radius, or, for the fisheye model, 90° or more off axis).
-    UndistortionFailed { index: usize },
+    UndistortionFailed {
+        /// Index of the image point.
+        index: usize,
+    },
     /// A method option is out of range or not understood.
     InvalidOption(String),
     /// A result overflowed double precision (`what` names it): the coordinates are beyond the
@@ -53,10 +87,18 @@ pub enum Error {
     /// A numerical step failed that valid input cannot make fail (reported instead of a NaN).
     Numerical(&'static str),
     /// Robust estimation found no model with at least `needed` inliers (the best had `inliers`).
-    NoConsensus { inliers: usize, needed: usize },
+    NoConsensus {
+        /// Inliers of the best model found.
+        inliers: usize,
+        /// The fewest inliers accepted (`min_inliers`).
+        needed: usize,
+    },
     /// The noise level cannot be estimated from the residuals: 2N − 6 = `dof` degrees of freedom
     /// are too few (a square marker has 2); give `sigma_px`.
-    SigmaRequired { dof: usize },
+    SigmaRequired {
+        /// Residual degrees of freedom, 2N − 6.
+        dof: usize,
+    },
     /// A covariance could not be computed or represented (the reason says which).
     Covariance(&'static str),
 }

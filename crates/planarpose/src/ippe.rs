@@ -19,6 +19,7 @@ pub struct IppeRotations {
     /// The two rotations of Eq. 24; R2 is R1 reflected about the plane whose normal is the line of
     /// sight `[vᵀ 1]ᵀ` (Theorem 4). Both are proper rotations.
     pub r1: Matrix3<f64>,
+    /// The second rotation of Eq. 24 (see `r1`).
     pub r2: Matrix3<f64>,
     /// ρ = ‖b‖ of Eq. 24: the sine of the angle between the plane's normal and the line of
     /// sight through `u0` (0 for a fronto-parallel view, where its rounding is worst).

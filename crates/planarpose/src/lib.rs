@@ -16,6 +16,7 @@
 // `!(x > tol)` is deliberate throughout: unlike `x <= tol` it is also true for NaN, so a NaN
 // measure of conditioning is rejected rather than accepted.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
+#![warn(missing_docs)]
 
 pub mod camera;
 pub mod covariance;
@@ -29,6 +30,9 @@ pub(crate) mod poly;
 pub mod pose;
 pub mod refine;
 pub mod reprojection;
+// The seeded generator of the sampling methods, public only for the crate's own tests, examples
+// and benches (they seed from a test's name); not part of the API.
+#[doc(hidden)]
 pub mod rng;
 pub mod robust;
 pub mod smoothing;
@@ -38,6 +42,10 @@ pub mod validate;
 /// Iteration cap of every bounded SVD / eigen / Schur decomposition in the crate (each
 /// converges in a few dozen sweeps; the cap makes sure no input can make one loop forever).
 pub(crate) const DECOMPOSITION_ITERATIONS: usize = 1000;
+
+/// The linear algebra crate of every public type (`Matrix3`, `Vector3`, ...), re-exported so
+/// that callers use the same version.
+pub use nalgebra;
 
 pub use camera::{Camera, Distortion, LensModel};
 pub use error::{Error, Result};

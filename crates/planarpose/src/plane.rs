@@ -20,11 +20,14 @@ const COLLINEARITY_TOLERANCE: f64 = 1e-10;
 /// The model points, 2D on z = 0 or 3D on any plane, as row-major `(N, 2)` or `(N, 3)` arrays.
 #[derive(Debug, Clone, Copy)]
 pub enum ModelPoints<'a> {
+    /// `(N, 2)` points `(x, y)` on the plane z = 0 of the object frame.
     Planar(&'a [[f64; 2]]),
+    /// `(N, 3)` points on any plane (coplanar within `plane_tolerance`).
     Spatial(&'a [[f64; 3]]),
 }
 
 impl ModelPoints<'_> {
+    /// N, the number of points.
     pub fn len(&self) -> usize {
         match self {
             ModelPoints::Planar(p) => p.len(),
@@ -32,6 +35,7 @@ impl ModelPoints<'_> {
         }
     }
 
+    /// No points.
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }

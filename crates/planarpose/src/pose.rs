@@ -15,6 +15,7 @@ pub struct Pose {
 }
 
 impl Pose {
+    /// The pose `X_c = r·X_o + t` (`r` a rotation; not checked).
     pub fn new(r: Matrix3<f64>, t: Vector3<f64>) -> Self {
         Pose { r, t }
     }
@@ -56,6 +57,7 @@ impl Pose {
 /// One pose hypothesis with its fit to the data.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Candidate {
+    /// Object → camera.
     pub pose: Pose,
     /// Root-mean-square reprojection error: the square root of the mean over points of the
     /// squared distance between observed and projected point. In pixels when the problem was
@@ -68,6 +70,7 @@ pub struct Candidate {
 /// The two IPPE candidates, best (lowest RMS) first.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Solution {
+    /// Both candidates, the lower RMS first.
     pub candidates: [Candidate; 2],
     /// Largest distance of a 3D model point from the plane fitted to them, relative to their
     /// RMS in-plane spread (the quantity `plane_tolerance` bounds); 0 for 2D model points,

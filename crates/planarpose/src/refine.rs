@@ -40,6 +40,7 @@ pub enum RefineCost {
 /// Options of [`refine_pose`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RefineOptions {
+    /// The cost to minimise (default: the reprojection error).
     pub cost: RefineCost,
     /// Cap on accepted Levenberg–Marquardt steps.
     pub max_iterations: usize,

@@ -22,7 +22,9 @@ pub enum Observations<'a> {
     /// Pixel coordinates; reprojection errors are in pixels through the full camera model
     /// (intrinsics and distortion).
     Pixels {
+        /// The camera that saw them.
         camera: &'a Camera,
+        /// `(N, 2)` pixels.
         points: &'a [[f64; 2]],
     },
     /// Undistorted normalised coordinates; reprojection errors are in normalised units.
@@ -30,6 +32,7 @@ pub enum Observations<'a> {
 }
 
 impl Observations<'_> {
+    /// N, the number of points.
     pub fn len(&self) -> usize {
         match self {
             Observations::Pixels { points, .. } => points.len(),
@@ -37,6 +40,7 @@ impl Observations<'_> {
         }
     }
 
+    /// No points.
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }

@@ -6,6 +6,7 @@
 pub struct SplitMix64(u64);
 
 impl SplitMix64 {
+    /// The generator with state `seed`.
     pub fn new(seed: u64) -> Self {
         SplitMix64(seed)
     }
@@ -20,6 +21,7 @@ impl SplitMix64 {
         SplitMix64(h)
     }
 
+    /// The next 64 uniformly distributed bits.
     pub fn next_u64(&mut self) -> u64 {
         self.0 = self.0.wrapping_add(0x9e3779b97f4a7c15);
         let mut z = self.0;

@@ -115,6 +115,7 @@ pub struct FilterOutput {
     /// Squared Mahalanobis distance of the frame to the prediction (6 degrees of freedom); 0
     /// for a start.
     pub mahalanobis2: f64,
+    /// What the filter did with the frame.
     pub status: UpdateStatus,
 }
 
@@ -188,6 +189,7 @@ fn left_to_rvec(rvec: &Vector3<f64>, c: &Matrix6<f64>) -> Result<Matrix6<f64>> {
 }
 
 impl PoseFilter {
+    /// A filter with no track yet; an error when `opts` are out of range.
     pub fn new(opts: FilterOptions) -> Result<Self> {
         opts.validate()?;
         Ok(PoseFilter {

@@ -6,7 +6,9 @@ use nalgebra::{Matrix3, Vector2};
 /// `p' = scale·(p − centroid)`.
 #[derive(Debug, Clone, Copy)]
 pub struct Normalization {
+    /// Centroid of the points, in their units.
     pub centroid: Vector2<f64>,
+    /// `√2 / RMS distance from the centroid`, per unit of the points.
     pub scale: f64,
 }
 
@@ -27,6 +29,7 @@ impl Normalization {
         })
     }
 
+    /// The normalised point `scale·(p − centroid)`.
     #[inline]
     pub fn apply(&self, p: &Vector2<f64>) -> Vector2<f64> {
         (p - self.centroid) * self.scale
@@ -97,6 +100,7 @@ pub fn centred_moments(p: &[Vector2<f64>]) -> (Vector2<f64>, f64) {
 /// inverse to rounding however elongated the set.
 #[derive(Debug, Clone, Copy)]
 pub struct Whitening {
+    /// Centroid of the points, in their units.
     pub centroid: Vector2<f64>,
     /// Unit principal direction of the larger variance, `(c, s)`; the other is `(−s, c)`.
     axis: Vector2<f64>,
@@ -162,6 +166,7 @@ impl Whitening {
         })
     }
 
+    /// The whitened point `W·(p − centroid)` (unit covariance).
     #[inline]
     pub fn apply(&self, p: &Vector2<f64>) -> Vector2<f64> {
         let d = p - self.centroid;

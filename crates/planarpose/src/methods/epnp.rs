@@ -28,6 +28,7 @@ use crate::pose::Pose;
 use crate::DECOMPOSITION_ITERATIONS;
 use nalgebra::{Matrix3, SMatrix, SVector, SymmetricEigen, Vector2, Vector3};
 
+/// Name, minimum points, maximum solutions, exactness and citation of this method.
 pub const INFO: MethodInfo = MethodInfo {
     name: "epnp",
     min_points: 4,
@@ -44,6 +45,9 @@ const GN_ITERATIONS: usize = 10;
 /// Camera coordinates of the three control points.
 type Ctrl = [Vector3<f64>; 3];
 
+/// Up to `INFO.max_solutions` poses of the canonical points `p.u` (centred, z = 0) seen at
+/// the undistorted normalised image points `p.q`, unscored ([`crate::methods::estimate`]
+/// scores, sorts and maps them back to the user's frame).
 pub fn solve(p: &Problem<'_>, _opts: &MethodOptions) -> Result<Poses> {
     check_problem(p, INFO.min_points)?;
     let n = p.u.len();

@@ -17,6 +17,7 @@ use crate::refine::{refine_canonical, RefineOptions};
 use crate::reprojection::canonical_fit;
 use nalgebra::Vector2;
 
+/// Name, minimum points, maximum solutions, exactness and citation of this method.
 pub const INFO: MethodInfo = MethodInfo {
     name: "geomref",
     min_points: 4,
@@ -25,6 +26,9 @@ pub const INFO: MethodInfo = MethodInfo {
     citation: "Collins & Bartoli, IJCV 2014, §4.5 (GEOMREF, Gauss-Newton on the ML cost)",
 };
 
+/// Up to `INFO.max_solutions` poses of the canonical points `p.u` (centred, z = 0) seen at
+/// the undistorted normalised image points `p.q`, unscored ([`crate::methods::estimate`]
+/// scores, sorts and maps them back to the user's frame).
 pub fn solve(p: &Problem<'_>, opts: &MethodOptions) -> Result<Poses> {
     let h = homography::estimate(opts.homography, p.u, p.q)?;
     let ippe = crate::ippe::solve_canonical(p.u, p.q, &h, &Vector2::zeros())?;

@@ -13,6 +13,7 @@ use crate::homography;
 use crate::pose::{nearest_rotation, Pose};
 use nalgebra::{Matrix3, Vector3};
 
+/// Name, minimum points, maximum solutions, exactness and citation of this method.
 pub const INFO: MethodInfo = MethodInfo {
     name: "hd_zhang",
     min_points: 4,
@@ -21,6 +22,9 @@ pub const INFO: MethodInfo = MethodInfo {
     citation: "Zhang, A flexible new technique for camera calibration, PAMI 2000",
 };
 
+/// Up to `INFO.max_solutions` poses of the canonical points `p.u` (centred, z = 0) seen at
+/// the undistorted normalised image points `p.q`, unscored ([`crate::methods::estimate`]
+/// scores, sorts and maps them back to the user's frame).
 pub fn solve(p: &Problem<'_>, opts: &MethodOptions) -> Result<Poses> {
     let h = homography::estimate(opts.homography, p.u, p.q)?;
     let mut out = Poses::new();

@@ -8,6 +8,7 @@ use crate::error::Result;
 use crate::homography;
 use nalgebra::Vector2;
 
+/// Name, minimum points, maximum solutions, exactness and citation of this method.
 pub const INFO: MethodInfo = MethodInfo {
     name: "ippe",
     min_points: 4,
@@ -16,6 +17,9 @@ pub const INFO: MethodInfo = MethodInfo {
     citation: "Collins & Bartoli, Infinitesimal Plane-based Pose Estimation, IJCV 2014",
 };
 
+/// Up to `INFO.max_solutions` poses of the canonical points `p.u` (centred, z = 0) seen at
+/// the undistorted normalised image points `p.q`, unscored ([`crate::methods::estimate`]
+/// scores, sorts and maps them back to the user's frame).
 pub fn solve(p: &Problem<'_>, opts: &MethodOptions) -> Result<Poses> {
     let h = homography::estimate(opts.homography, p.u, p.q)?;
     let u0 = opts

@@ -80,6 +80,7 @@ pub mod paraperspective {
     use super::super::{MethodInfo, MethodOptions, Poses, Problem};
     use crate::error::Result;
 
+    /// Name, minimum points, maximum solutions, exactness and citation of this method.
     pub const INFO: MethodInfo = MethodInfo {
         name: "ippe_paraperspective",
         min_points: 3,
@@ -88,6 +89,9 @@ pub mod paraperspective {
         citation: "Collins & Bartoli, IJCV 2014, Appendix A (para-perspective camera)",
     };
 
+    /// Up to `INFO.max_solutions` poses of the canonical points `p.u` (centred, z = 0) seen at
+    /// the undistorted normalised image points `p.q`, unscored ([`crate::methods::estimate`]
+    /// scores, sorts and maps them back to the user's frame).
     pub fn solve(p: &Problem<'_>, _opts: &MethodOptions) -> Result<Poses> {
         super::solve_affine(p, true)
     }
@@ -98,6 +102,7 @@ pub mod weak_perspective {
     use super::super::{MethodInfo, MethodOptions, Poses, Problem};
     use crate::error::Result;
 
+    /// Name, minimum points, maximum solutions, exactness and citation of this method.
     pub const INFO: MethodInfo = MethodInfo {
         name: "ippe_weak_perspective",
         min_points: 3,
@@ -106,6 +111,9 @@ pub mod weak_perspective {
         citation: "Collins & Bartoli, IJCV 2014, Appendix A (weak-perspective camera)",
     };
 
+    /// Up to `INFO.max_solutions` poses of the canonical points `p.u` (centred, z = 0) seen at
+    /// the undistorted normalised image points `p.q`, unscored ([`crate::methods::estimate`]
+    /// scores, sorts and maps them back to the user's frame).
     pub fn solve(p: &Problem<'_>, _opts: &MethodOptions) -> Result<Poses> {
         super::solve_affine(p, false)
     }

@@ -80,11 +80,15 @@ impl Default for MethodOptions {
 /// Static facts about a method, for `methods()` listings and the README table.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct MethodInfo {
+    /// The name `Method::from_name` and the Python `estimate` accept (e.g. `"rpnp"`).
     pub name: &'static str,
+    /// Fewest correspondences the method accepts.
     pub min_points: usize,
+    /// Most candidates it returns.
     pub max_solutions: usize,
     /// Recovers the pose to rounding error from noise-free data.
     pub exact: bool,
+    /// The paper it implements.
     pub citation: &'static str,
 }
 
@@ -137,6 +141,7 @@ impl Method {
         Method::Geomref,
     ];
 
+    /// The method's static facts.
     pub fn info(self) -> MethodInfo {
         match self {
             Method::Ippe => ippe::INFO,
@@ -155,6 +160,8 @@ impl Method {
         }
     }
 
+    /// The method called `name` (case-insensitive, as in [`MethodInfo::name`]);
+    /// [`crate::Error::InvalidOption`] listing the names otherwise.
     pub fn from_name(name: &str) -> Result<Method> {
         let lower = name.to_ascii_lowercase();
         Method::ALL

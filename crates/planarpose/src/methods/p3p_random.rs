@@ -18,6 +18,7 @@ use crate::homography;
 use crate::rng::SplitMix64;
 use nalgebra::Vector2;
 
+/// Name, minimum points, maximum solutions, exactness and citation of this method.
 pub const INFO: MethodInfo = MethodInfo {
     name: "p3p_random",
     min_points: 4,
@@ -31,6 +32,9 @@ pub const INFO: MethodInfo = MethodInfo {
 const MIN_AREA_FRACTION: f64 = 0.01;
 const MAX_DRAWS: usize = 64;
 
+/// Up to `INFO.max_solutions` poses of the canonical points `p.u` (centred, z = 0) seen at
+/// the undistorted normalised image points `p.q`, unscored ([`crate::methods::estimate`]
+/// scores, sorts and maps them back to the user's frame).
 pub fn solve(p: &Problem<'_>, opts: &MethodOptions) -> Result<Poses> {
     check_problem(p, INFO.min_points)?;
     let h = homography::estimate(opts.homography, p.u, p.q)?;

@@ -13,6 +13,7 @@ use crate::error::Result;
 use crate::homography;
 use nalgebra::Vector2;
 
+/// Name, minimum points, maximum solutions, exactness and citation of this method.
 pub const INFO: MethodInfo = MethodInfo {
     name: "p3p_regular",
     min_points: 4,
@@ -22,6 +23,9 @@ pub const INFO: MethodInfo = MethodInfo {
         "Collins & Bartoli, IJCV 2014, §4.6 (P3P-Regular), with Gao, Hou, Tang & Cheng, PAMI 2003",
 };
 
+/// Up to `INFO.max_solutions` poses of the canonical points `p.u` (centred, z = 0) seen at
+/// the undistorted normalised image points `p.q`, unscored ([`crate::methods::estimate`]
+/// scores, sorts and maps them back to the user's frame).
 pub fn solve(p: &Problem<'_>, opts: &MethodOptions) -> Result<Poses> {
     check_problem(p, INFO.min_points)?;
     let h = homography::estimate(opts.homography, p.u, p.q)?;

@@ -38,6 +38,7 @@ use crate::poly::{poly_derivative, poly_eval, poly_mul, real_roots};
 use crate::pose::Pose;
 use nalgebra::{Matrix3, SMatrix, SVector, Vector2, Vector3};
 
+/// Name, minimum points, maximum solutions, exactness and citation of this method.
 pub const INFO: MethodInfo = MethodInfo {
     name: "rpnp",
     min_points: 4,
@@ -49,6 +50,9 @@ pub const INFO: MethodInfo = MethodInfo {
 /// Up to this many points the axis pair is found by exhaustive search.
 const EXHAUSTIVE_AXIS_SEARCH: usize = 256;
 
+/// Up to `INFO.max_solutions` poses of the canonical points `p.u` (centred, z = 0) seen at
+/// the undistorted normalised image points `p.q`, unscored ([`crate::methods::estimate`]
+/// scores, sorts and maps them back to the user's frame).
 pub fn solve(p: &Problem<'_>, _opts: &MethodOptions) -> Result<Poses> {
     check_problem(p, INFO.min_points)?;
     let n = p.u.len();

@@ -11,6 +11,7 @@ use super::{rpnp, MethodInfo, MethodOptions, Poses, Problem};
 use crate::error::Result;
 use crate::homography;
 
+/// Name, minimum points, maximum solutions, exactness and citation of this method.
 pub const INFO: MethodInfo = MethodInfo {
     name: "rpnp_virtual",
     min_points: 4,
@@ -19,6 +20,9 @@ pub const INFO: MethodInfo = MethodInfo {
     citation: "Collins & Bartoli, IJCV 2014, §4.6 (RPnP-Virtual), with Li, Xu & Xie, PAMI 2012",
 };
 
+/// Up to `INFO.max_solutions` poses of the canonical points `p.u` (centred, z = 0) seen at
+/// the undistorted normalised image points `p.q`, unscored ([`crate::methods::estimate`]
+/// scores, sorts and maps them back to the user's frame).
 pub fn solve(p: &Problem<'_>, opts: &MethodOptions) -> Result<Poses> {
     check_problem(p, INFO.min_points)?;
     let h = homography::estimate(opts.homography, p.u, p.q)?;

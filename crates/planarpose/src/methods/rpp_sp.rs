@@ -35,6 +35,7 @@ use crate::poly::real_roots;
 use crate::pose::{rvec_to_rotation, skew, Pose};
 use nalgebra::{Matrix2, Matrix3, Matrix6, Vector2, Vector3, Vector6};
 
+/// Name, minimum points, maximum solutions, exactness and citation of this method.
 pub const INFO: MethodInfo = MethodInfo {
     name: "rpp_sp",
     min_points: 4,
@@ -96,6 +97,9 @@ impl Rays {
     }
 }
 
+/// Up to `INFO.max_solutions` poses of the canonical points `p.u` (centred, z = 0) seen at
+/// the undistorted normalised image points `p.q`, unscored ([`crate::methods::estimate`]
+/// scores, sorts and maps them back to the user's frame).
 pub fn solve(p: &Problem<'_>, opts: &MethodOptions) -> Result<Poses> {
     check_problem(p, INFO.min_points)?;
     // Centred model points (the canonical points already are; a direct call may not be).
