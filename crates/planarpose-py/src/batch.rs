@@ -235,15 +235,11 @@ pub fn solve_batch(
         }
     })?;
     let cam = camera_arg(camera_matrix, dist_coeffs)?;
-    let opts = SolveOptions {
-        homography: homography.or(SolveOptions::default().homography, homography_method)?,
-        refine: refine.or(false, |o| flag(o, "refine"))?,
-        plane_tolerance: crate::solve::plane_tolerance_arg(
-            &plane_tolerance,
-            SolveOptions::default().plane_tolerance,
-        )?,
-        ..SolveOptions::default()
-    };
+    let mut opts = SolveOptions::default();
+    opts.homography = homography.or(opts.homography, homography_method)?;
+    opts.refine = refine.or(false, |o| flag(o, "refine"))?;
+    opts.plane_tolerance =
+        crate::solve::plane_tolerance_arg(&plane_tolerance, opts.plane_tolerance)?;
     let cov_opts = cov::request(&covariance, &sigma_px)?;
     if let Some(c) = &cov_opts {
         if n >= 4 {

@@ -23,14 +23,12 @@ fn solve_options(
     refine: &Opt<'_>,
     plane_tolerance: &Opt<'_>,
 ) -> PyResult<SolveOptions> {
-    let d = SolveOptions::default();
-    Ok(SolveOptions {
-        homography: homography.or(d.homography, homography_method)?,
-        u0: u0(u0_point)?,
-        refine: refine.or(false, |o| flag(o, "refine"))?,
-        plane_tolerance: plane_tolerance_arg(plane_tolerance, d.plane_tolerance)?,
-        ..d
-    })
+    let mut o = SolveOptions::default();
+    o.homography = homography.or(o.homography, homography_method)?;
+    o.u0 = u0(u0_point)?;
+    o.refine = refine.or(false, |r| flag(r, "refine"))?;
+    o.plane_tolerance = plane_tolerance_arg(plane_tolerance, o.plane_tolerance)?;
+    Ok(o)
 }
 
 /// The ``plane_tolerance`` keyword: a number (the core checks its value), else `default`.
@@ -273,15 +271,10 @@ pub fn refine_pose<'py>(
         Some(camera_arg(camera, dist_coeffs)?)
     };
     let pose = Pose::new(rotation_arg(rotation, "rotation")?, vector3(t, "t")?);
-    let opts = RefineOptions {
-        cost: cost.or(RefineCost::Reprojection, refine_cost)?,
-        max_iterations: max_iterations.or(100, |o| iterations(o, "max_iterations"))?,
-        plane_tolerance: plane_tolerance_arg(
-            &plane_tolerance,
-            RefineOptions::default().plane_tolerance,
-        )?,
-        ..RefineOptions::default()
-    };
+    let mut opts = RefineOptions::default();
+    opts.cost = cost.or(RefineCost::Reprojection, refine_cost)?;
+    opts.max_iterations = max_iterations.or(100, |o| iterations(o, "max_iterations"))?;
+    opts.plane_tolerance = plane_tolerance_arg(&plane_tolerance, opts.plane_tolerance)?;
     let (refined, report) = py
         .detach(|| {
             let obs = observations(cam.as_ref(), &image);

@@ -152,10 +152,7 @@ fn bench_points(c: &mut Criterion<ThreadCpuTime>) {
                 (HomographyMethod::HarkerOLeary, "ho"),
                 (HomographyMethod::Dlt, "dlt"),
             ] {
-                let opts = SolveOptions {
-                    homography: h,
-                    ..SolveOptions::default()
-                };
+                let opts = SolveOptions::default().with_homography(h);
                 let mut i = 0;
                 g.bench_with_input(BenchmarkId::new(tag, n), &n, |b, _| {
                     b.iter(|| {

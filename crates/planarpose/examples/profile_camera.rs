@@ -115,10 +115,7 @@ fn main() {
                     [x.x + 0.5 * rng.normal(), x.y + 0.5 * rng.normal()]
                 })
                 .collect();
-            let opts = SolveOptions {
-                refine: op == "refine",
-                ..SolveOptions::default()
-            };
+            let opts = SolveOptions::default().with_refine(op == "refine");
             for _ in 0..reps {
                 if op == "square" {
                     let c = [image[0], image[1], image[2], image[3]];

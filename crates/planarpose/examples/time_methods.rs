@@ -58,10 +58,7 @@ fn main() {
             let mut times = Vec::with_capacity(configs);
             for c in 0..configs {
                 let (model, image) = scene(&mut rng, n);
-                let opts = MethodOptions {
-                    seed: c as u64,
-                    ..MethodOptions::default()
-                };
+                let opts = MethodOptions::default().with_seed(c as u64);
                 let call = || {
                     estimate(
                         method,

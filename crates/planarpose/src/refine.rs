@@ -37,8 +37,10 @@ pub enum RefineCost {
     SymmetricTransfer,
 }
 
-/// Options of [`refine_pose`].
+/// Options of [`refine_pose`]: start from `RefineOptions::default()` and set fields with the
+/// `with_*` methods (or assign them).
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
 pub struct RefineOptions {
     /// The cost to minimise (default: the reprojection error).
     pub cost: RefineCost,
@@ -56,6 +58,29 @@ impl Default for RefineOptions {
             max_iterations: 100,
             plane_tolerance: DEFAULT_PLANE_TOLERANCE,
         }
+    }
+}
+
+impl RefineOptions {
+    /// These options with `cost` set (the cost to minimise).
+    #[must_use]
+    pub fn with_cost(mut self, cost: RefineCost) -> Self {
+        self.cost = cost;
+        self
+    }
+
+    /// These options with `max_iterations` set (cap on accepted steps).
+    #[must_use]
+    pub fn with_max_iterations(mut self, max_iterations: usize) -> Self {
+        self.max_iterations = max_iterations;
+        self
+    }
+
+    /// These options with `plane_tolerance` set (relative to the in-plane spread).
+    #[must_use]
+    pub fn with_plane_tolerance(mut self, plane_tolerance: f64) -> Self {
+        self.plane_tolerance = plane_tolerance;
+        self
     }
 }
 

@@ -10,8 +10,10 @@ use crate::pose::{Candidate, Pose, Solution};
 use crate::reprojection::{check_finite, score_pair, Observations};
 use nalgebra::{Vector2, Vector3};
 
-/// Options of [`solve`] and [`solve_normalized`].
+/// Options of [`solve`] and [`solve_normalized`]: start from `SolveOptions::default()` and set
+/// fields with the `with_*` methods (or assign them).
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
 pub struct SolveOptions {
     /// Homography estimator (default: Harker–O'Leary, the paper's choice).
     pub homography: HomographyMethod,
@@ -35,6 +37,36 @@ impl Default for SolveOptions {
             plane_tolerance: DEFAULT_PLANE_TOLERANCE,
             refine: false,
         }
+    }
+}
+
+impl SolveOptions {
+    /// These options with `homography` set (the homography estimator).
+    #[must_use]
+    pub fn with_homography(mut self, homography: HomographyMethod) -> Self {
+        self.homography = homography;
+        self
+    }
+
+    /// These options with `u0` set (IPPE's expansion point, object coordinates).
+    #[must_use]
+    pub fn with_u0(mut self, u0: Vector3<f64>) -> Self {
+        self.u0 = Some(u0);
+        self
+    }
+
+    /// These options with `plane_tolerance` set (relative to the in-plane spread).
+    #[must_use]
+    pub fn with_plane_tolerance(mut self, plane_tolerance: f64) -> Self {
+        self.plane_tolerance = plane_tolerance;
+        self
+    }
+
+    /// These options with `refine` set (refine both candidates).
+    #[must_use]
+    pub fn with_refine(mut self, refine: bool) -> Self {
+        self.refine = refine;
+        self
     }
 }
 

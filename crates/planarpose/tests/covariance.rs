@@ -145,10 +145,7 @@ fn the_covariance_is_over_rvec_as_a_monte_carlo_of_rvecs_shows() {
             model,
             &img,
             &camera,
-            &SolveOptions {
-                refine: true,
-                ..Default::default()
-            },
+            &SolveOptions::default().with_refine(true),
         )
         .unwrap();
         let best = nearest(&s.candidates, &truth);

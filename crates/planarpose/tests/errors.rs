@@ -14,10 +14,7 @@ use planarpose::{
 const METHODS: [HomographyMethod; 2] = [HomographyMethod::HarkerOLeary, HomographyMethod::Dlt];
 
 fn opts(h: HomographyMethod) -> SolveOptions {
-    SolveOptions {
-        homography: h,
-        ..SolveOptions::default()
-    }
+    SolveOptions::default().with_homography(h)
 }
 
 /// Model points, normalised image points, pixel image points, and the camera.
@@ -57,10 +54,7 @@ fn all_entry_points(
                 other => panic!("{ctx}: {what} with {h:?} gave {other:?}"),
             }
         }
-        let mo = MethodOptions {
-            homography: h,
-            ..MethodOptions::default()
-        };
+        let mo = MethodOptions::default().with_homography(h);
         match estimate(
             Method::Ippe,
             model,
@@ -367,10 +361,7 @@ fn model_points_off_a_plane() {
         }
         deviations.push(got.unwrap());
         // Within a looser tolerance the same points solve.
-        let loose = SolveOptions {
-            plane_tolerance: 1e-1,
-            ..SolveOptions::default()
-        };
+        let loose = SolveOptions::default().with_plane_tolerance(1e-1);
         assert!(solve_normalized(ModelPoints::Spatial(&bumped), &s.image, &loose).is_ok());
         // And 1e-9 of the size off the plane is within the default tolerance.
         let mut tiny: Vec<[f64; 3]> = s

@@ -38,10 +38,7 @@ enum Input {
 }
 
 fn opts(h: HomographyMethod) -> SolveOptions {
-    SolveOptions {
-        homography: h,
-        ..SolveOptions::default()
-    }
+    SolveOptions::default().with_homography(h)
 }
 
 /// Solves a scene with the given input kind; returns the solution and the image spread in the

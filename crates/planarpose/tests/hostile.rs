@@ -115,19 +115,13 @@ fn elongated_targets_are_exact_or_refused() {
             if h == HomographyMethod::FourPoint && n != 4 {
                 continue;
             }
-            let o = SolveOptions {
-                homography: h,
-                ..SolveOptions::default()
-            };
+            let o = SolveOptions::default().with_homography(h);
             let r = solve_normalized(ModelPoints::Planar(&pts), &img, &o)
                 .map(|s| s.candidates.iter().map(|c| c.pose).collect());
             record(format!("solve/{}", h.name()), r);
         }
         for &m in &exact {
-            let o = MethodOptions {
-                seed: case as u64,
-                ..MethodOptions::default()
-            };
+            let o = MethodOptions::default().with_seed(case as u64);
             let r = methods::estimate(
                 m,
                 ModelPoints::Planar(&pts),
@@ -179,10 +173,7 @@ fn harker_oleary_on_the_issue_8_elongated_target() {
         HomographyMethod::MlGaussNewton,
         HomographyMethod::SymmetricTransfer,
     ] {
-        let o = SolveOptions {
-            homography: h,
-            ..SolveOptions::default()
-        };
+        let o = SolveOptions::default().with_homography(h);
         let s = planarpose::solve(ModelPoints::Spatial(&obj), &px, &cam, &o).unwrap();
         let (r, t) = pose_error(&s.best().pose, &truth);
         assert!(r < 1e-9 && t < 1e-9, "{h:?}: {r:e} rad, {t:e}");
@@ -306,10 +297,7 @@ fn solve_all(pts: &[[f64; 2]], pose: &Pose) -> Vec<(HomographyMethod, Result<f64
     ]
     .into_iter()
     .map(|h| {
-        let o = SolveOptions {
-            homography: h,
-            ..SolveOptions::default()
-        };
+        let o = SolveOptions::default().with_homography(h);
         let r = solve_normalized(ModelPoints::Planar(pts), &img, &o).map(|s| {
             s.candidates
                 .iter()
@@ -518,10 +506,7 @@ fn ambiguity_and_refinement_costs_are_finite() {
             &on_plane,
             ModelPoints::Planar(&model),
             Observations::Normalized(&obs),
-            &planarpose::refine::RefineOptions {
-                cost,
-                ..Default::default()
-            },
+            &planarpose::refine::RefineOptions::default().with_cost(cost),
         );
         assert_eq!(r.unwrap_err(), Error::PointOnCameraPlane, "{cost:?}");
     }
@@ -626,10 +611,7 @@ fn messages_name_the_real_problem() {
     let s = planarpose::square_object_points(1.0);
     let obj: Vec<[f64; 2]> = s.iter().map(|p| [p[0], p[1]]).collect();
     let img = project_normalized(&tilted_pose(), &lift(&obj));
-    let o = SolveOptions {
-        u0: Some(Vector3::new(f64::NAN, 0.0, 0.0)),
-        ..SolveOptions::default()
-    };
+    let o = SolveOptions::default().with_u0(Vector3::new(f64::NAN, 0.0, 0.0));
     let e = solve_normalized(ModelPoints::Planar(&obj), &img, &o).unwrap_err();
     assert_eq!(
         e,

@@ -73,10 +73,7 @@ fn v2s(p: &[[f64; 2]]) -> Vec<Vector2<f64>> {
 }
 
 fn run(method: Method, h: HomographyMethod, s: &Scene) -> planarpose::Result<Vec<Candidate>> {
-    let opts = MethodOptions {
-        homography: h,
-        ..MethodOptions::default()
-    };
+    let opts = MethodOptions::default().with_homography(h);
     estimate(
         method,
         ModelPoints::Planar(&s.model),
@@ -382,10 +379,7 @@ fn refinement_never_increases_its_cost() {
         let starts = [s.pose, perturbed(&s.pose, &d)];
         for start in starts {
             for cost in [RefineCost::Reprojection, RefineCost::SymmetricTransfer] {
-                let opts = RefineOptions {
-                    cost,
-                    ..RefineOptions::default()
-                };
+                let opts = RefineOptions::default().with_cost(cost);
                 for o in [obs, obs_px] {
                     let (p, rep) = refine::refine_pose(&start, model, o, &opts).unwrap();
                     assert!(
@@ -441,10 +435,7 @@ fn refinement_converges_to_the_exact_pose_without_noise() {
             },
         ] {
             for cost in [RefineCost::Reprojection, RefineCost::SymmetricTransfer] {
-                let opts = RefineOptions {
-                    cost,
-                    ..RefineOptions::default()
-                };
+                let opts = RefineOptions::default().with_cost(cost);
                 let (p, rep) =
                     refine::refine_pose(&start, ModelPoints::Planar(&s.model), obs, &opts).unwrap();
                 let (er, et) = pose_error(&p, &s.pose);
@@ -466,15 +457,8 @@ fn solve_with_refine_lowers_the_best_rms_and_geomref_beats_ippe() {
         let noisy = add_noise(&mut rng, &s.image, 1.0 / 800.0);
         let model = ModelPoints::Planar(&s.model);
         let plain = solve_normalized(model, &noisy, &SolveOptions::default()).unwrap();
-        let refined = solve_normalized(
-            model,
-            &noisy,
-            &SolveOptions {
-                refine: true,
-                ..SolveOptions::default()
-            },
-        )
-        .unwrap();
+        let refined =
+            solve_normalized(model, &noisy, &SolveOptions::default().with_refine(true)).unwrap();
         assert!(refined.candidates[0].rms <= refined.candidates[1].rms);
         assert!(refined.best().rms <= plain.best().rms, "#{k}");
         let g = estimate(
@@ -720,10 +704,7 @@ fn degenerate_inputs_give_the_cores_typed_errors() {
             let core_h = solve_normalized(
                 ModelPoints::Planar(model),
                 image,
-                &SolveOptions {
-                    homography: h,
-                    ..SolveOptions::default()
-                },
+                &SolveOptions::default().with_homography(h),
             );
             assert_eq!(core_h.err().as_ref(), Some(&core), "{what}, {h:?}");
         }

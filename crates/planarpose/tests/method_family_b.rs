@@ -113,10 +113,7 @@ fn accuracy(method: Method, test: &str, per_config: usize) -> Accuracy {
             let mut rng = rng(&name);
             for k in 0..per_config {
                 let s = scene(&mut rng, n, layout);
-                let opts = MethodOptions {
-                    seed: k as u64,
-                    ..MethodOptions::default()
-                };
+                let opts = MethodOptions::default().with_seed(k as u64);
                 let cands = estimate(
                     method,
                     ModelPoints::Planar(&s.model),
@@ -294,10 +291,7 @@ fn p3p_random_is_reproducible_from_its_seed() {
             Method::P3pRandom,
             ModelPoints::Planar(&s.model),
             Observations::Normalized(&s.image),
-            &MethodOptions {
-                seed,
-                ..MethodOptions::default()
-            },
+            &MethodOptions::default().with_seed(seed),
         )
         .unwrap()
     };
@@ -420,7 +414,7 @@ proptest! {
     ) {
         let model: Vec<[f64; 2]> = pts.iter().map(|p| p.0).collect();
         let image: Vec<[f64; 2]> = pts.iter().map(|p| p.1).collect();
-        let opts = MethodOptions { seed, ..MethodOptions::default() };
+        let opts = MethodOptions::default().with_seed(seed);
         for m in FAMILY_B {
             if let Ok(c) = estimate(m, ModelPoints::Planar(&model), Observations::Normalized(&image), &opts) {
                 prop_assert!(!c.is_empty());
@@ -446,7 +440,7 @@ proptest! {
             q[1] += noise * rng.normal();
         }
         for m in FAMILY_B {
-            let opts = MethodOptions { seed: k as u64, ..MethodOptions::default() };
+            let opts = MethodOptions::default().with_seed(k as u64);
             if let Ok(c) = estimate(m, ModelPoints::Planar(&s.model), Observations::Normalized(&s.image), &opts) {
                 for cand in &c {
                     prop_assert!(cand.pose.r.iter().chain(cand.pose.t.iter()).all(|x| x.is_finite()));

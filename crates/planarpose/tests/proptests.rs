@@ -132,21 +132,15 @@ fn solve_normalized_never_panics() {
         } else {
             ModelPoints::Planar(&m2)
         };
-        let opts = SolveOptions {
-            homography: if dlt {
-                HomographyMethod::Dlt
-            } else {
-                HomographyMethod::HarkerOLeary
-            },
-            ..SolveOptions::default()
-        };
+        let opts = SolveOptions::default().with_homography(if dlt {
+            HomographyMethod::Dlt
+        } else {
+            HomographyMethod::HarkerOLeary
+        });
         if let Ok(sol) = solve_normalized(model, &img, &opts) {
             check_solution(&sol);
         }
-        let mo = MethodOptions {
-            homography: opts.homography,
-            ..MethodOptions::default()
-        };
+        let mo = MethodOptions::default().with_homography(opts.homography);
         if let Ok(c) = estimate(Method::Ippe, model, Observations::Normalized(&img), &mo) {
             for cand in &c {
                 assert_candidate_sane(cand, "estimate");

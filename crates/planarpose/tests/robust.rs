@@ -29,10 +29,7 @@ fn errors(s: &scenes::Scene, camera: &Camera, opts: &RansacOptions<'_>) -> (f64,
         ModelPoints::Planar(&m),
         &i,
         camera,
-        &SolveOptions {
-            refine: true,
-            ..Default::default()
-        },
+        &SolveOptions::default().with_refine(true),
     )
     .unwrap();
     (

@@ -47,8 +47,10 @@ pub struct Problem<'a> {
     pub q: &'a [Vector2<f64>],
 }
 
-/// Options shared by the methods; each method reads the ones it needs.
+/// Options shared by the methods; each method reads the ones it needs. Start from
+/// `MethodOptions::default()` and set fields with the `with_*` methods (or assign them).
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
 pub struct MethodOptions {
     /// Homography estimator for the homography-based methods.
     pub homography: HomographyMethod,
@@ -74,6 +76,43 @@ impl Default for MethodOptions {
             plane_tolerance: DEFAULT_PLANE_TOLERANCE,
             u0: None,
         }
+    }
+}
+
+impl MethodOptions {
+    /// These options with `homography` set (the homography estimator).
+    #[must_use]
+    pub fn with_homography(mut self, homography: HomographyMethod) -> Self {
+        self.homography = homography;
+        self
+    }
+
+    /// These options with `seed` set (the sampling methods' seed).
+    #[must_use]
+    pub fn with_seed(mut self, seed: u64) -> Self {
+        self.seed = seed;
+        self
+    }
+
+    /// These options with `max_iterations` set (the iterative methods' cap).
+    #[must_use]
+    pub fn with_max_iterations(mut self, max_iterations: usize) -> Self {
+        self.max_iterations = max_iterations;
+        self
+    }
+
+    /// These options with `plane_tolerance` set (relative to the in-plane spread).
+    #[must_use]
+    pub fn with_plane_tolerance(mut self, plane_tolerance: f64) -> Self {
+        self.plane_tolerance = plane_tolerance;
+        self
+    }
+
+    /// These options with `u0` set (IPPE's expansion point, object coordinates).
+    #[must_use]
+    pub fn with_u0(mut self, u0: Vector3<f64>) -> Self {
+        self.u0 = Some(u0);
+        self
     }
 }
 
