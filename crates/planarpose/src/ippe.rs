@@ -33,11 +33,23 @@ pub struct IppeRotations {
 /// model unit). `v = 0` is a normal input (`R_v = I`).
 ///
 /// Numerics. `R_v` (Eq. 23) and `B⁻¹` are written in closed form in `v`, without dividing by
-/// `|v|` (so `v = 0` is exact) and without a determinant. γ = σ₁(A) is computed as `(p + q)/2` with `p = |(a+d, b−c)|`,
-/// `q = |(a−d, b+c)|`, which has no cancellation. The rank-1 completion `b` of Eq. 24 is
-/// `ρ·v₂`, where v₂ is A's right singular vector of σ₂ and `ρ = √(1 − (σ₂/σ₁)²) = 2√(pq)/(p+q)`:
-/// no square root of a rounding-negative number, and the completed columns are orthonormal to
-/// rounding even where one diagonal entry of `I − R̃₂₂ᵀR̃₂₂` vanishes.
+/// `|v|` (so `v = 0` is exact) and without a determinant. γ = σ₁(A) is computed as `(p + q)/2`
+/// with `p = |(a+d, b−c)|`, `q = |(a−d, b+c)|`, which has no cancellation. The rank-1 completion
+/// `b` of Eq. 24 is `ρ·v₂`, where v₂ is A's right singular vector of σ₂ and
+/// `ρ = √(1 − (σ₂/σ₁)²) = 2√(pq)/(p+q)`: no square root of a rounding-negative number, and the
+/// completed columns are orthonormal to rounding even where one diagonal entry of `I − R̃₂₂ᵀR̃₂₂`
+/// vanishes.
+///
+/// ```
+/// use planarpose::ippe;
+/// use planarpose::nalgebra::{Matrix2, Matrix3, Vector2};
+///
+/// // A fronto-parallel plane at depth 2 seen on the optical axis: J = I/2, γ = 1/2, R = I.
+/// let r = ippe(&Vector2::zeros(), &(Matrix2::identity() * 0.5))?;
+/// assert!((r.gamma - 0.5).abs() < 1e-15);
+/// assert!((r.r1 - Matrix3::identity()).norm() < 1e-12);
+/// # Ok::<(), planarpose::Error>(())
+/// ```
 pub fn ippe(v: &Vector2<f64>, j: &Matrix2<f64>) -> Result<IppeRotations> {
     if !(v.x.is_finite() && v.y.is_finite()) || j.iter().any(|x| !x.is_finite()) {
         return Err(Error::NonFinite {

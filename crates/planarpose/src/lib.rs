@@ -58,3 +58,8 @@ pub use solve::{
     solve, solve_normalized, solve_square, solve_square_normalized, square_object_points,
     SolveOptions,
 };
+
+// The crate README's example runs as a doctest.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+struct ReadmeExample;

@@ -1,14 +1,14 @@
 //! Observations and the honest fit of a pose to them: RMS reprojection error and the in-front flag.
 //!
 //! One rule for points that are not in front of the camera, used by every sum of squared
-//! reprojection errors in the crate ([`Fit`]): a point with z ≤ 0 (or a NaN z) makes the pose
+//! reprojection errors in the crate (one accumulator, `Fit`): a point with z ≤ 0 (or a NaN z) makes the pose
 //! not in front; a point behind the camera (z < 0) still contributes the distance of its
 //! pinhole projection (its mirror image), so the error says how badly such a pose fits instead
 //! of hiding the point; a point exactly on the camera plane (z = 0) has no projection, its
 //! residual cannot be computed and the sum is +inf (so is a NaN sum). An infinite RMS is never
 //! a result: the finishing check [`check_finite`] refuses it ([`crate::Error::PointOnCameraPlane`]
 //! or [`crate::Error::Overflow`]), and the pose methods' candidate selection, which wants poses
-//! in front, ranks a pose that is not in front last ([`Fit::in_front_sse`]).
+//! in front, ranks a pose that is not in front last.
 
 use crate::camera::Camera;
 use crate::error::Result;
@@ -71,8 +71,8 @@ impl Observations<'_> {
 }
 
 /// Scores `pose` against the data: `rms = sqrt(mean_i ‖proj(R·Xᵢ + t) − obsᵢ‖²)` over every
-/// point, and whether every point is strictly in front of the camera (z > 0), by the rule of
-/// [`Fit`].
+/// point, and whether every point is strictly in front of the camera (z > 0), by the module's
+/// rule for points not in front.
 pub fn score(pose: &Pose, model: ModelPoints<'_>, obs: Observations<'_>) -> Candidate {
     let [c] = score_poses(&[*pose], model, obs);
     c

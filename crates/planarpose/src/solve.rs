@@ -75,7 +75,32 @@ pub use crate::validate::check_counts;
 /// IPPE for n ≥ 4 points on any plane, image points in pixels.
 ///
 /// `model`: (N, 2) points on z = 0 or (N, 3) coplanar points, any units; `image`: (N, 2) pixels.
-/// Returns both candidates, best first, RMS in pixels.
+/// Returns both candidates, best first, RMS in pixels; `t` is in the model's units.
+///
+/// ```
+/// use planarpose::nalgebra::{Matrix3, Rotation3, Vector3};
+/// use planarpose::{solve, Camera, ModelPoints, Pose, SolveOptions};
+///
+/// let camera = Camera::new(Matrix3::new(800., 0., 320., 0., 800., 240., 0., 0., 1.), &[])?;
+/// let model = [[0.0, 0.0], [0.3, 0.0], [0.3, 0.2], [0.0, 0.2], [0.1, 0.15]]; // metres, z = 0
+/// let truth = Pose::new(
+///     *Rotation3::from_euler_angles(0.3, -0.2, 0.1).matrix(),
+///     Vector3::new(-0.1, 0.05, 1.5),
+/// );
+/// let image: Vec<[f64; 2]> = model
+///     .iter()
+///     .map(|m| {
+///         let px = camera.project(&truth.transform(&Vector3::new(m[0], m[1], 0.0)));
+///         [px.x, px.y]
+///     })
+///     .collect();
+/// let solution = solve(ModelPoints::Planar(&model), &image, &camera, &SolveOptions::default())?;
+/// let best = solution.best();
+/// assert!(best.rms < 1e-9); // pixels
+/// assert!(best.pose.rotation_distance(&truth) < 1e-9); // radians
+/// assert!((best.pose.t - truth.t).norm() < 1e-9);
+/// # Ok::<(), planarpose::Error>(())
+/// ```
 pub fn solve(
     model: ModelPoints<'_>,
     image: &[[f64; 2]],
@@ -177,8 +202,28 @@ fn sort_pair(c: &mut [Candidate; 2]) {
 
 pub use crate::homography::square::square_object_points;
 
-/// IPPE for a square marker from its 4 image corners in pixels (OpenCV's corner order).
-/// No heap allocation.
+/// IPPE for a square marker from its 4 image corners in pixels (OpenCV's corner order: the
+/// images of [`square_object_points`]). `side` in the units wanted for `t`. No heap allocation.
+///
+/// ```
+/// use planarpose::nalgebra::{Matrix3, Rotation3, Vector3};
+/// use planarpose::{solve_square, square_object_points, Camera, Pose};
+///
+/// let camera = Camera::new(Matrix3::new(600., 0., 320., 0., 600., 240., 0., 0., 1.), &[])?;
+/// let truth = Pose::new(
+///     *Rotation3::from_euler_angles(2.8, 0.2, -0.4).matrix(),
+///     Vector3::new(0.02, -0.01, 0.4),
+/// );
+/// let corners = square_object_points(0.05).map(|c| {
+///     let px = camera.project(&truth.transform(&Vector3::from(c)));
+///     [px.x, px.y]
+/// });
+/// let solution = solve_square(&corners, 0.05, &camera)?;
+/// assert!(solution.best().pose.rotation_distance(&truth) < 1e-9);
+/// // The other candidate of the planar ambiguity, and how much worse it fits.
+/// assert!(solution.ambiguity() >= 1.0);
+/// # Ok::<(), planarpose::Error>(())
+/// ```
 pub fn solve_square(corners: &[[f64; 2]; 4], side: f64, camera: &Camera) -> Result<Solution> {
     crate::validate::check_finite_rows("corners", corners)?;
     let mut q = [Vector2::zeros(); 4];

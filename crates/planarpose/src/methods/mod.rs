@@ -247,7 +247,38 @@ pub struct Estimate {
 }
 
 /// Runs `method` on model points in any plane and image observations: canonicalises, normalises,
-/// solves, maps back to the user's frame, scores and sorts. Candidates come best first.
+/// solves, maps back to the user's frame, scores and sorts. Candidates come best first, RMS in
+/// the observations' units (pixels or normalised).
+///
+/// ```
+/// use planarpose::methods::{estimate, Method, MethodOptions};
+/// use planarpose::nalgebra::{Rotation3, Vector3};
+/// use planarpose::reprojection::Observations;
+/// use planarpose::{ModelPoints, Pose};
+///
+/// let model = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0], [0.5, 0.2], [0.2, 0.7]];
+/// let truth = Pose::new(
+///     *Rotation3::from_euler_angles(0.2, 0.4, -0.3).matrix(),
+///     Vector3::new(0.1, -0.2, 4.0),
+/// );
+/// // Normalised image coordinates (x/z, y/z).
+/// let image: Vec<[f64; 2]> = model
+///     .iter()
+///     .map(|m| {
+///         let x = truth.transform(&Vector3::new(m[0], m[1], 0.0));
+///         [x.x / x.z, x.y / x.z]
+///     })
+///     .collect();
+/// let options = MethodOptions::default().with_seed(7);
+/// let candidates = estimate(
+///     Method::from_name("rpnp")?,
+///     ModelPoints::Planar(&model),
+///     Observations::Normalized(&image),
+///     &options,
+/// )?;
+/// assert!(candidates[0].pose.rotation_distance(&truth) < 1e-9);
+/// # Ok::<(), planarpose::Error>(())
+/// ```
 pub fn estimate(
     method: Method,
     model: ModelPoints<'_>,
