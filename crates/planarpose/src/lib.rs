@@ -39,6 +39,25 @@ pub mod smoothing;
 pub mod solve;
 pub mod validate;
 
+/// `with_<field>(value) -> Self` setters for the `#[non_exhaustive]` option structs, which
+/// callers outside the crate cannot build with a struct expression:
+/// `SolveOptions::default().with_refine(true)`. `=> Some` wraps the value (an `Option` field).
+macro_rules! option_setters {
+    ($ty:ident { $($setter:ident($field:ident: $t:ty) $(=> $wrap:ident)?;)* }) => {
+        impl $ty {
+            $(
+                #[doc = concat!("These options with [`", stringify!($ty), "::", stringify!($field), "`] set.")]
+                #[must_use]
+                pub fn $setter(mut self, $field: $t) -> Self {
+                    self.$field = $($wrap)?($field);
+                    self
+                }
+            )*
+        }
+    };
+}
+pub(crate) use option_setters;
+
 /// Iteration cap of every bounded SVD / eigen / Schur decomposition in the crate (each
 /// converges in a few dozen sweeps; the cap makes sure no input can make one loop forever).
 pub(crate) const DECOMPOSITION_ITERATIONS: usize = 1000;

@@ -61,28 +61,11 @@ impl Default for RefineOptions {
     }
 }
 
-impl RefineOptions {
-    /// These options with `cost` set (the cost to minimise).
-    #[must_use]
-    pub fn with_cost(mut self, cost: RefineCost) -> Self {
-        self.cost = cost;
-        self
-    }
-
-    /// These options with `max_iterations` set (cap on accepted steps).
-    #[must_use]
-    pub fn with_max_iterations(mut self, max_iterations: usize) -> Self {
-        self.max_iterations = max_iterations;
-        self
-    }
-
-    /// These options with `plane_tolerance` set (relative to the in-plane spread).
-    #[must_use]
-    pub fn with_plane_tolerance(mut self, plane_tolerance: f64) -> Self {
-        self.plane_tolerance = plane_tolerance;
-        self
-    }
-}
+crate::option_setters!(RefineOptions {
+    with_cost(cost: RefineCost);
+    with_max_iterations(max_iterations: usize);
+    with_plane_tolerance(plane_tolerance: f64);
+});
 
 /// What a refinement did.
 #[derive(Debug, Clone, Copy, PartialEq)]

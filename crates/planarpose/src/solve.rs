@@ -40,35 +40,12 @@ impl Default for SolveOptions {
     }
 }
 
-impl SolveOptions {
-    /// These options with `homography` set (the homography estimator).
-    #[must_use]
-    pub fn with_homography(mut self, homography: HomographyMethod) -> Self {
-        self.homography = homography;
-        self
-    }
-
-    /// These options with `u0` set (IPPE's expansion point, object coordinates).
-    #[must_use]
-    pub fn with_u0(mut self, u0: Vector3<f64>) -> Self {
-        self.u0 = Some(u0);
-        self
-    }
-
-    /// These options with `plane_tolerance` set (relative to the in-plane spread).
-    #[must_use]
-    pub fn with_plane_tolerance(mut self, plane_tolerance: f64) -> Self {
-        self.plane_tolerance = plane_tolerance;
-        self
-    }
-
-    /// These options with `refine` set (refine both candidates).
-    #[must_use]
-    pub fn with_refine(mut self, refine: bool) -> Self {
-        self.refine = refine;
-        self
-    }
-}
+crate::option_setters!(SolveOptions {
+    with_homography(homography: HomographyMethod);
+    with_u0(u0: Vector3<f64>) => Some;
+    with_plane_tolerance(plane_tolerance: f64);
+    with_refine(refine: bool);
+});
 
 pub use crate::validate::check_counts;
 

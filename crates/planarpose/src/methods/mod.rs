@@ -79,42 +79,13 @@ impl Default for MethodOptions {
     }
 }
 
-impl MethodOptions {
-    /// These options with `homography` set (the homography estimator).
-    #[must_use]
-    pub fn with_homography(mut self, homography: HomographyMethod) -> Self {
-        self.homography = homography;
-        self
-    }
-
-    /// These options with `seed` set (the sampling methods' seed).
-    #[must_use]
-    pub fn with_seed(mut self, seed: u64) -> Self {
-        self.seed = seed;
-        self
-    }
-
-    /// These options with `max_iterations` set (the iterative methods' cap).
-    #[must_use]
-    pub fn with_max_iterations(mut self, max_iterations: usize) -> Self {
-        self.max_iterations = max_iterations;
-        self
-    }
-
-    /// These options with `plane_tolerance` set (relative to the in-plane spread).
-    #[must_use]
-    pub fn with_plane_tolerance(mut self, plane_tolerance: f64) -> Self {
-        self.plane_tolerance = plane_tolerance;
-        self
-    }
-
-    /// These options with `u0` set (IPPE's expansion point, object coordinates).
-    #[must_use]
-    pub fn with_u0(mut self, u0: Vector3<f64>) -> Self {
-        self.u0 = Some(u0);
-        self
-    }
-}
+crate::option_setters!(MethodOptions {
+    with_homography(homography: HomographyMethod);
+    with_seed(seed: u64);
+    with_max_iterations(max_iterations: usize);
+    with_plane_tolerance(plane_tolerance: f64);
+    with_u0(u0: Vector3<f64>) => Some;
+});
 
 /// Static facts about a method, for `methods()` listings and the README table.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
