@@ -16,6 +16,7 @@
 // `!(x > tol)` is deliberate throughout: unlike `x <= tol` it is also true for NaN, so a NaN
 // measure of conditioning is rejected rather than accepted.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
+#![warn(missing_docs)]
 
 pub mod camera;
 pub mod covariance;
@@ -25,14 +26,45 @@ pub mod ippe;
 pub(crate) mod lm;
 pub mod methods;
 pub mod plane;
+pub(crate) mod poly;
 pub mod pose;
 pub mod refine;
 pub mod reprojection;
+// The seeded generator of the sampling methods, public only for the crate's own tests, examples
+// and benches (they seed from a test's name); not part of the API.
+#[doc(hidden)]
 pub mod rng;
 pub mod robust;
 pub mod smoothing;
 pub mod solve;
 pub mod validate;
+
+/// `with_<field>(value) -> Self` setters for the `#[non_exhaustive]` option structs, which
+/// callers outside the crate cannot build with a struct expression:
+/// `SolveOptions::default().with_refine(true)`. `=> Some` wraps the value (an `Option` field).
+macro_rules! option_setters {
+    ($ty:ident { $($setter:ident($field:ident: $t:ty) $(=> $wrap:ident)?;)* }) => {
+        impl $ty {
+            $(
+                #[doc = concat!("These options with [`", stringify!($ty), "::", stringify!($field), "`] set.")]
+                #[must_use]
+                pub fn $setter(mut self, $field: $t) -> Self {
+                    self.$field = $($wrap)?($field);
+                    self
+                }
+            )*
+        }
+    };
+}
+pub(crate) use option_setters;
+
+/// Iteration cap of every bounded SVD / eigen / Schur decomposition in the crate (each
+/// converges in a few dozen sweeps; the cap makes sure no input can make one loop forever).
+pub(crate) const DECOMPOSITION_ITERATIONS: usize = 1000;
+
+/// The linear algebra crate of every public type (`Matrix3`, `Vector3`, ...), re-exported so
+/// that callers use the same version.
+pub use nalgebra;
 
 pub use camera::{Camera, Distortion, LensModel};
 pub use error::{Error, Result};
@@ -45,3 +77,8 @@ pub use solve::{
     solve, solve_normalized, solve_square, solve_square_normalized, square_object_points,
     SolveOptions,
 };
+
+// The crate README's example runs as a doctest.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+struct ReadmeExample;
