@@ -70,11 +70,13 @@ def test_a_solution_interface_with_the_consensus():
     model, image, _, _, _ = outlier_scene(rng)
     rs = planarpose.solve_ransac(model, image, K)
     assert len(rs) == 2 and [c.rms for c in rs] == [rs[0].rms, rs[1].rms] and rs[-1].rms == rs[1].rms
+    assert "__iter__" in vars(planarpose.RobustSolution)  # iterable for type checkers too
     assert isinstance(rs.solution, planarpose.Solution)
     assert np.array_equal(rs.solution.best.R, rs.best.R) and rs.ambiguity == rs.solution.ambiguity >= 1
     assert rs.best.rms <= rs[1].rms and rs.best.covariance is None
     d = rs.to_dict()
-    assert set(d) == {"candidates", "ambiguity", "num_inliers", "inlier_ratio", "iterations"}
+    assert set(d) == {"candidates", "ambiguity", "plane_deviation", "num_inliers", "inlier_ratio", "iterations"}
+    assert d["plane_deviation"] == rs.solution.plane_deviation
     assert d["num_inliers"] == rs.num_inliers and "covariance" not in d["candidates"][0]
     with pytest.raises(ValueError):
         rs.inliers[0] = not rs.inliers[0]  # read-only
@@ -125,6 +127,10 @@ def test_no_consensus_is_a_typed_error():
     assert issubclass(NoConsensusError, PlanarPoseError) and issubclass(NoConsensusError, ValueError)
     with pytest.raises(PlanarPoseError, match="at least 4"):
         planarpose.solve_ransac(model[:3], image[:3], K)
+    # Four correspondences cannot reach the default min_inliers = 5: said up front, not "no consensus".
+    with pytest.raises(PlanarPoseError, match="min_inliers = 5 exceeds the 4 correspondences") as info:
+        planarpose.solve_ransac(model[:4], image[:4], K)
+    assert not isinstance(info.value, NoConsensusError)
     with pytest.raises(PlanarPoseError, match="sigma_px is used only with covariance=True"):
         planarpose.solve_ransac(model, image, K, sigma_px=1.0)
 

@@ -83,10 +83,7 @@ fn every_method(quick: bool) {
             let mut times = Vec::with_capacity(configs);
             for c in 0..configs {
                 let (model, image) = scene(&mut rng, n);
-                let opts = MethodOptions {
-                    seed: c as u64,
-                    ..MethodOptions::default()
-                };
+                let opts = MethodOptions::default().with_seed(c as u64);
                 let call = || {
                     estimate(
                         method,
@@ -215,10 +212,7 @@ fn timed_specs(
         }
         for &s in &order {
             let spec = &specs[s];
-            let opts = MethodOptions {
-                seed: c as u64,
-                ..spec.opts
-            };
+            let opts = spec.opts.with_seed(c as u64);
             let t = match spec.timed {
                 Timed::Method(method) => {
                     let call = || {

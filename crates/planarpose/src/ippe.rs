@@ -6,7 +6,8 @@
 //! Neither allocates.
 
 use crate::error::{Error, Result};
-use crate::homography::{jacobian, transfer};
+use crate::homography::normalization::centred_moments;
+use crate::plane::rotation_z_to;
 use crate::pose::Pose;
 use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
 
@@ -18,7 +19,11 @@ pub struct IppeRotations {
     /// The two rotations of Eq. 24; R2 is R1 reflected about the plane whose normal is the line of
     /// sight `[vᵀ 1]ᵀ` (Theorem 4). Both are proper rotations.
     pub r1: Matrix3<f64>,
+    /// The second rotation of Eq. 24 (see `r1`).
     pub r2: Matrix3<f64>,
+    /// ρ = ‖b‖ of Eq. 24: the sine of the angle between the plane's normal and the line of
+    /// sight through `u0` (0 for a fronto-parallel view, where its rounding is worst).
+    pub tilt_sine: f64,
 }
 
 /// Algorithm 1: solves `γ·[I₂ | −v]·R₃₂ = J`, `R₃₂ᵀR₃₂ = I₂`, `γ > 0` (Problem 16).
@@ -28,11 +33,23 @@ pub struct IppeRotations {
 /// model unit). `v = 0` is a normal input (`R_v = I`).
 ///
 /// Numerics. `R_v` (Eq. 23) and `B⁻¹` are written in closed form in `v`, without dividing by
-/// `|v|` (so `v = 0` is exact) and without a determinant. γ = σ₁(A) is computed as `(p + q)/2` with `p = |(a+d, b−c)|`,
-/// `q = |(a−d, b+c)|`, which has no cancellation. The rank-1 completion `b` of Eq. 24 is
-/// `ρ·v₂`, where v₂ is A's right singular vector of σ₂ and `ρ = √(1 − (σ₂/σ₁)²) = 2√(pq)/(p+q)`:
-/// no square root of a rounding-negative number, and the completed columns are orthonormal to
-/// rounding even where one diagonal entry of `I − R̃₂₂ᵀR̃₂₂` vanishes.
+/// `|v|` (so `v = 0` is exact) and without a determinant. γ = σ₁(A) is computed as `(p + q)/2`
+/// with `p = |(a+d, b−c)|`, `q = |(a−d, b+c)|`, which has no cancellation. The rank-1 completion
+/// `b` of Eq. 24 is `ρ·v₂`, where v₂ is A's right singular vector of σ₂ and
+/// `ρ = √(1 − (σ₂/σ₁)²) = 2√(pq)/(p+q)`: no square root of a rounding-negative number, and the
+/// completed columns are orthonormal to rounding even where one diagonal entry of `I − R̃₂₂ᵀR̃₂₂`
+/// vanishes.
+///
+/// ```
+/// use planarpose::ippe;
+/// use planarpose::nalgebra::{Matrix2, Matrix3, Vector2};
+///
+/// // A fronto-parallel plane at depth 2 seen on the optical axis: J = I/2, γ = 1/2, R = I.
+/// let r = ippe(&Vector2::zeros(), &(Matrix2::identity() * 0.5))?;
+/// assert!((r.gamma - 0.5).abs() < 1e-15);
+/// assert!((r.r1 - Matrix3::identity()).norm() < 1e-12);
+/// # Ok::<(), planarpose::Error>(())
+/// ```
 pub fn ippe(v: &Vector2<f64>, j: &Matrix2<f64>) -> Result<IppeRotations> {
     if !(v.x.is_finite() && v.y.is_finite()) || j.iter().any(|x| !x.is_finite()) {
         return Err(Error::NonFinite {
@@ -61,15 +78,10 @@ pub fn ippe(v: &Vector2<f64>, j: &Matrix2<f64>) -> Result<IppeRotations> {
         let (x, y, o) = (v.x / vmax, v.y / vmax, 1.0 / vmax);
         vmax * (o * o + x * x + y * y).sqrt()
     };
-    let (inv_s, inv_s1) = (1.0 / s, 1.0 / (s + 1.0));
-    let (ax, ay) = (v.x * inv_s, v.y * inv_s);
-    let (kxx, kxy, kyy) = (
-        ax * (v.x * inv_s1),
-        ax * (v.y * inv_s1),
-        ay * (v.y * inv_s1),
-    );
-    let rv = Matrix3::new(1.0 - kxx, -kxy, ax, -kxy, 1.0 - kyy, ay, -ax, -ay, inv_s);
-    let b_inv = Matrix2::new(1.0 - kxx, -kxy, -kxy, 1.0 - kyy);
+    let inv_s = 1.0 / s;
+    let rv = rotation_z_to(&Vector3::new(v.x * inv_s, v.y * inv_s, inv_s));
+    // B⁻¹ = I − v·vᵀ/(s(s + 1)) is the top-left block of R_v.
+    let b_inv: Matrix2<f64> = rv.fixed_view::<2, 2>(0, 0).into_owned();
     let a = b_inv * j;
     let ascale = a.abs().max();
     if !(ascale > 0.0) || !ascale.is_finite() {
@@ -136,7 +148,37 @@ pub fn ippe(v: &Vector2<f64>, j: &Matrix2<f64>) -> Result<IppeRotations> {
         gamma,
         r1: rv * rt1,
         r2: rv * rt2,
+        tilt_sine: rho,
     })
+}
+
+/// Point `u0` mapped by `H` (Eq. 13): `v = π(H·[u0, 1])`.
+#[inline]
+pub fn transfer(h: &Matrix3<f64>, u0: &Vector2<f64>) -> Vector2<f64> {
+    let w = h[(2, 0)] * u0.x + h[(2, 1)] * u0.y + h[(2, 2)];
+    Vector2::new(
+        (h[(0, 0)] * u0.x + h[(0, 1)] * u0.y + h[(0, 2)]) / w,
+        (h[(1, 0)] * u0.x + h[(1, 1)] * u0.y + h[(1, 2)]) / w,
+    )
+}
+
+/// Jacobian of `u ↦ π(H·[u, 1])` at `u0` (Eq. 14, for any `H[2,2]`).
+///
+/// Note: the paper's Eq. (14) prints the `u0` correction terms with `u_x` and `u_y` swapped;
+/// differentiating the quotient gives `J11·w² = H11·w − H31·(H11·ux + H12·uy + H13)`, which is
+/// what is computed here (see PARITY.md).
+#[inline]
+pub fn jacobian(h: &Matrix3<f64>, u0: &Vector2<f64>) -> Matrix2<f64> {
+    let w = h[(2, 0)] * u0.x + h[(2, 1)] * u0.y + h[(2, 2)];
+    let nx = h[(0, 0)] * u0.x + h[(0, 1)] * u0.y + h[(0, 2)];
+    let ny = h[(1, 0)] * u0.x + h[(1, 1)] * u0.y + h[(1, 2)];
+    let iw2 = 1.0 / (w * w);
+    Matrix2::new(
+        (h[(0, 0)] * w - h[(2, 0)] * nx) * iw2,
+        (h[(0, 1)] * w - h[(2, 1)] * nx) * iw2,
+        (h[(1, 0)] * w - h[(2, 0)] * ny) * iw2,
+        (h[(1, 1)] * w - h[(2, 1)] * ny) * iw2,
+    )
 }
 
 /// Translation of Eq. (36) for rotation `r`: the linear least-squares `t` minimising
@@ -187,12 +229,6 @@ pub fn translations<const K: usize>(
     })
 }
 
-/// Mean and centred sum of squares of the image points (two passes, so a tight far-off cluster
-/// keeps its digits).
-pub fn image_moments(q: &[Vector2<f64>]) -> (Vector2<f64>, f64) {
-    crate::homography::normalization::centred_moments(q)
-}
-
 /// Algorithm 2 in the canonical frame: the two IPPE poses (unsorted: R1's pose first).
 ///
 /// `u`: canonical model points (centred on their centroid, on z = 0); `q`: normalised image
@@ -205,7 +241,7 @@ pub fn solve_canonical(
     h: &Matrix3<f64>,
     u0: &Vector2<f64>,
 ) -> Result<[Pose; 2]> {
-    let (q_mean, q_spread2) = image_moments(q);
+    let (q_mean, q_spread2) = centred_moments(q);
     solve_canonical_with_moments(u, q, h, u0, &q_mean, q_spread2)
 }
 
@@ -230,21 +266,8 @@ pub fn solve_canonical_with_moments(
             return Err(Error::DegenerateHomography);
         }
     }
-    let (v, j) = if at_centroid {
-        // Algorithm 2, lines 5–9: the centroid with H₃₃ = 1 needs no quotient.
-        let (h13, h23) = (h[(0, 2)], h[(1, 2)]);
-        (
-            Vector2::new(h13, h23),
-            Matrix2::new(
-                h[(0, 0)] - h[(2, 0)] * h13,
-                h[(0, 1)] - h[(2, 1)] * h13,
-                h[(1, 0)] - h[(2, 0)] * h23,
-                h[(1, 1)] - h[(2, 1)] * h23,
-            ),
-        )
-    } else {
-        (transfer(h, u0), jacobian(h, u0))
-    };
+    // Algorithm 2, lines 5–9 (at the centroid with H₃₃ = 1, w = 1 and the quotients are exact).
+    let (v, j) = (transfer(h, u0), jacobian(h, u0));
     // J = 0 relative to the data: compare with the image spread per unit of model spread.
     let u_spread2: f64 = u.iter().map(|x| (x - u0).norm_squared()).sum::<f64>();
     let data_scale = (q_spread2 / u_spread2.max(f64::MIN_POSITIVE)).sqrt();
@@ -253,8 +276,35 @@ pub fn solve_canonical_with_moments(
     }
     let rot = ippe(&v, &j)?;
     let [t1, t2] = translations(u, q, [&rot.r1, &rot.r2], q_mean, q_spread2);
-    Ok([Pose::new(rot.r1, t1), Pose::new(rot.r2, t2)])
+    let mut poses = [Pose::new(rot.r1, t1), Pose::new(rot.r2, t2)];
+    // Near fronto-parallel (to the line of sight through u0) the tilt of Eq. 24 is
+    // b = ρ·v₂ with ρ² = 1 − (σ₂/σ₁)², a difference of nearly equal numbers: J's relative
+    // rounding ε_J reaches the rotation as ε_J/ρ (1e-6 rad for four random points seen exactly
+    // fronto-parallel). There, and only for noise-free data, the candidates are polished on the
+    // data, which determine the tilt to rounding (the perspective terms are linear in it).
+    if !(rot.tilt_sine >= FRONTO_PARALLEL_TILT) {
+        // Four points: J may carry up to FOUR_POINT_BOUND_FACTOR × the four-point bound, and the
+        // tilt then up to its square root; a misfit within that is rounding's, not noise.
+        let misfit = match (u, q) {
+            ([u0, u1, u2, u3], [q0, q1, q2, q3]) => (crate::validate::FOUR_POINT_BOUND_FACTOR
+                * crate::validate::four_point_error_bound(
+                    &[*u0, *u1, *u2, *u3],
+                    &[*q0, *q1, *q2, *q3],
+                ))
+            .sqrt(),
+            _ => 0.0,
+        };
+        for p in &mut poses {
+            *p = crate::refine::polish_noise_free(p, u, q, misfit);
+        }
+    }
+    Ok(poses)
 }
+
+/// Below this sine of the angle between the plane's normal and the line of sight through `u0`,
+/// the rank-1 completion of Eq. 24 has lost at least three digits to rounding (its error is
+/// ε_J/ρ), and [`solve_canonical`] polishes noise-free candidates on the data.
+pub const FRONTO_PARALLEL_TILT: f64 = 1e-3;
 
 #[cfg(test)]
 mod tests {

@@ -20,9 +20,11 @@
 use crate::camera::Camera;
 use crate::error::{Error, Result};
 use crate::lm::{minimize, LeastSquares};
-use crate::plane::{canonicalize, ModelPoints, DEFAULT_PLANARITY_TOLERANCE};
-use crate::pose::{rvec_to_rotation, skew, sort_candidates, Candidate, Pose, Solution};
-use crate::reprojection::{check_finite, score, Observations};
+use crate::plane::{canonicalize, ModelPoints, DEFAULT_PLANE_TOLERANCE};
+use crate::pose::{rvec_to_rotation, skew, Pose};
+use crate::reprojection::Observations;
+#[cfg(doc)]
+use crate::validate::check_finite;
 use nalgebra::{Matrix2x3, Matrix3, SMatrix, SVector, Vector2, Vector3};
 
 /// The geometric cost to refine on.
@@ -35,14 +37,18 @@ pub enum RefineCost {
     SymmetricTransfer,
 }
 
-/// Options of [`refine_pose`].
+/// Options of [`refine_pose`]: start from `RefineOptions::default()` and set fields with the
+/// `with_*` methods (or assign them).
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
 pub struct RefineOptions {
+    /// The cost to minimise (default: the reprojection error).
     pub cost: RefineCost,
     /// Cap on accepted Levenberg–Marquardt steps.
     pub max_iterations: usize,
-    /// Largest accepted off-plane distance of 3D model points, relative to their spread.
-    pub planarity_tolerance: f64,
+    /// Largest accepted distance of 3D model points from their fitted plane, relative to their
+    /// RMS in-plane spread (default 1e-3).
+    pub plane_tolerance: f64,
 }
 
 impl Default for RefineOptions {
@@ -50,16 +56,22 @@ impl Default for RefineOptions {
         RefineOptions {
             cost: RefineCost::Reprojection,
             max_iterations: 100,
-            planarity_tolerance: DEFAULT_PLANARITY_TOLERANCE,
+            plane_tolerance: DEFAULT_PLANE_TOLERANCE,
         }
     }
 }
 
+crate::option_setters!(RefineOptions {
+    with_cost(cost: RefineCost);
+    with_max_iterations(max_iterations: usize);
+    with_plane_tolerance(plane_tolerance: f64);
+});
+
 /// What a refinement did.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RefineReport {
-    /// Cost (sum of squares) of the input pose; infinite when undefined there (a model point on
-    /// the camera plane), in which case the pose is returned unchanged.
+    /// Cost (sum of squares) of the input pose (always finite: where it is undefined, a model
+    /// point on the camera plane, the refinement is an error).
     pub initial_cost: f64,
     /// Cost of the returned pose, `≤ initial_cost`.
     pub final_cost: f64,
@@ -79,25 +91,16 @@ pub fn projection_residual(
     obs: &Vector2<f64>,
     camera: Option<&Camera>,
 ) -> Option<(Vector2<f64>, SMatrix<f64, 2, 6>)> {
-    let xc = pose.transform(x);
-    if xc.z == 0.0 || !xc.z.is_finite() {
-        return None;
-    }
-    let iz = 1.0 / xc.z;
-    let xn = Vector2::new(xc.x * iz, xc.y * iz);
+    let (xn, iz) = dehomogenise(&pose.transform(x))?;
     let jpi = Matrix2x3::new(iz, 0.0, -xn.x * iz, 0.0, iz, -xn.y * iz);
     // ∂(R·exp([δω]ₓ)·x)/∂δω = −R·[x]ₓ.
     let dx_dw = -(pose.r * skew(x));
     let (r, jimg) = match camera {
         None => (xn - obs, jpi),
         Some(cam) => {
-            let k2 = nalgebra::Matrix2::new(cam.k[(0, 0)], cam.k[(0, 1)], 0.0, cam.k[(1, 1)]);
-            let jd = if cam.distortion.is_zero() {
-                nalgebra::Matrix2::identity()
-            } else {
-                distortion_jacobian(cam, &xn)
-            };
-            (cam.denormalize(xn) - obs, k2 * jd * jpi)
+            // The pixel and ∂pixel/∂xn in one evaluation of the lens model.
+            let (px, jk) = cam.denormalize_with_jacobian(xn);
+            (px - obs, jk * jpi)
         }
     };
     let mut j = SMatrix::<f64, 2, 6>::zeros();
@@ -106,9 +109,31 @@ pub fn projection_residual(
     Some((r, j))
 }
 
-/// Jacobian of the lens model at the normalised point `p` (analytic: camera.rs).
-fn distortion_jacobian(cam: &Camera, p: &Vector2<f64>) -> nalgebra::Matrix2<f64> {
-    cam.distortion.distort_with_jacobian(*p).1
+/// `(x/z, y/z)` and `1/z` of a camera-frame point; `None` on the camera plane or for a
+/// non-finite depth.
+#[inline(always)]
+fn dehomogenise(xc: &Vector3<f64>) -> Option<(Vector2<f64>, f64)> {
+    if xc.z == 0.0 || !xc.z.is_finite() {
+        return None;
+    }
+    let iz = 1.0 / xc.z;
+    Some((Vector2::new(xc.x * iz, xc.y * iz), iz))
+}
+
+/// The residual of [`projection_residual`] alone (bit for bit the same value), for cost
+/// evaluations that need no Jacobian.
+#[inline]
+fn projection_residual_value(
+    pose: &Pose,
+    x: &Vector3<f64>,
+    obs: &Vector2<f64>,
+    camera: Option<&Camera>,
+) -> Option<Vector2<f64>> {
+    let (xn, _) = dehomogenise(&pose.transform(x))?;
+    Some(match camera {
+        None => xn - obs,
+        Some(cam) => cam.denormalize(xn) - obs,
+    })
 }
 
 /// Back-projection residual on the plane, `π(H⁻¹·[q, 1]) − u` with `H = [r1 r2 t]` the
@@ -204,7 +229,25 @@ impl LeastSquares<6> for PoseCost<'_> {
 
     fn cost(&self, pose: &Pose) -> Option<f64> {
         let mut c = 0.0;
-        self.for_each(pose, |r, _| c += r.norm_squared())?;
+        if self.w2 > 0.0 {
+            self.for_each(pose, |r, _| c += r.norm_squared())?;
+        } else {
+            // The reprojection cost without Jacobians: the same residuals, summed in the same
+            // order as `normal_equations`, so both report the same cost at the same pose.
+            for (i, ui) in self.u.iter().enumerate() {
+                let x = Vector3::new(ui.x, ui.y, 0.0);
+                let r = match self.pixels {
+                    None => projection_residual_value(pose, &x, &self.q[i], None)?,
+                    Some((cam, px)) => projection_residual_value(
+                        pose,
+                        &x,
+                        &Vector2::new(px[i][0], px[i][1]),
+                        Some(cam),
+                    )?,
+                };
+                c += r.norm_squared();
+            }
+        }
         c.is_finite().then_some(c)
     }
 
@@ -238,38 +281,31 @@ fn spread(points: impl Iterator<Item = Vector2<f64>> + Clone) -> f64 {
     (points.map(|p| (p - mean).norm_squared()).sum::<f64>() / n).sqrt()
 }
 
-fn run(cost: &PoseCost<'_>, pose: &Pose, max_iterations: usize) -> (Pose, RefineReport) {
-    match minimize(cost, *pose, max_iterations) {
-        Some(o) => (
-            o.params,
-            RefineReport {
-                initial_cost: o.initial_cost,
-                final_cost: o.final_cost,
-                iterations: o.iterations,
-                converged: o.converged,
-            },
-        ),
-        None => (
-            *pose,
-            RefineReport {
-                initial_cost: f64::INFINITY,
-                final_cost: f64::INFINITY,
-                iterations: 0,
-                converged: false,
-            },
-        ),
-    }
-}
-
-fn check_pose(pose: &Pose) -> Result<()> {
-    if pose.r.iter().chain(pose.t.iter()).all(|x| x.is_finite()) {
-        Ok(())
-    } else {
-        Err(Error::NonFinite {
-            what: "pose",
-            index: 0,
-        })
-    }
+/// Levenberg–Marquardt from `pose`; an error when the cost is undefined there (never an
+/// infinite cost reported as a result).
+fn run(cost: &PoseCost<'_>, pose: &Pose, max_iterations: usize) -> Result<(Pose, RefineReport)> {
+    let Some(o) = minimize(cost, *pose, max_iterations) else {
+        let on_camera_plane = cost
+            .u
+            .iter()
+            .any(|u| pose.transform(&Vector3::new(u.x, u.y, 0.0)).z == 0.0);
+        return Err(if on_camera_plane {
+            Error::PointOnCameraPlane
+        } else {
+            // Only the back-projection can be undefined otherwise: H = [r1 r2 t] is singular
+            // when the plane passes through the camera centre.
+            Error::DegenerateHomography
+        });
+    };
+    Ok((
+        o.params,
+        RefineReport {
+            initial_cost: o.initial_cost,
+            final_cost: o.final_cost,
+            iterations: o.iterations,
+            converged: o.converged,
+        },
+    ))
 }
 
 /// Refines a pose of canonical model points `u` (centred, z = 0) seen at undistorted normalised
@@ -280,8 +316,8 @@ pub fn refine_canonical(
     q: &[Vector2<f64>],
     opts: &RefineOptions,
 ) -> Result<(Pose, RefineReport)> {
-    crate::solve::check_counts(u.len(), q.len(), 3)?;
-    check_pose(pose)?;
+    crate::validate::check_counts(u.len(), q.len(), 3)?;
+    crate::validate::check_finite_pose(pose)?;
     let w2 = match opts.cost {
         RefineCost::Reprojection => 0.0,
         RefineCost::SymmetricTransfer => {
@@ -294,7 +330,47 @@ pub fn refine_canonical(
         pixels: None,
         w2: if w2.is_finite() { w2 } else { 0.0 },
     };
-    Ok(run(&cost, pose, opts.max_iterations))
+    run(&cost, pose, opts.max_iterations)
+}
+
+/// Below this RMS reprojection error, relative to the RMS spread of the image points, the data
+/// count as noise-free for [`polish_noise_free`]: 1e-6 is above the residual a closed form's
+/// rounding leaves on noise-free thin targets (a rotation error about the long axis barely
+/// moves the image: RPnP's 3e-5 rad left 2e-8 of the spread) and below any real measurement
+/// noise (1e-6 of a 100 px target is 1e-4 px).
+pub const NOISE_FREE_RMS: f64 = 1e-6;
+
+/// A pose of canonical points `u` that fits the normalised image points `q` to within
+/// `max(NOISE_FREE_RMS, rounding_misfit)` of their RMS spread, polished by up to three
+/// Gauss–Newton steps on the reprojection error; any other pose is returned unchanged.
+///
+/// For the closed forms whose intermediate quantities lose digits on noise-free thin or
+/// fronto-parallel configurations (a polynomial root, a square root of rounding-sized
+/// quantities): the reprojection error vanishes at the true pose, so the steps take such a
+/// pose to rounding, while on noisy data (the gate fails) the method's own answer is kept and
+/// its statistics are unchanged. `rounding_misfit` is the relative misfit the caller's own
+/// rounding can cause (0 when it is below [`NOISE_FREE_RMS`]): a pose that fits within it is
+/// no better determined by the closed form than by its rounding, so it is polished too.
+pub fn polish_noise_free(
+    pose: &Pose,
+    u: &[Vector2<f64>],
+    q: &[Vector2<f64>],
+    rounding_misfit: f64,
+) -> Pose {
+    let (_, spread2) = crate::homography::normalization::centred_moments(q);
+    let sse = crate::reprojection::canonical_fit(pose, u, q).sse();
+    // Both sums are over the same points: the ratio of RMS values is √(sse / spread²).
+    let gate = NOISE_FREE_RMS.max(rounding_misfit);
+    if !(sse <= gate * gate * spread2) || u.len() != q.len() {
+        return *pose;
+    }
+    let cost = PoseCost {
+        u,
+        q,
+        pixels: None,
+        w2: 0.0,
+    };
+    run(&cost, pose, 3).map_or(*pose, |(p, _)| p)
 }
 
 /// Refines `pose` (object → camera, in the user's frame) of `model` seen at `obs`.
@@ -304,8 +380,8 @@ pub fn refine_pose(
     obs: Observations<'_>,
     opts: &RefineOptions,
 ) -> Result<(Pose, RefineReport)> {
-    crate::solve::check_counts(model.len(), obs.len(), 3)?;
-    check_pose(pose)?;
+    crate::validate::check_counts(model.len(), obs.len(), 3)?;
+    crate::validate::check_finite_pose(pose)?;
     let mut q = Vec::with_capacity(obs.len());
     let symmetric = opts.cost == RefineCost::SymmetricTransfer;
     let pixels = match obs {
@@ -313,14 +389,8 @@ pub fn refine_pose(
             // Undistortion is only needed for the back-projection term.
             if symmetric {
                 camera.normalize_all(points, &mut q)?;
-            } else if let Some(i) = points
-                .iter()
-                .position(|p| !(p[0].is_finite() && p[1].is_finite()))
-            {
-                return Err(Error::NonFinite {
-                    what: "image_points",
-                    index: i,
-                });
+            } else {
+                crate::validate::check_finite_rows("image_points", points)?;
             }
             Some((camera, points))
         }
@@ -330,7 +400,7 @@ pub fn refine_pose(
         }
     };
     let mut u = Vec::new();
-    let frame = canonicalize(model, opts.planarity_tolerance, &mut u)?;
+    let frame = canonicalize(model, opts.plane_tolerance, &mut u)?;
     let w2 = match opts.cost {
         RefineCost::Reprojection => 0.0,
         RefineCost::SymmetricTransfer => {
@@ -347,54 +417,31 @@ pub fn refine_pose(
         pixels,
         w2: if w2.is_finite() { w2 } else { 0.0 },
     };
-    let (p, report) = run(&cost, &frame.pose_to_canonical(pose), opts.max_iterations);
+    let (p, report) = run(&cost, &frame.pose_to_canonical(pose), opts.max_iterations)?;
     Ok((frame.pose_to_user(&p), report))
 }
 
-/// Refines every candidate, re-scores it (RMS reprojection error in the observations' units)
-/// and sorts the result best first.
-pub fn refine_candidates(
-    candidates: &[Candidate],
-    model: ModelPoints<'_>,
+/// Refines `pose` of the canonical points `u` (centred, z = 0) of a frame the caller has
+/// already computed, on the reprojection error against `obs` (pixels through its camera, or the
+/// normalised points, which must equal `q`): the refinement step of `solve(..., refine = true)`
+/// and [`crate::solve::solve_square_refined`], with no second canonicalisation and no scoring
+/// (the caller scores the refined poses once, in the user's frame). A pose whose cost is
+/// undefined (a point on the camera plane, a non-finite pose) is returned unchanged, for the
+/// caller's finishing check ([`check_finite`]) to name the problem.
+pub(crate) fn refine_in_frame(
+    pose: &Pose,
+    u: &[Vector2<f64>],
+    q: &[Vector2<f64>],
     obs: Observations<'_>,
-    opts: &RefineOptions,
-) -> Result<Vec<Candidate>> {
-    let mut out = Vec::with_capacity(candidates.len());
-    for c in candidates {
-        let (p, _) = refine_pose(&c.pose, model, obs, opts)?;
-        let mut scored = score(&p, model, obs);
-        check_finite(&scored)?;
-        if opts.cost == RefineCost::Reprojection {
-            // The cost never rises; keep the input if the frame round trip's rounding made the
-            // RMS a few ulps worse (a refinement that found nothing to improve).
-            let before = score(&c.pose, model, obs);
-            if !(scored.rms <= before.rms) && check_finite(&before).is_ok() {
-                scored = before;
-            }
-        }
-        out.push(scored);
-    }
-    sort_candidates(&mut out);
-    Ok(out)
-}
-
-/// Refines both candidates of an IPPE solution on the reprojection error (in the observations'
-/// units) and re-sorts them: the refinement step of `solve(..., refine = true)`.
-pub fn refine_solution(
-    solution: &Solution,
-    model: ModelPoints<'_>,
-    obs: Observations<'_>,
-) -> Result<Solution> {
-    // The solve has validated the model already (with its own planarity tolerance).
-    let opts = RefineOptions {
-        planarity_tolerance: f64::INFINITY,
-        ..RefineOptions::default()
+) -> Pose {
+    let cost = PoseCost {
+        u,
+        q,
+        pixels: match obs {
+            Observations::Pixels { camera, points } => Some((camera, points)),
+            Observations::Normalized(_) => None,
+        },
+        w2: 0.0,
     };
-    let refined = refine_candidates(&solution.candidates, model, obs, &opts)?;
-    match refined.as_slice() {
-        [a, b] => Ok(Solution {
-            candidates: [*a, *b],
-        }),
-        _ => Err(Error::Numerical("refinement lost a candidate")),
-    }
+    minimize(&cost, *pose, RefineOptions::default().max_iterations).map_or(*pose, |o| o.params)
 }

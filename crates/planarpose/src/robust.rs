@@ -37,7 +37,7 @@ use crate::error::{Error, Result};
 use crate::homography::{self, four_point, HomographyMethod};
 use crate::ippe;
 use crate::lm::{minimize, LeastSquares};
-use crate::plane::{canonicalize, CanonicalFrame, ModelPoints, DEFAULT_PLANARITY_TOLERANCE};
+use crate::plane::{canonicalize, CanonicalFrame, ModelPoints, DEFAULT_PLANE_TOLERANCE};
 use crate::pose::{rvec_to_rotation, Candidate, Pose, Solution};
 use crate::refine::projection_residual;
 use crate::reprojection::{check_finite, score_pair, Observations};
@@ -113,7 +113,7 @@ impl Default for RansacOptions<'_> {
             quality: None,
             refine: true,
             min_inliers: 5,
-            plane_tolerance: DEFAULT_PLANARITY_TOLERANCE,
+            plane_tolerance: DEFAULT_PLANE_TOLERANCE,
         }
     }
 }
@@ -148,6 +148,14 @@ impl<'a> RansacOptions<'a> {
         if self.min_inliers < SAMPLE_SIZE {
             return Err(Error::InvalidOption(format!(
                 "min_inliers must be at least {SAMPLE_SIZE}, got {}",
+                self.min_inliers
+            )));
+        }
+        if self.min_inliers > n {
+            // Named up front: no draw could reach it, and "no consensus" would blame outliers.
+            return Err(Error::InvalidOption(format!(
+                "min_inliers = {} exceeds the {n} correspondences given (solve without \
+                 outlier rejection, or lower min_inliers)",
                 self.min_inliers
             )));
         }
@@ -1029,7 +1037,10 @@ fn score_on_inliers(
     if c[1].rms < c[0].rms {
         c.swap(0, 1);
     }
-    Ok(Solution { candidates: c })
+    Ok(Solution {
+        candidates: c,
+        plane_deviation: frame.plane_deviation,
+    })
 }
 
 #[cfg(test)]

@@ -2,26 +2,30 @@
 //! → two candidates → the user's frame, sorted by RMS reprojection error.
 
 use crate::camera::Camera;
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::homography::{self, square, HomographyMethod};
 use crate::ippe;
-use crate::plane::{canonicalize, CanonicalFrame, ModelPoints, DEFAULT_PLANARITY_TOLERANCE};
+use crate::plane::{canonicalize, CanonicalFrame, ModelPoints, DEFAULT_PLANE_TOLERANCE};
 use crate::pose::{Candidate, Pose, Solution};
 use crate::reprojection::{check_finite, score_pair, Observations};
 use nalgebra::{Vector2, Vector3};
 
-/// Options of [`solve`] and [`solve_normalized`].
+/// Options of [`solve`] and [`solve_normalized`]: start from `SolveOptions::default()` and set
+/// fields with the `with_*` methods (or assign them).
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
 pub struct SolveOptions {
     /// Homography estimator (default: Harker–O'Leary, the paper's choice).
     pub homography: HomographyMethod,
     /// Where on the plane to take `v` and `J`, in object coordinates (projected onto the plane).
     /// `None`: the centroid of the model points (the paper's choice, Theorem 1).
     pub u0: Option<Vector3<f64>>,
-    /// Largest accepted off-plane distance of 3D model points, relative to their RMS spread.
-    pub planarity_tolerance: f64,
-    /// Refine both candidates on the reprojection error ([`crate::refine::refine_solution`])
-    /// and re-sort them. Default: false.
+    /// Largest accepted distance of 3D model points from their fitted plane, relative to their
+    /// RMS in-plane spread (default [`DEFAULT_PLANE_TOLERANCE`], 1e-3); the points are projected
+    /// onto that plane and the measured deviation is reported in [`Solution::plane_deviation`].
+    pub plane_tolerance: f64,
+    /// Refine both candidates on the reprojection error (Levenberg–Marquardt in the canonical
+    /// frame of the solve, [`crate::refine`]) and re-sort them. Default: false.
     pub refine: bool,
 }
 
@@ -30,30 +34,50 @@ impl Default for SolveOptions {
         SolveOptions {
             homography: HomographyMethod::HarkerOLeary,
             u0: None,
-            planarity_tolerance: DEFAULT_PLANARITY_TOLERANCE,
+            plane_tolerance: DEFAULT_PLANE_TOLERANCE,
             refine: false,
         }
     }
 }
 
-/// Checks counts and minimum size of a correspondence set.
-pub fn check_counts(model: usize, image: usize, needed: usize) -> Result<()> {
-    if model != image {
-        return Err(Error::CountMismatch {
-            object: model,
-            image,
-        });
-    }
-    if model < needed {
-        return Err(Error::TooFewPoints { needed, got: model });
-    }
-    Ok(())
-}
+crate::option_setters!(SolveOptions {
+    with_homography(homography: HomographyMethod);
+    with_u0(u0: Vector3<f64>) => Some;
+    with_plane_tolerance(plane_tolerance: f64);
+    with_refine(refine: bool);
+});
+
+pub use crate::validate::check_counts;
 
 /// IPPE for n ≥ 4 points on any plane, image points in pixels.
 ///
 /// `model`: (N, 2) points on z = 0 or (N, 3) coplanar points, any units; `image`: (N, 2) pixels.
-/// Returns both candidates, best first, RMS in pixels.
+/// Returns both candidates, best first, RMS in pixels; `t` is in the model's units.
+///
+/// ```
+/// use planarpose::nalgebra::{Matrix3, Rotation3, Vector3};
+/// use planarpose::{solve, Camera, ModelPoints, Pose, SolveOptions};
+///
+/// let camera = Camera::new(Matrix3::new(800., 0., 320., 0., 800., 240., 0., 0., 1.), &[])?;
+/// let model = [[0.0, 0.0], [0.3, 0.0], [0.3, 0.2], [0.0, 0.2], [0.1, 0.15]]; // metres, z = 0
+/// let truth = Pose::new(
+///     *Rotation3::from_euler_angles(0.3, -0.2, 0.1).matrix(),
+///     Vector3::new(-0.1, 0.05, 1.5),
+/// );
+/// let image: Vec<[f64; 2]> = model
+///     .iter()
+///     .map(|m| {
+///         let px = camera.project(&truth.transform(&Vector3::new(m[0], m[1], 0.0)));
+///         [px.x, px.y]
+///     })
+///     .collect();
+/// let solution = solve(ModelPoints::Planar(&model), &image, &camera, &SolveOptions::default())?;
+/// let best = solution.best();
+/// assert!(best.rms < 1e-9); // pixels
+/// assert!(best.pose.rotation_distance(&truth) < 1e-9); // radians
+/// assert!((best.pose.t - truth.t).norm() < 1e-9);
+/// # Ok::<(), planarpose::Error>(())
+/// ```
 pub fn solve(
     model: ModelPoints<'_>,
     image: &[[f64; 2]],
@@ -94,20 +118,31 @@ fn solve_points(
     obs: Observations<'_>,
     opts: &SolveOptions,
 ) -> Result<Solution> {
+    if let Some(p) = opts.u0 {
+        crate::validate::check_finite_rows("u0", &[[p.x, p.y, p.z]])?;
+    }
     let mut u = Vec::new();
-    let frame = canonicalize(model, opts.planarity_tolerance, &mut u)?;
+    let frame = canonicalize(model, opts.plane_tolerance, &mut u)?;
+    let polish = crate::validate::check_model_conditioning(&u, q)?;
     let h = homography::estimate(opts.homography, &u, q)?;
     let u0 = opts
         .u0
         .map(|p| frame.to_canonical(&p))
         .unwrap_or_else(Vector2::zeros);
-    let poses = ippe::solve_canonical(&u, q, &h, &u0)?;
-    let solution = finish(&frame, poses, model, obs)?;
-    if opts.refine {
-        crate::refine::refine_solution(&solution, model, obs)
-    } else {
-        Ok(solution)
+    let mut poses = ippe::solve_canonical(&u, q, &h, &u0)?;
+    if polish {
+        for p in &mut poses {
+            *p = crate::refine::polish_noise_free(p, &u, q, 0.0);
+        }
     }
+    if opts.refine {
+        // In the frame just computed: the canonical points and normalised image points are
+        // already at hand, and the refined poses are scored once, below.
+        for p in &mut poses {
+            *p = crate::refine::refine_in_frame(p, &u, q, obs);
+        }
+    }
+    finish(&frame, poses, model, obs)
 }
 
 /// Back to the user's frame, scored and sorted.
@@ -117,7 +152,9 @@ fn finish(
     model: ModelPoints<'_>,
     obs: Observations<'_>,
 ) -> Result<Solution> {
-    rank(poses.map(|p| frame.pose_to_user(&p)), model, obs)
+    let mut s = rank(poses.map(|p| frame.pose_to_user(&p)), model, obs)?;
+    s.plane_deviation = frame.plane_deviation;
+    Ok(s)
 }
 
 /// Scores poses of the user's points and sorts them, best first.
@@ -127,7 +164,10 @@ fn rank(poses: [Pose; 2], model: ModelPoints<'_>, obs: Observations<'_>) -> Resu
         check_finite(cand)?;
     }
     sort_pair(&mut c);
-    Ok(Solution { candidates: c })
+    Ok(Solution {
+        candidates: c,
+        plane_deviation: 0.0,
+    })
 }
 
 #[inline]
@@ -137,24 +177,34 @@ fn sort_pair(c: &mut [Candidate; 2]) {
     }
 }
 
-/// The model corners of a square marker of side `side` in OpenCV's SOLVEPNP_IPPE_SQUARE order:
-/// (−s/2, s/2, 0), (s/2, s/2, 0), (s/2, −s/2, 0), (−s/2, −s/2, 0).
-pub fn square_object_points(side: f64) -> [[f64; 3]; 4] {
-    let h = 0.5 * side;
-    [[-h, h, 0.0], [h, h, 0.0], [h, -h, 0.0], [-h, -h, 0.0]]
-}
+pub use crate::homography::square::square_object_points;
 
-/// IPPE for a square marker from its 4 image corners in pixels (OpenCV's corner order).
-/// No heap allocation.
+/// IPPE for a square marker from its 4 image corners in pixels (OpenCV's corner order: the
+/// images of [`square_object_points`]). `side` in the units wanted for `t`. No heap allocation.
+///
+/// ```
+/// use planarpose::nalgebra::{Matrix3, Rotation3, Vector3};
+/// use planarpose::{solve_square, square_object_points, Camera, Pose};
+///
+/// let camera = Camera::new(Matrix3::new(600., 0., 320., 0., 600., 240., 0., 0., 1.), &[])?;
+/// let truth = Pose::new(
+///     *Rotation3::from_euler_angles(2.8, 0.2, -0.4).matrix(),
+///     Vector3::new(0.02, -0.01, 0.4),
+/// );
+/// let corners = square_object_points(0.05).map(|c| {
+///     let px = camera.project(&truth.transform(&Vector3::from(c)));
+///     [px.x, px.y]
+/// });
+/// let solution = solve_square(&corners, 0.05, &camera)?;
+/// assert!(solution.best().pose.rotation_distance(&truth) < 1e-9);
+/// // The other candidate of the planar ambiguity, and how much worse it fits.
+/// assert!(solution.ambiguity() >= 1.0);
+/// # Ok::<(), planarpose::Error>(())
+/// ```
 pub fn solve_square(corners: &[[f64; 2]; 4], side: f64, camera: &Camera) -> Result<Solution> {
+    crate::validate::check_finite_rows("corners", corners)?;
     let mut q = [Vector2::zeros(); 4];
     for (i, p) in corners.iter().enumerate() {
-        if !(p[0].is_finite() && p[1].is_finite()) {
-            return Err(Error::NonFinite {
-                what: "corners",
-                index: i,
-            });
-        }
         q[i] = camera.normalize(Vector2::new(p[0], p[1]), i)?;
     }
     solve_square_points(
@@ -169,18 +219,8 @@ pub fn solve_square(corners: &[[f64; 2]; 4], side: f64, camera: &Camera) -> Resu
 
 /// [`solve_square`] with corners in undistorted normalised coordinates.
 pub fn solve_square_normalized(corners: &[[f64; 2]; 4], side: f64) -> Result<Solution> {
-    // The same loop as solve_square with another conversion: sharing it through a closure
-    // measured 6 % slower on the square path (250 -> 265 ns), so it stays written out.
-    let mut q = [Vector2::zeros(); 4];
-    for (i, p) in corners.iter().enumerate() {
-        if !(p[0].is_finite() && p[1].is_finite()) {
-            return Err(Error::NonFinite {
-                what: "corners",
-                index: i,
-            });
-        }
-        q[i] = Vector2::new(p[0], p[1]);
-    }
+    crate::validate::check_finite_rows("corners", corners)?;
+    let q = corners.map(|p| Vector2::new(p[0], p[1]));
     solve_square_points(&q, side, Observations::Normalized(corners))
 }
 
@@ -194,26 +234,27 @@ fn solve_square_points(
     let poses = ippe::solve_canonical(&u, q, &h, &Vector2::zeros())?;
     // The square's canonical frame is its own frame: no transform back; its corners are scored
     // as z = 0 points.
-    let h = 0.5 * side;
-    let object = [[-h, h], [h, h], [h, -h], [-h, -h]];
+    let object = square_object_points(side).map(|p| [p[0], p[1]]);
     rank(poses, ModelPoints::Planar(&object), obs)
 }
 
 /// [`solve_square`], then both candidates refined on the pixel reprojection error
-/// (Levenberg–Marquardt, [`crate::refine::refine_solution`]) and re-sorted.
+/// (Levenberg–Marquardt in the square's own frame, [`crate::refine`]) and re-sorted.
 pub fn solve_square_refined(
     corners: &[[f64; 2]; 4],
     side: f64,
     camera: &Camera,
 ) -> Result<Solution> {
     let s = solve_square(corners, side, camera)?;
-    let object = square_object_points(side);
-    crate::refine::refine_solution(
-        &s,
-        ModelPoints::Spatial(&object),
-        Observations::Pixels {
-            camera,
-            points: corners,
-        },
-    )
+    let obs = Observations::Pixels {
+        camera,
+        points: corners,
+    };
+    // The square's frame is its own canonical frame; the pixel cost does not read `q`.
+    let u = square::square_corners(side);
+    let poses = s
+        .candidates
+        .map(|c| crate::refine::refine_in_frame(&c.pose, &u, &[], obs));
+    let object = square_object_points(side).map(|p| [p[0], p[1]]);
+    rank(poses, ModelPoints::Planar(&object), obs)
 }

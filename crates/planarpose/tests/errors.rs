@@ -14,10 +14,7 @@ use planarpose::{
 const METHODS: [HomographyMethod; 2] = [HomographyMethod::HarkerOLeary, HomographyMethod::Dlt];
 
 fn opts(h: HomographyMethod) -> SolveOptions {
-    SolveOptions {
-        homography: h,
-        ..SolveOptions::default()
-    }
+    SolveOptions::default().with_homography(h)
 }
 
 /// Model points, normalised image points, pixel image points, and the camera.
@@ -57,10 +54,7 @@ fn all_entry_points(
                 other => panic!("{ctx}: {what} with {h:?} gave {other:?}"),
             }
         }
-        let mo = MethodOptions {
-            homography: h,
-            ..MethodOptions::default()
-        };
+        let mo = MethodOptions::default().with_homography(h);
         match estimate(
             Method::Ippe,
             model,
@@ -343,12 +337,13 @@ fn model_points_off_a_plane() {
             .iter()
             .map(|p| [p[0] * unit, p[1] * unit, p[2] * unit])
             .collect();
-        // Move one point off the plane by 1e-3 of the target size.
-        let d = normal * 1e-3 * unit;
+        // Move one point off the plane by 2e-2 of the target size (the default tolerance is
+        // 1e-3 of the in-plane spread since issue 8, which accepts measured boards).
+        let d = normal * 2e-2 * unit;
         bumped[4] = [bumped[4][0] + d.x, bumped[4][1] + d.y, bumped[4][2] + d.z];
         let mut got = None;
         let want =
-            |e: &Error| matches!(e, Error::NotPlanar { tolerance, .. } if *tolerance == 1e-6);
+            |e: &Error| matches!(e, Error::NotPlanar { tolerance, .. } if *tolerance == 1e-3);
         all_entry_points(
             ModelPoints::Spatial(&bumped),
             &s.image,
@@ -366,10 +361,7 @@ fn model_points_off_a_plane() {
         }
         deviations.push(got.unwrap());
         // Within a looser tolerance the same points solve.
-        let loose = SolveOptions {
-            planarity_tolerance: 1e-2,
-            ..SolveOptions::default()
-        };
+        let loose = SolveOptions::default().with_plane_tolerance(1e-1);
         assert!(solve_normalized(ModelPoints::Spatial(&bumped), &s.image, &loose).is_ok());
         // And 1e-9 of the size off the plane is within the default tolerance.
         let mut tiny: Vec<[f64; 3]> = s
@@ -394,7 +386,7 @@ fn model_points_off_a_plane() {
         assert!((d / deviations[1] - 1.0).abs() < 1e-6, "{deviations:?}");
     }
     assert!(
-        deviations[1] > 1e-4 && deviations[1] < 1e-2,
+        deviations[1] > 2e-3 && deviations[1] < 2e-1,
         "{deviations:?}"
     );
 }

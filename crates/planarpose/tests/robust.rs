@@ -29,10 +29,7 @@ fn errors(s: &scenes::Scene, camera: &Camera, opts: &RansacOptions<'_>) -> (f64,
         ModelPoints::Planar(&m),
         &i,
         camera,
-        &SolveOptions {
-            refine: true,
-            ..Default::default()
-        },
+        &SolveOptions::default().with_refine(true),
     )
     .unwrap();
     (
@@ -262,6 +259,15 @@ fn bad_input_and_options_are_typed_errors() {
     let mut o = RansacOptions::default();
     o.min_inliers = 3;
     assert!(matches!(run(&o), Err(Error::InvalidOption(_))));
+    // More inliers asked for than correspondences given: named up front, not "no consensus".
+    let mut o = RansacOptions::default();
+    o.min_inliers = 21;
+    match run(&o) {
+        Err(Error::InvalidOption(m)) => {
+            assert!(m.contains("exceeds the 20 correspondences"), "{m}")
+        }
+        other => panic!("{other:?}"),
+    }
     let short = [1.0; 5];
     assert!(matches!(
         run(&RansacOptions::with_quality(&short)),

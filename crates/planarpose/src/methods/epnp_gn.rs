@@ -24,14 +24,16 @@
 //! (β₁, β₂, β₃) as in §3.5. R, t follow from the camera-frame points by absolute orientation.
 //! `opts.seed` and `opts.max_iterations` are not used.
 
-use super::epnp_kernel::{kernel, Ctrl};
-use super::support::{check_problem, kabsch, lift, reprojection_sse};
+use super::alignment::{kabsch, polish_rotation};
+use super::epnp_kernel::{polished_kernel, Ctrl};
+use super::support::{check_problem, lift};
 use super::{MethodInfo, MethodOptions, Poses, Problem};
 use crate::error::{Error, Result};
-use crate::ippe::image_moments;
+use crate::homography::normalization::centred_moments;
 use crate::pose::Pose;
 use nalgebra::{Matrix3, Vector2, Vector3};
 
+/// Name, minimum points, maximum solutions, exactness and citation of this method.
 pub const INFO: MethodInfo = MethodInfo {
     name: "epnp_gn",
     min_points: 4,
@@ -45,6 +47,9 @@ const PAIRS: [(usize, usize); 3] = [(0, 1), (0, 2), (1, 2)];
 /// Gauss–Newton iterations on β (the paper uses a handful; each is a 3 × 3 solve).
 const GN_ITERATIONS: usize = 10;
 
+/// Up to `INFO.max_solutions` poses of the canonical points `p.u` (centred, z = 0) seen at
+/// the undistorted normalised image points `p.q`, unscored ([`crate::methods::estimate`]
+/// scores, sorts and maps them back to the user's frame).
 pub fn solve(p: &Problem<'_>, _opts: &MethodOptions) -> Result<Poses> {
     check_problem(p, INFO.min_points)?;
     let n = p.u.len();
@@ -78,12 +83,12 @@ pub fn solve(p: &Problem<'_>, _opts: &MethodOptions) -> Result<Poses> {
             .collect();
 
     // MᵀM on normalised image points q' = k·(q − q̄).
-    let (qm, qs2) = image_moments(p.q);
+    let (qm, qs2) = centred_moments(p.q);
     let k = (2.0 * n as f64 / qs2).sqrt();
     if !k.is_finite() || !(k > 0.0) {
         return Err(Error::DegenerateHomography);
     }
-    let kernel = kernel(&alphas, p.q.iter().map(|q| (q - qm) * k))?;
+    let kernel = polished_kernel(&alphas, p.q.iter().map(|q| (q - qm) * k))?;
     // Null vectors back in camera coordinates: x = x'/k + q̄ₓ·z, y = y'/k + q̄ᵧ·z, z = z'.
     let v: [Ctrl; 3] = std::array::from_fn(|m| {
         kernel[m].map(|c| Vector3::new(c.x / k + qm.x * c.z, c.y / k + qm.y * c.z, c.z))
@@ -102,7 +107,8 @@ pub fn solve(p: &Problem<'_>, _opts: &MethodOptions) -> Result<Poses> {
         let Some(pose) = pose_from_betas(&betas, &v, &world, &alphas) else {
             continue;
         };
-        let err = reprojection_sse(p.u, p.q, &pose.r, &pose.t);
+        // A pose with a point behind the camera is never chosen over one in front.
+        let err = crate::reprojection::canonical_fit(&pose, p.u, p.q).in_front_sse();
         if best.as_ref().is_none_or(|(e, _)| err < *e) {
             best = Some((err, pose));
         }
@@ -225,6 +231,12 @@ fn pose_from_betas(
         m += (cam(&cc, a) - mc) * (pw(a) - mw).transpose();
     }
     let r = kabsch(&m)?;
+    let r = polish_rotation(
+        &r,
+        1.0,
+        alphas.iter().map(pw),
+        alphas.iter().map(|a| cam(&cc, a)),
+    );
     let t = mc - r * mw;
     t.iter().all(|x| x.is_finite()).then_some(Pose::new(r, t))
 }

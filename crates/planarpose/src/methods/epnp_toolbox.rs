@@ -34,13 +34,15 @@
 //! restores — but it scores N = 1 against N = 2 before that restoration).
 //! `opts.seed` and `opts.max_iterations` are not used.
 
+use super::alignment::kabsch;
 use super::epnp_kernel::{kernel, Ctrl};
-use super::support::{check_problem, kabsch, lift};
+use super::support::{check_problem, lift};
 use super::{MethodInfo, MethodOptions, Poses, Problem};
 use crate::error::{Error, Result};
 use crate::pose::Pose;
 use nalgebra::{Matrix3, Vector2, Vector3};
 
+/// Name, minimum points, maximum solutions, exactness and citation of this method.
 pub const INFO: MethodInfo = MethodInfo {
     name: "epnp",
     min_points: 4,
@@ -56,6 +58,9 @@ const CONTROL: [[f64; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.0
 /// Control-point pairs of the three distance constraints, the toolbox's order.
 const PAIRS: [(usize, usize); 3] = [(0, 1), (0, 2), (1, 2)];
 
+/// Up to `INFO.max_solutions` poses of the canonical points `p.u` (centred, z = 0) seen at
+/// the undistorted normalised image points `p.q`, unscored ([`crate::methods::estimate`]
+/// scores, sorts and maps them back to the user's frame).
 pub fn solve(p: &Problem<'_>, _opts: &MethodOptions) -> Result<Poses> {
     check_problem(p, INFO.min_points)?;
     let alphas: Vec<[f64; 3]> = p.u.iter().map(|u| [u.x, u.y, 1.0 - u.x - u.y]).collect();

@@ -7,6 +7,7 @@
 //! every method reports candidates the same way: best first, each with its RMS reprojection
 //! error and in-front flag.
 
+mod alignment;
 pub mod epnp_gn;
 mod epnp_kernel;
 pub mod epnp_toolbox;
@@ -23,12 +24,12 @@ pub mod rpnp;
 pub mod rpnp_virtual;
 pub mod rpp_sp_converged;
 pub mod rpp_sp_toolbox;
-pub(crate) mod support;
+mod support;
 
 use crate::camera::Camera;
 use crate::error::{Error, Result};
 use crate::homography::HomographyMethod;
-use crate::plane::{canonicalize, ModelPoints, DEFAULT_PLANARITY_TOLERANCE};
+use crate::plane::{canonicalize, ModelPoints, DEFAULT_PLANE_TOLERANCE};
 use crate::pose::{sort_candidates, Candidate, Pose};
 use crate::reprojection::{check_finite, score, Observations};
 use arrayvec::ArrayVec;
@@ -49,8 +50,10 @@ pub struct Problem<'a> {
     pub q: &'a [Vector2<f64>],
 }
 
-/// Options shared by the methods; each method reads the ones it needs.
+/// Options shared by the methods; each method reads the ones it needs. Start from
+/// `MethodOptions::default()` and set fields with the `with_*` methods (or assign them).
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
 pub struct MethodOptions {
     /// Homography estimator for the homography-based methods.
     pub homography: HomographyMethod,
@@ -58,8 +61,9 @@ pub struct MethodOptions {
     pub seed: u64,
     /// Iteration cap of the iterative methods.
     pub max_iterations: usize,
-    /// Largest accepted off-plane distance of 3D model points, relative to their spread.
-    pub planarity_tolerance: f64,
+    /// Largest accepted distance of 3D model points from their fitted plane, relative to their
+    /// RMS in-plane spread (default 1e-3); the points are projected onto that plane.
+    pub plane_tolerance: f64,
     /// IPPE: where on the plane to take v and J (None: the centroid). Given to [`estimate`] in
     /// object coordinates; `estimate` converts it to the canonical frame (z = 0) before calling
     /// [`Method::run`], so a method always sees it in canonical coordinates.
@@ -72,20 +76,32 @@ impl Default for MethodOptions {
             homography: HomographyMethod::HarkerOLeary,
             seed: 0,
             max_iterations: 100,
-            planarity_tolerance: DEFAULT_PLANARITY_TOLERANCE,
+            plane_tolerance: DEFAULT_PLANE_TOLERANCE,
             u0: None,
         }
     }
 }
 
+crate::option_setters!(MethodOptions {
+    with_homography(homography: HomographyMethod);
+    with_seed(seed: u64);
+    with_max_iterations(max_iterations: usize);
+    with_plane_tolerance(plane_tolerance: f64);
+    with_u0(u0: Vector3<f64>) => Some;
+});
+
 /// Static facts about a method, for `methods()` listings and the README table.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct MethodInfo {
+    /// The name `Method::from_name` and the Python `estimate` accept (e.g. `"rpnp"`).
     pub name: &'static str,
+    /// Fewest correspondences the method accepts.
     pub min_points: usize,
+    /// Most candidates it returns.
     pub max_solutions: usize,
     /// Recovers the pose to rounding error from noise-free data.
     pub exact: bool,
+    /// The paper it implements.
     pub citation: &'static str,
 }
 
@@ -144,6 +160,7 @@ impl Method {
         Method::Geomref,
     ];
 
+    /// The method's static facts.
     pub fn info(self) -> MethodInfo {
         match self {
             Method::Ippe => ippe::INFO,
@@ -164,6 +181,8 @@ impl Method {
         }
     }
 
+    /// The method called `name` (case-insensitive, as in [`MethodInfo::name`]);
+    /// [`crate::Error::InvalidOption`] listing the names otherwise.
     pub fn from_name(name: &str) -> Result<Method> {
         let lower = name.to_ascii_lowercase();
         Method::ALL
@@ -200,20 +219,75 @@ impl Method {
     }
 }
 
+/// The result of [`estimate_detailed`].
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub struct Estimate {
+    /// Best (lowest RMS) first.
+    pub candidates: Vec<Candidate>,
+    /// As [`crate::Solution::plane_deviation`]: the largest distance of a 3D model point from
+    /// the fitted plane relative to the RMS in-plane spread (0 for 2D input).
+    pub plane_deviation: f64,
+}
+
 /// Runs `method` on model points in any plane and image observations: canonicalises, normalises,
-/// solves, maps back to the user's frame, scores and sorts. Candidates come best first.
+/// solves, maps back to the user's frame, scores and sorts. Candidates come best first, RMS in
+/// the observations' units (pixels or normalised).
+///
+/// ```
+/// use planarpose::methods::{estimate, Method, MethodOptions};
+/// use planarpose::nalgebra::{Rotation3, Vector3};
+/// use planarpose::reprojection::Observations;
+/// use planarpose::{ModelPoints, Pose};
+///
+/// let model = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0], [0.5, 0.2], [0.2, 0.7]];
+/// let truth = Pose::new(
+///     *Rotation3::from_euler_angles(0.2, 0.4, -0.3).matrix(),
+///     Vector3::new(0.1, -0.2, 4.0),
+/// );
+/// // Normalised image coordinates (x/z, y/z).
+/// let image: Vec<[f64; 2]> = model
+///     .iter()
+///     .map(|m| {
+///         let x = truth.transform(&Vector3::new(m[0], m[1], 0.0));
+///         [x.x / x.z, x.y / x.z]
+///     })
+///     .collect();
+/// let options = MethodOptions::default().with_seed(7);
+/// let candidates = estimate(
+///     Method::from_name("rpnp")?,
+///     ModelPoints::Planar(&model),
+///     Observations::Normalized(&image),
+///     &options,
+/// )?;
+/// assert!(candidates[0].pose.rotation_distance(&truth) < 1e-9);
+/// # Ok::<(), planarpose::Error>(())
+/// ```
 pub fn estimate(
     method: Method,
     model: ModelPoints<'_>,
     obs: Observations<'_>,
     opts: &MethodOptions,
 ) -> Result<Vec<Candidate>> {
+    estimate_detailed(method, model, obs, opts).map(|e| e.candidates)
+}
+
+/// [`estimate`] with the measured plane deviation of the model points.
+pub fn estimate_detailed(
+    method: Method,
+    model: ModelPoints<'_>,
+    obs: Observations<'_>,
+    opts: &MethodOptions,
+) -> Result<Estimate> {
     let info = method.info();
-    crate::solve::check_counts(model.len(), obs.len(), info.min_points)?;
+    crate::validate::check_counts(model.len(), obs.len(), info.min_points)?;
     let mut q = Vec::new();
     obs.normalized_points(&mut q)?;
     let mut u = Vec::new();
-    let frame = canonicalize(model, opts.planarity_tolerance, &mut u)?;
+    let frame = canonicalize(model, opts.plane_tolerance, &mut u)?;
+    // Methods that need four points need them in general position; the affine IPPE variants
+    // (three points) need only a non-collinear triple, which canonicalize has checked.
+    let polish = info.min_points >= 4 && crate::validate::check_model_conditioning(&u, &q)?;
     let mut canonical_opts = *opts;
     canonical_opts.u0 = opts.u0.map(|p| {
         let c = frame.to_canonical(&p);
@@ -222,7 +296,14 @@ pub fn estimate(
     let poses = method.run(&Problem { u: &u, q: &q }, &canonical_opts)?;
     let mut out = Vec::with_capacity(poses.len());
     for p in &poses {
-        let c = score(&frame.pose_to_user(p), model, obs);
+        // Four thin points: a closed form may miss 1e-9 on noise-free data (see
+        // validate::check_model_conditioning); the polish only acts on such data.
+        let p = if polish {
+            crate::refine::polish_noise_free(p, &u, &q, 0.0)
+        } else {
+            *p
+        };
+        let c = score(&frame.pose_to_user(&p), model, obs);
         check_finite(&c)?;
         out.push(c);
     }
@@ -230,7 +311,10 @@ pub fn estimate(
         return Err(Error::Numerical("the method returned no solution"));
     }
     sort_candidates(&mut out);
-    Ok(out)
+    Ok(Estimate {
+        candidates: out,
+        plane_deviation: frame.plane_deviation,
+    })
 }
 
 /// [`estimate`] with pixels and a camera.

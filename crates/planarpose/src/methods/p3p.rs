@@ -18,8 +18,9 @@
 //! equations (a near-double root of the quartic loses half the digits; the polish restores
 //! them), and the pose follows from the two congruent triangles.
 
-use super::support::{finite3, real_roots};
+use super::support::finite3;
 use crate::error::{Error, Result};
+use crate::poly::real_roots;
 use crate::pose::Pose;
 use arrayvec::ArrayVec;
 use nalgebra::{Matrix3, Vector2, Vector3};
@@ -240,7 +241,7 @@ pub(crate) fn virtual_image_point(h: &Matrix3<f64>, u: &Vector2<f64>) -> Option<
     if !(w > 1e-12 * scale) {
         return None;
     }
-    let v = crate::homography::transfer(h, u);
+    let v = crate::ippe::transfer(h, u);
     (v.x.is_finite() && v.y.is_finite()).then_some(v)
 }
 
@@ -263,8 +264,18 @@ pub(crate) const BEYOND_HORIZON: Error = Error::Numerical(
      virtual-point strategy has no valid problem here; IPPE, which needs only the centroid, does",
 );
 
-/// P3P on three virtual correspondences `u'ᵢ ↔ π(H·[u'ᵢ, 1])`: poses of the canonical points.
-pub(crate) fn p3p_virtual(h: &Matrix3<f64>, virt: &[Vector2<f64>; 3]) -> Result<ArrayVec<Pose, 4>> {
+/// P3P on three virtual correspondences `u'ᵢ ↔ π(H·[u'ᵢ, 1])`: poses of the canonical points
+/// of `data`, the homography having been fitted to them.
+///
+/// The virtual points may lie far outside the data's convex hull (the bounding box of a thin
+/// target turned in its plane), where the homography's rounding is extrapolated: on noise-free
+/// data each pose is then polished on the data themselves ([`crate::refine::polish_noise_free`];
+/// on noisy data it is returned as P3P gives it).
+pub(crate) fn p3p_virtual(
+    h: &Matrix3<f64>,
+    virt: &[Vector2<f64>; 3],
+    data: &super::Problem<'_>,
+) -> Result<ArrayVec<Pose, 4>> {
     let mut model = [Vector3::zeros(); 3];
     let mut rays = [Vector3::zeros(); 3];
     for i in 0..3 {
@@ -272,11 +283,14 @@ pub(crate) fn p3p_virtual(h: &Matrix3<f64>, virt: &[Vector2<f64>; 3]) -> Result<
         model[i] = Vector3::new(virt[i].x, virt[i].y, 0.0);
         rays[i] = Vector3::new(q.x, q.y, 1.0);
     }
-    let poses = p3p(model, rays);
+    let mut poses = p3p(model, rays);
     if poses.is_empty() {
         return Err(Error::Numerical(
             "P3P on the virtual correspondences has no real solution in front of the camera",
         ));
+    }
+    for pose in poses.iter_mut() {
+        *pose = crate::refine::polish_noise_free(pose, data.u, data.q, 0.0);
     }
     Ok(poses)
 }

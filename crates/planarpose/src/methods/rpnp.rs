@@ -24,16 +24,21 @@
 //!    translation `(cos α, sin α, t)` solve a linear least-squares system in all points; then, as
 //!    in the authors' code, the points are put on their lines of sight at the depths this pose
 //!    gives and the pose is re-estimated by 3D alignment (Umeyama).
+//! 5. Noise-free data only: the root of step 3 keeps the rounding of the polynomial's
+//!    coefficients (~1e-10 on thin targets), which the rotation about the long axis amplifies by
+//!    the aspect ratio; when the pose fits the data to 1e-6 of their spread it is polished by
+//!    Gauss–Newton ([`crate::refine::polish_noise_free`]). Noisy data never pass that gate.
 
-use super::support::{
-    check_problem, frame_with_z, lift, poly_derivative, poly_eval, poly_mul, real_roots,
-    similarity_alignment,
-};
+use super::alignment::similarity_alignment;
+use super::support::{check_problem, lift};
 use super::{MethodInfo, MethodOptions, Poses, Problem};
 use crate::error::{Error, Result};
+use crate::plane::rotation_z_to;
+use crate::poly::{poly_derivative, poly_eval, poly_mul, real_roots};
 use crate::pose::Pose;
 use nalgebra::{Matrix3, SMatrix, SVector, Vector2, Vector3};
 
+/// Name, minimum points, maximum solutions, exactness and citation of this method.
 pub const INFO: MethodInfo = MethodInfo {
     name: "rpnp",
     min_points: 4,
@@ -45,6 +50,9 @@ pub const INFO: MethodInfo = MethodInfo {
 /// Up to this many points the axis pair is found by exhaustive search.
 const EXHAUSTIVE_AXIS_SEARCH: usize = 256;
 
+/// Up to `INFO.max_solutions` poses of the canonical points `p.u` (centred, z = 0) seen at
+/// the undistorted normalised image points `p.q`, unscored ([`crate::methods::estimate`]
+/// scores, sorts and maps them back to the user's frame).
 pub fn solve(p: &Problem<'_>, _opts: &MethodOptions) -> Result<Poses> {
     check_problem(p, INFO.min_points)?;
     let n = p.u.len();
@@ -100,7 +108,7 @@ pub fn solve(p: &Problem<'_>, _opts: &MethodOptions) -> Result<Poses> {
     }
 
     let axis_o = (p2 - p1) / l2.sqrt();
-    let r_o = frame_with_z(&axis_o);
+    let r_o = rotation_z_to(&axis_o);
     let mid = (p1 + p2) * 0.5;
     let scale = l2.sqrt();
     // Axis-frame model points in units of the edge length (balances the linear system).
@@ -114,7 +122,7 @@ pub fn solve(p: &Problem<'_>, _opts: &MethodOptions) -> Result<Poses> {
         let Some(axis_c) = (b2 * x - b1).try_normalize(0.0) else {
             continue;
         };
-        let r_c = frame_with_z(&axis_c);
+        let r_c = rotation_z_to(&axis_c);
         let Some(z) = rotation_about_axis(p.q, &xs, &r_c) else {
             continue;
         };
@@ -133,7 +141,11 @@ pub fn solve(p: &Problem<'_>, _opts: &MethodOptions) -> Result<Poses> {
         let Some((r, t)) = similarity_alignment(&pts, &cam) else {
             continue;
         };
-        let pose = Pose::new(r, t);
+        // The root x carries the rounding of the polynomial's coefficients (~1e-10 relative on
+        // thin targets), which the rotation about the long axis amplifies by the aspect ratio:
+        // on noise-free data a few Gauss–Newton steps take the pose to rounding.
+        let pose = crate::refine::polish_noise_free(&Pose::new(r, t), p.u, p.q, 0.0);
+        let (r, t) = (pose.r, pose.t);
         let dup = out
             .iter()
             .any(|o: &Pose| (o.r - r).norm() < 1e-10 && (o.t - t).norm() <= 1e-10 * t.norm());

@@ -32,14 +32,17 @@
 //!    β starts one more descent (step 3).
 //! 5. Output: the minimum with the least E, then the least-E minimum distinct from it.
 
-use super::support::{check_problem, finite3, kabsch, lift, real_roots};
+use super::alignment::kabsch;
+use super::support::{check_problem, finite3, lift};
 use super::{MethodInfo, MethodOptions, Poses, Problem};
 use crate::error::{Error, Result};
 use crate::plane::rotation_z_to;
+use crate::poly::real_roots;
 use crate::pose::{rvec_to_rotation, skew, Pose};
 use arrayvec::ArrayVec;
 use nalgebra::{Matrix2, Matrix3, Matrix6, Vector2, Vector3, Vector6};
 
+/// Name, minimum points, maximum solutions, exactness and citation of this method.
 pub const INFO: MethodInfo = MethodInfo {
     name: "rpp_sp_converged",
     min_points: 4,
@@ -105,6 +108,9 @@ impl Rays {
     }
 }
 
+/// Up to `INFO.max_solutions` poses of the canonical points `p.u` (centred, z = 0) seen at
+/// the undistorted normalised image points `p.q`, unscored ([`crate::methods::estimate`]
+/// scores, sorts and maps them back to the user's frame).
 pub fn solve(p: &Problem<'_>, opts: &MethodOptions) -> Result<Poses> {
     check_problem(p, INFO.min_points)?;
     // Centred model points (the canonical points already are; a direct call may not be).

@@ -26,13 +26,15 @@
 //!
 //! Deterministic: `opts.seed` and `opts.max_iterations` are unused (the cap is the toolbox's).
 
+use super::alignment::kabsch;
 use super::rpp_sp_converged::{beta_minima, Rays, DISTINCT_MINIMA};
-use super::support::{check_problem, kabsch, lift, mean2};
+use super::support::{check_problem, lift, mean2};
 use super::{MethodInfo, MethodOptions, Poses, Problem};
 use crate::error::{Error, Result};
 use crate::pose::Pose;
 use nalgebra::{Matrix3, Vector3};
 
+/// Name, minimum points, maximum solutions, exactness and citation of this method.
 pub const INFO: MethodInfo = MethodInfo {
     name: "rpp_sp",
     min_points: 4,
@@ -59,6 +61,9 @@ struct Estimate {
     e: f64,
 }
 
+/// Up to `INFO.max_solutions` poses of the canonical points `p.u` (centred, z = 0) seen at
+/// the undistorted normalised image points `p.q`, unscored ([`crate::methods::estimate`]
+/// scores, sorts and maps them back to the user's frame).
 pub fn solve(p: &Problem<'_>, _opts: &MethodOptions) -> Result<Poses> {
     solve_with(p, (MAX_STEPS, TOLERANCE, EPSILON))
 }
