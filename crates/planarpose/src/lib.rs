@@ -32,6 +32,7 @@ pub mod rng;
 pub mod robust;
 pub mod smoothing;
 pub mod solve;
+pub(crate) mod square;
 pub mod validate;
 
 pub use camera::{Camera, Distortion, LensModel};

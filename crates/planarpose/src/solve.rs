@@ -3,7 +3,7 @@
 
 use crate::camera::Camera;
 use crate::error::Result;
-use crate::homography::{self, square, HomographyMethod};
+use crate::homography::{self, HomographyMethod};
 use crate::ippe;
 use crate::plane::{canonicalize, CanonicalFrame, ModelPoints, DEFAULT_PLANE_TOLERANCE};
 use crate::pose::{Candidate, Pose, Solution};
@@ -149,43 +149,14 @@ pub fn square_object_points(side: f64) -> [[f64; 3]; 4] {
 }
 
 /// IPPE for a square marker from its 4 image corners in pixels (OpenCV's corner order).
-/// No heap allocation.
+/// No heap allocation (the fused kernel of [`crate::square`]).
 pub fn solve_square(corners: &[[f64; 2]; 4], side: f64, camera: &Camera) -> Result<Solution> {
-    crate::validate::check_finite_rows("corners", corners)?;
-    let mut q = [Vector2::zeros(); 4];
-    for (i, p) in corners.iter().enumerate() {
-        q[i] = camera.normalize(Vector2::new(p[0], p[1]), i)?;
-    }
-    solve_square_points(
-        &q,
-        side,
-        Observations::Pixels {
-            camera,
-            points: corners,
-        },
-    )
+    crate::square::solve_pixels(corners, side, camera)
 }
 
 /// [`solve_square`] with corners in undistorted normalised coordinates.
 pub fn solve_square_normalized(corners: &[[f64; 2]; 4], side: f64) -> Result<Solution> {
-    crate::validate::check_finite_rows("corners", corners)?;
-    let q = corners.map(|p| Vector2::new(p[0], p[1]));
-    solve_square_points(&q, side, Observations::Normalized(corners))
-}
-
-fn solve_square_points(
-    q: &[Vector2<f64>; 4],
-    side: f64,
-    obs: Observations<'_>,
-) -> Result<Solution> {
-    let h = square::homography(q, side)?;
-    let u = square::square_corners(side);
-    let poses = ippe::solve_canonical(&u, q, &h, &Vector2::zeros())?;
-    // The square's canonical frame is its own frame: no transform back; its corners are scored
-    // as z = 0 points.
-    let h = 0.5 * side;
-    let object = [[-h, h], [h, h], [h, -h], [-h, -h]];
-    rank(poses, ModelPoints::Planar(&object), obs)
+    crate::square::solve_normalized(corners, side)
 }
 
 /// [`solve_square`], then both candidates refined on the pixel reprojection error
