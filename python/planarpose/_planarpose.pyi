@@ -299,7 +299,7 @@ def refine_pose(
 def solve_batch(
     object_points: _ArrayLike,
     image_points: _ArrayLike,
-    camera_matrix: _CameraLike,
+    camera_matrix: Union[_CameraLike, Sequence[Camera]],
     dist_coeffs: Optional[_ArrayLike] = None,
     *,
     homography: str = "ho",
@@ -310,7 +310,7 @@ def solve_batch(
 def solve_square_batch(
     corners: Union[_ArrayLike, Sequence[_ArrayLike]],
     side_length: float,
-    camera_matrix: _CameraLike,
+    camera_matrix: Union[_CameraLike, Sequence[Camera]],
     dist_coeffs: Optional[_ArrayLike] = None,
     *,
     refine: bool = False,

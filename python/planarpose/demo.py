@@ -142,7 +142,17 @@ def _median_time(f: Callable[[], object], repeats: int = 7, number: int = 300) -
     return float(np.median(times))
 
 
+#: The lens models of the timing table: none, and OpenCV's 5- and 8-coefficient models.
+TIMING_LENSES = (
+    ("none", None),
+    ("5 coeff.", DIST),
+    ("8 coeff.", np.array([0.35, -0.12, 6e-4, -9e-4, 0.02, 0.62, -0.08, 0.04])),
+)
+
+
 def time_against_opencv(seed: int, stream, blocks: Tuple[int, int] = (7, 300)) -> None:
+    """Per-call times of planarpose (a Camera built once, as a tracker holds it) and of
+    cv2.solvePnPGeneric on the same noisy pixels, for each lens model of TIMING_LENSES."""
     try:
         import cv2  # type: ignore
     except ImportError:
@@ -152,24 +162,30 @@ def time_against_opencv(seed: int, stream, blocks: Tuple[int, int] = (7, 300)) -
     repeats, number = blocks
     print(
         f"\nTime per call, median of {repeats} blocks (this run, this machine; OpenCV",
-        cv2.__version__ + "):",
+        cv2.__version__ + "), planarpose / OpenCV and the ratio, per lens model:",
         file=stream,
     )
-    print(f"  {'problem':<28}{'planarpose':>12}{'OpenCV':>12}{'ratio':>8}", file=stream)
+    header = "".join(f"{name:>26}" for name, _ in TIMING_LENSES)
+    print(f"  {'problem':<28}{header}", file=stream)
     R, t = random_pose(rng, (0.3, 0.6), 50)
     marker = _marker(0.05)(rng)
-    corners = project(marker, R, t)
-    tp = _median_time(lambda: solve_square(corners, 0.05, K), repeats, number)
-    tc = _median_time(
-        lambda: cv2.solvePnPGeneric(marker, corners, K, None, flags=cv2.SOLVEPNP_IPPE_SQUARE), repeats, number
-    )
-    print(f"  {'square marker (IPPE_SQUARE)':<28}{tp * 1e6:>10.2f}us{tc * 1e6:>10.2f}us{tc / tp:>7.1f}x", file=stream)
+    problems = [("square marker (IPPE_SQUARE)", marker, None)]
     for n in (10, 100):
-        obj = _keypoints(n, 0.3, 0.2)(rng)
-        px = project(obj, R, t) + rng.normal(0, 0.5, (n, 2))
-        tp = _median_time(lambda: solve(obj, px, K), repeats, number)
-        tc = _median_time(lambda: cv2.solvePnPGeneric(obj, px, K, None, flags=cv2.SOLVEPNP_IPPE), repeats, number)
-        print(f"  {f'n = {n} points (IPPE)':<28}{tp * 1e6:>10.2f}us{tc * 1e6:>10.2f}us{tc / tp:>7.1f}x", file=stream)
+        problems.append((f"n = {n} points (IPPE)", _keypoints(n, 0.3, 0.2)(rng), n))
+    for label, obj, n in problems:
+        cells = []
+        for _, dist in TIMING_LENSES:
+            camera = Camera(K, dist)
+            px = camera.project_points(obj, R, t) + rng.normal(0, 0.5, (len(obj), 2))
+            if n is None:
+                tp = _median_time(lambda: solve_square(px, 0.05, camera), repeats, number)
+                flag = cv2.SOLVEPNP_IPPE_SQUARE
+            else:
+                tp = _median_time(lambda: solve(obj, px, camera), repeats, number)
+                flag = cv2.SOLVEPNP_IPPE
+            tc = _median_time(lambda: cv2.solvePnPGeneric(obj, px, K, dist, flags=flag), repeats, number)
+            cells.append(f"{tp * 1e6:.2f} / {tc * 1e6:.2f} us {tc / tp:4.1f}x")
+        print(f"  {label:<28}" + "".join(f"{c:>26}" for c in cells), file=stream)
 
 
 def run(

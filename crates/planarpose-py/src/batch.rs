@@ -1,14 +1,15 @@
 //! `solve_batch` and `solve_square_batch`: M problems in one call, split over the cores for
 //! large M, written straight into the structure-of-arrays buffers a `BatchSolution` exposes.
 
-use crate::camera::camera_arg;
+use crate::camera::{camera_arg, PyCamera};
 use crate::convert::{bad, batch_points, flag, homography_method, shape_str, side, with_f64, Opt};
 use crate::covariance as cov;
 use crate::types::{BatchBuffers, PyBatchSolution};
 use nalgebra::Matrix6;
 use planarpose::reprojection::Observations;
-use planarpose::{Error, ModelPoints, Result, Solution, SolveOptions};
+use planarpose::{Camera, Error, ModelPoints, Result, Solution, SolveOptions};
 use pyo3::prelude::*;
+use pyo3::types::{PyList, PyTuple};
 
 /// Batches at least this large are split over threads.
 const PARALLEL_BATCH: usize = 256;
@@ -180,12 +181,113 @@ where
     PyBatchSolution::new(py, m, b)
 }
 
+/// The cameras of a batch: one for every item, or one per item (a multi-camera rig), each
+/// validated on its own so that a bad camera fails only its item.
+enum BatchCameras {
+    Shared(Camera),
+    PerItem(Vec<Result<Camera>>),
+}
+
+impl BatchCameras {
+    /// Item `i`'s camera, or the error that refused it.
+    #[inline]
+    fn get(&self, i: usize) -> Result<&Camera> {
+        match self {
+            BatchCameras::Shared(c) => Ok(c),
+            BatchCameras::PerItem(v) => v[i].as_ref().map_err(|e| e.clone()),
+        }
+    }
+}
+
+/// `camera_matrix` and `dist_coeffs` of a batch of `m` items: a (3, 3) K or a Camera shared by
+/// every item (as `camera_arg`), a sequence of M Cameras, or K of shape (M, 3, 3) with
+/// coefficients None, (k,) shared or (M, k) per item.
+fn batch_cameras(
+    camera_matrix: &Bound<'_, PyAny>,
+    dist_coeffs: Option<&Bound<'_, PyAny>>,
+    m: usize,
+) -> PyResult<BatchCameras> {
+    let dist = dist_coeffs.filter(|d| !d.is_none());
+    let is_sequence =
+        camera_matrix.is_instance_of::<PyList>() || camera_matrix.is_instance_of::<PyTuple>();
+    if is_sequence
+        && camera_matrix.len()? > 0
+        && camera_matrix.get_item(0)?.downcast::<PyCamera>().is_ok()
+    {
+        if dist.is_some() {
+            return Err(bad("dist_coeffs must be None when camera_matrix is a sequence of planarpose.Camera (each Camera holds its distortion)"));
+        }
+        if camera_matrix.len()? != m {
+            return Err(bad(format!(
+                "camera_matrix holds {} cameras for {m} items",
+                camera_matrix.len()?
+            )));
+        }
+        let mut cams = Vec::with_capacity(m);
+        for (i, c) in camera_matrix.try_iter()?.enumerate() {
+            let c = c?;
+            let c = c.downcast::<PyCamera>().map_err(|_| {
+                bad(format!(
+                    "camera_matrix[{i}] must be a planarpose.Camera like camera_matrix[0]"
+                ))
+            })?;
+            cams.push(Ok(c.get().camera));
+        }
+        return Ok(BatchCameras::PerItem(cams));
+    }
+    if camera_matrix.downcast::<PyCamera>().is_ok() || camera_matrix.is_none() {
+        return camera_arg(camera_matrix, dist_coeffs).map(BatchCameras::Shared);
+    }
+    let ks = with_f64(camera_matrix, "camera_matrix", |shape, v| match shape {
+        [3, 3] => Ok(None),
+        [mm, 3, 3] if *mm == m => Ok(Some(v.to_vec())),
+        _ => Err(bad(format!(
+            "camera_matrix must have shape (3, 3) or ({m}, 3, 3) (one camera per item), got {}",
+            shape_str(shape)
+        ))),
+    })?;
+    let Some(ks) = ks else {
+        return camera_arg(camera_matrix, dist_coeffs).map(BatchCameras::Shared);
+    };
+    // Coefficients: none, one vector for every camera, or one row per camera.
+    let (coeffs, stride) = match dist {
+        None => (Vec::new(), 0),
+        Some(d) => with_f64(d, "dist_coeffs", |shape, v| {
+            match shape {
+            [mm, k] if *mm == m && m > 1 => Ok((v.to_vec(), *k)),
+            _ if shape.iter().filter(|&&s| s != 1).count() <= 1 => Ok((v.to_vec(), 0)),
+            _ => Err(bad(format!(
+                "dist_coeffs must have shape (k,) (shared) or ({m}, k) (one row per camera), got {}",
+                shape_str(shape)
+            ))),
+        }
+        })?,
+    };
+    let cams = ks
+        .as_chunks::<9>()
+        .0
+        .iter()
+        .enumerate()
+        .map(|(i, k)| {
+            let d = if stride == 0 {
+                &coeffs[..]
+            } else {
+                &coeffs[i * stride..(i + 1) * stride]
+            };
+            Camera::new(nalgebra::Matrix3::from_row_slice(k), d)
+        })
+        .collect();
+    Ok(BatchCameras::PerItem(cams))
+}
+
 /// IPPE over M problems at once, on every core for large M.
 ///
 /// ``object_points``: (M, N, 3|2) per-problem points, or (N, 3|2) shared by every problem;
 /// ``image_points``: (M, N, 2) pixels (or a list of M (N, 2) / (N, 1, 2) arrays);
-/// ``camera_matrix``: (3, 3) K or a :class:`Camera`, shared; ``dist_coeffs``: OpenCV
-/// coefficients or None. ``refine``, ``covariance``, ``sigma_px``: as in :func:`solve`
+/// ``camera_matrix``: (3, 3) K or a :class:`Camera` shared by every problem, or one camera per
+/// problem (a rig): K of shape (M, 3, 3) or a sequence of M Cameras; ``dist_coeffs``: OpenCV
+/// coefficients (k,) shared, (M, k) one row per camera, or None. A bad camera fails its items
+/// only. ``refine``, ``covariance``, ``sigma_px``: as in :func:`solve`
 /// (covariances in ``covariance``, (M, 2, 6, 6)). A bad item does not stop the batch: its
 /// outputs are NaN, ``ok[i]`` is False and ``reasons[i]`` says why.
 #[pyfunction]
@@ -224,7 +326,7 @@ pub fn solve_batch(
             ))),
         }
     })?;
-    let cam = camera_arg(camera_matrix, dist_coeffs)?;
+    let cams = batch_cameras(camera_matrix, dist_coeffs, m)?;
     let opts = SolveOptions {
         homography: homography.or(SolveOptions::default().homography, homography_method)?,
         refine: refine.or(false, |o| flag(o, "refine"))?,
@@ -246,11 +348,12 @@ pub fn solve_batch(
             ModelPoints::Spatial(o.as_chunks::<3>().0)
         };
         let points = &img[i * n..(i + 1) * n];
-        let s = planarpose::solve(model, points, &cam, &opts)?;
+        let cam = cams.get(i)?;
+        let s = planarpose::solve(model, points, cam, &opts)?;
         let c = match &cov_opts {
             Some(c) => {
                 let obs = Observations::Pixels {
-                    camera: &cam,
+                    camera: cam,
                     points,
                 };
                 Some(cov::pair(&s, model, obs, c)?)
@@ -264,7 +367,8 @@ pub fn solve_batch(
 /// :func:`solve_square` over M markers, on every core for large M.
 ///
 /// ``corners``: (M, 4, 2) pixels, or the tuple of M (1, 4, 2) arrays that
-/// ``ArucoDetector.detectMarkers`` returns (an empty tuple is M = 0). ``refine``,
+/// ``ArucoDetector.detectMarkers`` returns (an empty tuple is M = 0). ``camera_matrix`` and
+/// ``dist_coeffs``: as in :func:`solve_batch` (shared, or one camera per marker). ``refine``,
 /// ``covariance``, ``sigma_px`` (required with ``covariance``): as in :func:`solve_square`
 /// (covariances in ``covariance``, (M, 2, 6, 6)).
 #[pyfunction]
@@ -285,7 +389,7 @@ pub fn solve_square_batch(
 ) -> PyResult<PyBatchSolution> {
     let quads = batch_points(corners, "corners", Some(4), &[2])?;
     let side = side(side_length)?;
-    let cam = camera_arg(camera_matrix, dist_coeffs)?;
+    let cams = batch_cameras(camera_matrix, dist_coeffs, quads.m)?;
     let refine = refine.or(false, |o| flag(o, "refine"))?;
     let cov_opts = cov::request(&covariance, &sigma_px)?;
     if let Some(c) = &cov_opts {
@@ -296,15 +400,16 @@ pub fn solve_square_batch(
     run(py, quads.m, cov_opts.is_some(), |i| {
         let v = &q[i];
         let c = [[v[0], v[1]], [v[2], v[3]], [v[4], v[5]], [v[6], v[7]]];
+        let cam = cams.get(i)?;
         let s = if refine {
-            planarpose::solve::solve_square_refined(&c, side, &cam)
+            planarpose::solve::solve_square_refined(&c, side, cam)
         } else {
-            planarpose::solve_square(&c, side, &cam)
+            planarpose::solve_square(&c, side, cam)
         }?;
         let cv = match &cov_opts {
             Some(o) => {
                 let obs = Observations::Pixels {
-                    camera: &cam,
+                    camera: cam,
                     points: &c,
                 };
                 Some(cov::pair(&s, ModelPoints::Spatial(&object), obs, o)?)

@@ -4,8 +4,9 @@
 //!
 //! Times are CPU time of the benchmark thread (`support/cpu_time.rs`), robust to a shared machine.
 //!
-//! * `square`, `square_distorted`: `solve_square` with a camera without distortion and with
-//!   OpenCV 5-coefficient distortion (both candidates with their RMS through the camera).
+//! * `square`, `square_distorted`, `square_k8`: `solve_square` with a camera without
+//!   distortion, with OpenCV 5-coefficient and with 8-coefficient (rational) distortion (both
+//!   candidates with their RMS through the camera).
 //! * `ippe_vj`: Algorithm 1 alone.
 //! * `points/{ho,dlt}/n`: `solve` on n random points in pixels through a camera without
 //!   distortion, n = 4, 10, 50, 500, 1000.
@@ -55,9 +56,17 @@ fn project(pose: &Pose, cam: &Camera, p: &[f64; 3]) -> [f64; 2] {
 const SCENES: usize = 64;
 
 fn bench_square(c: &mut Criterion<ThreadCpuTime>) {
-    for (distorted, name) in [(false, "square"), (true, "square_distorted")] {
+    let k8 = Camera::new(
+        camera(false).k,
+        &[0.35, -0.12, 6e-4, -9e-4, 0.02, 0.62, -0.08, 0.04],
+    )
+    .unwrap();
+    for (cam, name) in [
+        (camera(false), "square"),
+        (camera(true), "square_distorted"),
+        (k8, "square_k8"),
+    ] {
         let mut rng = SplitMix64::from_name(&format!("bench_{name}"));
-        let cam = camera(distorted);
         let side = 0.1;
         let obj = square_object_points(side);
         let corners: Vec<[[f64; 2]; 4]> = (0..SCENES)

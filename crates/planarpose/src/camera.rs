@@ -570,6 +570,28 @@ fn radial_series_inverse(k1: f64, k4: f64, k2: f64, k5: f64) -> (f64, f64) {
 /// zero of its derivative's numerator `q = (a + 2s·a')·b − 2s·a·b'` or of the denominator `b`;
 /// infinite when neither has one.
 fn opencv_fold_limit(k123: &[f64; 3], k456: &[f64; 3]) -> f64 {
+    // The root search costs ~10⁴ instructions for the rational model, and a caller passing K
+    // and coefficients per call (not a Camera) builds the same camera again and again: the
+    // last result of each thread is kept (a pure function of the six coefficients; the NaN
+    // initial key never matches).
+    thread_local! {
+        static LAST: std::cell::Cell<([f64; 6], f64)> =
+            const { std::cell::Cell::new(([f64::NAN; 6], 0.0)) };
+    }
+    let key = [k123[0], k123[1], k123[2], k456[0], k456[1], k456[2]];
+    if let Some(s) = LAST.with(|c| {
+        let (k, s) = c.get();
+        (k == key).then_some(s)
+    }) {
+        return s;
+    }
+    let s = opencv_fold_limit_uncached(k123, k456);
+    LAST.with(|c| c.set((key, s)));
+    s
+}
+
+/// [`opencv_fold_limit`] without the cache.
+fn opencv_fold_limit_uncached(k123: &[f64; 3], k456: &[f64; 3]) -> f64 {
     let [k1, k2, k3] = *k123;
     let [k4, k5, k6] = *k456;
     let a = [1.0, k1, k2, k3];

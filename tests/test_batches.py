@@ -1,0 +1,110 @@
+"""Batches are the single calls, item for item: solve_square_batch and solve_batch give bit for
+bit the poses, RMS and flags of solve_square / solve on each item (serial and parallel paths),
+with and without distortion; a bad item fails alone with the single call's reason; and one
+camera per item (a multi-camera rig: K of shape (M, 3, 3), dist of shape (M, k), or a sequence
+of Cameras) is each item's own camera, validated per item."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import planarpose
+from conftest import K, facing_pose
+from planarpose import PlanarPoseError
+
+SIDE = 0.2
+SQUARE = planarpose.square_object_points(SIDE)
+DIST5 = np.array([-0.21, 0.05, 8e-4, -6e-4, 0.012])
+
+
+def _corners(rng, m, camera):
+    out = np.zeros((m, 4, 2))
+    for i in range(m):
+        R, t = facing_pose(rng)
+        out[i] = camera.project_points(SQUARE, R, t * SIDE) + rng.normal(0, 0.5, (4, 2))
+    return out
+
+
+def _assert_item_is_single_call(b, i, s):
+    for k, c in enumerate(s):
+        assert np.array_equal(b.R[i, k], c.R) and np.array_equal(b.t[i, k], c.t)
+        assert b.rms[i, k] == c.rms and b.in_front[i, k] == c.in_front
+    assert b.ok[i] and b.ambiguity[i] == s.ambiguity
+
+
+@pytest.mark.parametrize("dist", [None, DIST5], ids=["pinhole", "k5"])
+@pytest.mark.parametrize("m", [40, 700], ids=["serial", "parallel"])
+def test_square_batch_is_the_single_call_bit_for_bit(rng, dist, m):
+    cam = planarpose.Camera(K, dist)
+    corners = _corners(rng, m, cam)
+    corners[3, 2] = np.nan
+    corners[5] = corners[5][[0, 0, 0, 0]]
+    b = planarpose.solve_square_batch(corners, SIDE, cam)
+    assert b.ok.sum() == m - 2
+    for i in range(m):
+        try:
+            s = planarpose.solve_square(corners[i], SIDE, cam)
+        except PlanarPoseError as e:
+            assert not b.ok[i] and b.reasons[i] == str(e) and np.isnan(b.R[i]).all()
+            continue
+        _assert_item_is_single_call(b, i, s)
+
+
+def test_square_batch_with_one_camera_per_marker(rng):
+    m = 300
+    ks = np.repeat(K[None], m, axis=0)
+    ks[:, 0, 0] = rng.uniform(500, 1200, m)
+    ks[:, 1, 1] = ks[:, 0, 0] * rng.uniform(0.98, 1.02, m)
+    ks[:, :2, 2] += rng.uniform(-40, 40, (m, 2))
+    dists = DIST5 * rng.uniform(0.5, 1.5, (m, 5))
+    cams = [planarpose.Camera(ks[i], dists[i]) for i in range(m)]
+    corners = np.stack([_corners(rng, 1, c)[0] for c in cams])
+    ks[7, 2, 2] = 2.0  # not a camera matrix: item 7 fails alone
+    by_array = planarpose.solve_square_batch(corners, SIDE, ks, dists)
+    by_cameras = planarpose.solve_square_batch(corners, SIDE, cams)
+    assert not by_array.ok[7] and "K[2,2]" in by_array.reasons[7] and by_array.ok.sum() == m - 1
+    for i in range(m):
+        s = planarpose.solve_square(corners[i], SIDE, cams[i])
+        _assert_item_is_single_call(by_cameras, i, s)
+        if i != 7:
+            _assert_item_is_single_call(by_array, i, s)
+    # Shared coefficients with per-marker matrices; no coefficients.
+    shared = planarpose.solve_square_batch(corners, SIDE, ks, DIST5)
+    s = planarpose.solve_square(corners[0], SIDE, ks[0], DIST5)
+    _assert_item_is_single_call(shared, 0, s)
+    pinhole = planarpose.solve_square_batch(corners, SIDE, ks)
+    _assert_item_is_single_call(pinhole, 1, planarpose.solve_square(corners[1], SIDE, ks[1]))
+
+
+def test_solve_batch_with_one_camera_per_problem(rng):
+    m, n = 50, 12
+    ks = np.repeat(K[None], m, axis=0)
+    ks[:, 0, 0] = ks[:, 1, 1] = rng.uniform(500, 1200, m)
+    objs = np.zeros((m, n, 3))
+    imgs = np.zeros((m, n, 2))
+    dists = DIST5 * rng.uniform(0.5, 1.5, (m, 5))
+    for i in range(m):
+        R, t = facing_pose(rng)
+        objs[i, :, :2] = rng.uniform(-1, 1, (n, 2))
+        imgs[i] = planarpose.Camera(ks[i], dists[i]).project_points(objs[i], R, t)
+    b = planarpose.solve_batch(objs, imgs, ks, dists)
+    assert b.ok.all()
+    for i in (0, 17, m - 1):
+        _assert_item_is_single_call(b, i, planarpose.solve(objs[i], imgs[i], ks[i], dists[i]))
+
+
+@pytest.mark.parametrize(
+    "camera, dist, match",
+    [
+        (np.repeat(K[None], 3, axis=0), None, r"\(4, 3, 3\)"),
+        (np.repeat(K[None], 4, axis=0), np.zeros((3, 5)), r"\(4, k\)"),
+        ([planarpose.Camera(K)] * 3, None, "3 cameras for 4 items"),
+        ([planarpose.Camera(K)] * 4, DIST5, "must be None"),
+        ([planarpose.Camera(K), K, K, K], None, r"camera_matrix\[1\]"),
+    ],
+)
+def test_per_item_camera_shapes_are_checked(rng, camera, dist, match):
+    corners = _corners(rng, 4, planarpose.Camera(K))
+    with pytest.raises(PlanarPoseError, match=match):
+        planarpose.solve_square_batch(corners, SIDE, camera, dist)
