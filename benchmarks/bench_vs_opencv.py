@@ -10,9 +10,12 @@ and the fisheye model (Kannala-Brandt, 4 coefficients). For the fisheye model Op
 is cv2.fisheye.undistortPoints followed by the solver on normalised points (OpenCV's solvers
 take no fisheye model); planarpose takes the fisheye camera directly (when its Python binding
 exposes one; otherwise the column says so).
+Single calls are timed OpenCV-style (K and coefficients per call) and, in the last column,
+through a planarpose.Camera built once.
 Batches: planarpose's solve_square_batch / solve_batch on 10^5 problems (fewer for n >= 500,
 stated in the output) against a Python loop of OpenCV calls over the same problems, without
-distortion and with the 5 coefficients.
+distortion, with the 5 and the 8 coefficients, and with the 5 coefficients given per item
+(k5-rig: K of shape (M, 3, 3), dist (M, 5), one camera per item).
 
 Scenes: a 20 cm plane at 0.4-1.5 m, pixels projected by OpenCV (cv2.projectPoints or
 cv2.fisheye.projectPoints) with Gaussian noise of 0.5 px, the size of a detector's corner error.
@@ -143,18 +146,23 @@ def opencv_calls(o, p, model, d, square):
     )
 
 
-def planarpose_call(o, p, model, d, square):
-    """planarpose's solve_square / solve on one problem, or None when the model is not bound."""
+def planarpose_call(o, p, model, d, square, camera_once=False):
+    """planarpose's solve_square / solve on one problem, or None when the model is not bound.
+    ``camera_once``: through a planarpose.Camera built beforehand (as a tracker holds it)
+    rather than OpenCV-style K and coefficients per call."""
     if model == "fisheye":
         cam = fisheye_camera(d)
         if cam is None:
             return None
+    elif camera_once:
+        cam = planarpose.Camera(K, d)
+    else:
         if square:
-            return lambda: planarpose.solve_square(p, SQUARE_SIDE, cam)
-        return lambda: planarpose.solve(o, p, cam)
+            return lambda: planarpose.solve_square(p, SQUARE_SIDE, K, d)
+        return lambda: planarpose.solve(o, p, K, d)
     if square:
-        return lambda: planarpose.solve_square(p, SQUARE_SIDE, K, d)
-    return lambda: planarpose.solve(o, p, K, d)
+        return lambda: planarpose.solve_square(p, SQUARE_SIDE, cam)
+    return lambda: planarpose.solve(o, p, cam)
 
 
 def single_calls(rng, models, repeats, quick, results):
@@ -162,17 +170,24 @@ def single_calls(rng, models, repeats, quick, results):
     for model in models:
         d = MODELS[model]
         print(f"\n  lens model: {model}" + ("" if d is None else f" {np.array2string(d, separator=', ')}"))
-        print(f"  {'problem':<14}{'planarpose':>13}{'IPPE(_SQUARE)':>15}{'ratio':>8}{'SQPNP':>13}{'ratio':>8}")
+        print(
+            f"  {'problem':<14}{'planarpose':>13}{'IPPE(_SQUARE)':>15}{'ratio':>8}{'SQPNP':>13}{'ratio':>8}"
+            f"{'with Camera':>13}{'ratio':>8}"
+        )
         for n in (0, 4, 10, 50, 100, 500, 1000):
             obj, img = scenes(rng, n, 1, model)
             o, p = obj[0], img[0]
             number = max(50, int(20000 / max(n, 4))) // (4 if quick else 1)
             ours_call = planarpose_call(o, p, model, d, n == 0)
+            camera_call = planarpose_call(o, p, model, d, n == 0, camera_once=True)
             ippe_call, sqpnp_call = opencv_calls(o, p, model, d, n == 0)
-            ours, ippe, sqpnp = median_times([ours_call, ippe_call, sqpnp_call], number, repeats)
+            ours, ippe, sqpnp, with_camera = median_times(
+                [ours_call, ippe_call, sqpnp_call, camera_call], number, repeats
+            )
             name = "square marker" if n == 0 else f"n = {n}"
             print(
                 f"  {name:<14}{fmt(ours):>13}{fmt(ippe):>15}{ratio(ippe, ours):>8}{fmt(sqpnp):>13}{ratio(sqpnp, ours):>8}"
+                f"{fmt(with_camera):>13}{ratio(ippe, with_camera):>8}"
             )
             results["single"].append(
                 {
@@ -181,6 +196,7 @@ def single_calls(rng, models, repeats, quick, results):
                     "planarpose_s": ours,
                     "opencv_ippe_s": ippe,
                     "opencv_sqpnp_s": sqpnp,
+                    "planarpose_camera_s": with_camera,
                 }
             )
 
@@ -189,13 +205,16 @@ def batches(rng, models, quick, results):
     per = "CPU time per pose, summed over cores" if clock is time.process_time else "elapsed time per pose"
     print(f"\nBatches ({per}; planarpose batch call on all cores vs a Python loop of OpenCV calls)")
     print(f"  {'lens':<8}{'problem':<14}{'M':>8}{'planarpose':>13}{'OpenCV loop':>14}{'ratio':>9}")
-    for model in [m for m in models if m in ("none", "k5")]:
-        d = MODELS[model]
+    # k5-rig: the k5 scenes with one camera per item (K (M, 3, 3), dist (M, 5)), a rig's batch.
+    for model in [m for m in models if m in ("none", "k5", "k8")] + (["k5-rig"] if "k5" in models else []):
+        rig = model.endswith("-rig")
+        d = MODELS[model.removesuffix("-rig")]
         for n in (0, 10, 50, 500, 1000):
             m = (100_000 if n <= 50 else 10_000) // (10 if quick else 1)
-            obj, img = scenes(rng, n, m, model)
+            obj, img = scenes(rng, n, m, model.removesuffix("-rig"))
+            ks, ds = (np.repeat(K[None], m, axis=0), np.repeat(d[None], m, axis=0)) if rig else (K, d)
             if n == 0:
-                ours = median_time(lambda: planarpose.solve_square_batch(img, SQUARE_SIDE, K, d), 1, 3)
+                ours = median_time(lambda: planarpose.solve_square_batch(img, SQUARE_SIDE, ks, ds), 1, 3)
                 sub = min(m, 20_000 // (4 if quick else 1))
                 o = obj[0]
                 t0 = clock()
@@ -203,7 +222,7 @@ def batches(rng, models, quick, results):
                     cv2.solvePnPGeneric(o, img[i], K, d, flags=cv2.SOLVEPNP_IPPE_SQUARE)
                 theirs = (clock() - t0) / sub
             else:
-                ours = median_time(lambda: planarpose.solve_batch(obj, img, K, d), 1, 3)
+                ours = median_time(lambda: planarpose.solve_batch(obj, img, ks, ds), 1, 3)
                 sub = min(m, 200_000 // n // (4 if quick else 1))
                 t0 = clock()
                 for i in range(sub):

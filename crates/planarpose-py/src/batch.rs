@@ -183,6 +183,8 @@ where
 
 /// The cameras of a batch: one for every item, or one per item (a multi-camera rig), each
 /// validated on its own so that a bad camera fails only its item.
+// One per batch call: the inline camera's size costs nothing, a box would cost a load per item.
+#[allow(clippy::large_enum_variant)]
 enum BatchCameras {
     Shared(Camera),
     PerItem(Vec<Result<Camera>>),
