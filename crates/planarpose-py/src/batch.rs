@@ -26,6 +26,7 @@ struct Slots<'a> {
     in_front: &'a mut [bool],
     ok: &'a mut [bool],
     ambiguity: &'a mut [f64],
+    plane_deviation: &'a mut [f64],
     /// 72 values per item when covariances are requested, else empty.
     cov: &'a mut [f64],
     errors: &'a mut [Option<Box<Error>>],
@@ -47,6 +48,7 @@ impl Slots<'_> {
         let (f0, f1) = self.in_front.split_at_mut(2 * k);
         let (o0, o1) = self.ok.split_at_mut(k);
         let (a0, a1) = self.ambiguity.split_at_mut(k);
+        let (d0, d1) = self.plane_deviation.split_at_mut(k);
         let (c0, c1) = self
             .cov
             .split_at_mut(if self.cov.is_empty() { 0 } else { 72 * k });
@@ -60,6 +62,7 @@ impl Slots<'_> {
                 in_front: f0,
                 ok: o0,
                 ambiguity: a0,
+                plane_deviation: d0,
                 cov: c0,
                 errors: x0,
             },
@@ -71,6 +74,7 @@ impl Slots<'_> {
                 in_front: f1,
                 ok: o1,
                 ambiguity: a1,
+                plane_deviation: d1,
                 cov: c1,
                 errors: x1,
             },
@@ -105,6 +109,7 @@ impl Slots<'_> {
                 }
                 self.ok[j] = true;
                 self.ambiguity[j] = s.ambiguity();
+                self.plane_deviation[j] = s.plane_deviation;
             }
             Err(e) => {
                 self.r[18 * j..18 * j + 18].fill(f64::NAN);
@@ -112,6 +117,7 @@ impl Slots<'_> {
                 self.rvec[6 * j..6 * j + 6].fill(f64::NAN);
                 self.rms[2 * j..2 * j + 2].fill(f64::NAN);
                 self.ambiguity[j] = f64::NAN;
+                self.plane_deviation[j] = f64::NAN;
                 if !self.cov.is_empty() {
                     self.cov[72 * j..72 * j + 72].fill(f64::NAN);
                 }
@@ -156,6 +162,7 @@ where
         in_front: vec![false; 2 * m],
         ok: vec![false; m],
         ambiguity: vec![0.0; m],
+        plane_deviation: vec![0.0; m],
         covariance: with_covariance.then(|| vec![0.0; 72 * m]),
         failures: Vec::new(),
     };
@@ -169,6 +176,7 @@ where
         in_front: &mut b.in_front,
         ok: &mut b.ok,
         ambiguity: &mut b.ambiguity,
+        plane_deviation: &mut b.plane_deviation,
         cov: b.covariance.as_deref_mut().unwrap_or(&mut []),
         errors: &mut errors,
     };
@@ -289,13 +297,13 @@ fn batch_cameras(
 /// ``camera_matrix``: (3, 3) K or a :class:`Camera` shared by every problem, or one camera per
 /// problem (a rig): K of shape (M, 3, 3) or a sequence of M Cameras; ``dist_coeffs``: OpenCV
 /// coefficients (k,) shared, (M, k) one row per camera, or None. A bad camera fails its items
-/// only. ``refine``, ``covariance``, ``sigma_px``: as in :func:`solve`
+/// only. ``refine``, ``covariance``, ``sigma_px``, ``plane_tolerance``: as in :func:`solve`
 /// (covariances in ``covariance``, (M, 2, 6, 6)). A bad item does not stop the batch: its
 /// outputs are NaN, ``ok[i]`` is False and ``reasons[i]`` says why.
 #[pyfunction]
-#[pyo3(signature = (object_points, image_points, camera_matrix, dist_coeffs=None, *, homography=Opt::Absent, refine=Opt::Absent, covariance=Opt::Absent, sigma_px=Opt::Absent))]
+#[pyo3(signature = (object_points, image_points, camera_matrix, dist_coeffs=None, *, homography=Opt::Absent, refine=Opt::Absent, covariance=Opt::Absent, sigma_px=Opt::Absent, plane_tolerance=Opt::Absent))]
 #[pyo3(
-    text_signature = "(object_points, image_points, camera_matrix, dist_coeffs=None, *, homography='ho', refine=False, covariance=False, sigma_px=None)"
+    text_signature = "(object_points, image_points, camera_matrix, dist_coeffs=None, *, homography='ho', refine=False, covariance=False, sigma_px=None, plane_tolerance=0.001)"
 )]
 #[allow(clippy::too_many_arguments)]
 pub fn solve_batch(
@@ -308,6 +316,7 @@ pub fn solve_batch(
     refine: Opt<'_>,
     covariance: Opt<'_>,
     sigma_px: Opt<'_>,
+    plane_tolerance: Opt<'_>,
 ) -> PyResult<PyBatchSolution> {
     let image = batch_points(image_points, "image_points", None, &[2])?;
     let (m, n) = (image.m, image.n);
@@ -329,11 +338,11 @@ pub fn solve_batch(
         }
     })?;
     let cams = batch_cameras(camera_matrix, dist_coeffs, m)?;
-    let opts = SolveOptions {
-        homography: homography.or(SolveOptions::default().homography, homography_method)?,
-        refine: refine.or(false, |o| flag(o, "refine"))?,
-        ..SolveOptions::default()
-    };
+    let mut opts = SolveOptions::default();
+    opts.homography = homography.or(opts.homography, homography_method)?;
+    opts.refine = refine.or(false, |o| flag(o, "refine"))?;
+    opts.plane_tolerance =
+        crate::solve::plane_tolerance_arg(&plane_tolerance, opts.plane_tolerance)?;
     let cov_opts = cov::request(&covariance, &sigma_px)?;
     if let Some(c) = &cov_opts {
         if n >= 4 {

@@ -22,7 +22,7 @@
 //! models with their analytic Jacobians, and this is the hot path of every calibrated solve.
 
 use crate::error::{Error, Result};
-use crate::methods::support::poly_mul;
+use crate::poly::poly_mul;
 use nalgebra::{Matrix2, Matrix2x3, Matrix3, Vector2, Vector3};
 use std::f64::consts::FRAC_PI_2;
 
@@ -978,6 +978,7 @@ impl Fisheye {
 /// A computation over the points of a camera that wants its projection specialised to the lens
 /// model (see [`Camera::with_projection`]).
 pub trait WithProjection {
+    /// What the computation returns.
     type Output;
     /// Runs with `project`, the camera's [`Camera::project`] for its lens model.
     fn run<P: Fn(&Vector3<f64>) -> Vector2<f64>>(self, project: P) -> Self::Output;
@@ -991,6 +992,7 @@ pub struct Camera {
     /// `cv2.fisheye`'s skew `alpha` (the K that `cv2.fisheye.calibrate` returns holds exactly
     /// that; `cv2.fisheye.projectPoints` ignores `K[0,1]` and takes `alpha` separately).
     pub k: Matrix3<f64>,
+    /// The lens model between undistorted and distorted normalised coordinates.
     pub distortion: Distortion,
     k_inv: Matrix3<f64>,
 }

@@ -19,6 +19,7 @@ use crate::camera::{Camera, WithProjection};
 use crate::error::{Error, Result};
 use crate::ippe::{self, FRONTO_PARALLEL_TILT};
 use crate::pose::{Candidate, Pose, Solution};
+use crate::reprojection::Fit;
 use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
 
 /// The two poses (Algorithm 2's order: R1's first) of the square of side `side` whose corners
@@ -177,9 +178,7 @@ fn fronto_parallel(q: &[Vector2<f64>; 4], side: f64) -> Result<[Pose; 2]> {
 
 /// Both candidates scored on the four corners and sorted, best first. `squared_error(i, X)`:
 /// the squared distance of corner `i`'s observation from the projection of the camera-frame
-/// point `X` (`X.z ≠ 0`). The rule for points not in front is `reprojection::score`'s: z ≤ 0
-/// clears `in_front`, z = 0 makes the RMS infinite (refused by the finishing check), a point
-/// behind the camera counts with its mirror image.
+/// point `X` (`X.z ≠ 0`); points not in front follow the crate's one rule (`reprojection::Fit`).
 #[inline(always)]
 fn score(
     poses: [Pose; 2],
@@ -218,21 +217,15 @@ fn score_one(
     let (e, f) = corner_images(&pose.r, half);
     let t = pose.t;
     let corners = [t + e, t + f, t - e, t - f];
-    let mut sum = 0.0;
-    let mut in_front = true;
+    let mut fit = Fit::EMPTY;
     for (i, x) in corners.iter().enumerate() {
-        in_front &= x.z > 0.0;
-        sum += if x.z == 0.0 {
-            f64::INFINITY
-        } else {
-            squared_error(i, x)
-        };
+        fit.add(x, || squared_error(i, x));
     }
-    let rms = (sum * 0.25).sqrt();
+    let rms = (fit.sse() * 0.25).sqrt();
     Candidate {
         pose,
         rms: if rms.is_nan() { f64::INFINITY } else { rms },
-        in_front,
+        in_front: fit.in_front,
     }
 }
 

@@ -7,6 +7,7 @@
 //! every method reports candidates the same way: best first, each with its RMS reprojection
 //! error and in-front flag.
 
+mod alignment;
 pub mod epnp;
 pub mod geomref;
 pub mod hd_sturm;
@@ -20,7 +21,7 @@ pub mod p3p_regular;
 pub mod rpnp;
 pub mod rpnp_virtual;
 pub mod rpp_sp;
-pub(crate) mod support;
+mod support;
 
 use crate::camera::Camera;
 use crate::error::{Error, Result};
@@ -46,8 +47,10 @@ pub struct Problem<'a> {
     pub q: &'a [Vector2<f64>],
 }
 
-/// Options shared by the methods; each method reads the ones it needs.
+/// Options shared by the methods; each method reads the ones it needs. Start from
+/// `MethodOptions::default()` and set fields with the `with_*` methods (or assign them).
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
 pub struct MethodOptions {
     /// Homography estimator for the homography-based methods.
     pub homography: HomographyMethod,
@@ -76,14 +79,26 @@ impl Default for MethodOptions {
     }
 }
 
+crate::option_setters!(MethodOptions {
+    with_homography(homography: HomographyMethod);
+    with_seed(seed: u64);
+    with_max_iterations(max_iterations: usize);
+    with_plane_tolerance(plane_tolerance: f64);
+    with_u0(u0: Vector3<f64>) => Some;
+});
+
 /// Static facts about a method, for `methods()` listings and the README table.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct MethodInfo {
+    /// The name `Method::from_name` and the Python `estimate` accept (e.g. `"rpnp"`).
     pub name: &'static str,
+    /// Fewest correspondences the method accepts.
     pub min_points: usize,
+    /// Most candidates it returns.
     pub max_solutions: usize,
     /// Recovers the pose to rounding error from noise-free data.
     pub exact: bool,
+    /// The paper it implements.
     pub citation: &'static str,
 }
 
@@ -136,6 +151,7 @@ impl Method {
         Method::Geomref,
     ];
 
+    /// The method's static facts.
     pub fn info(self) -> MethodInfo {
         match self {
             Method::Ippe => ippe::INFO,
@@ -154,6 +170,8 @@ impl Method {
         }
     }
 
+    /// The method called `name` (case-insensitive, as in [`MethodInfo::name`]);
+    /// [`crate::Error::InvalidOption`] listing the names otherwise.
     pub fn from_name(name: &str) -> Result<Method> {
         let lower = name.to_ascii_lowercase();
         Method::ALL
@@ -200,7 +218,38 @@ pub struct Estimate {
 }
 
 /// Runs `method` on model points in any plane and image observations: canonicalises, normalises,
-/// solves, maps back to the user's frame, scores and sorts. Candidates come best first.
+/// solves, maps back to the user's frame, scores and sorts. Candidates come best first, RMS in
+/// the observations' units (pixels or normalised).
+///
+/// ```
+/// use planarpose::methods::{estimate, Method, MethodOptions};
+/// use planarpose::nalgebra::{Rotation3, Vector3};
+/// use planarpose::reprojection::Observations;
+/// use planarpose::{ModelPoints, Pose};
+///
+/// let model = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0], [0.5, 0.2], [0.2, 0.7]];
+/// let truth = Pose::new(
+///     *Rotation3::from_euler_angles(0.2, 0.4, -0.3).matrix(),
+///     Vector3::new(0.1, -0.2, 4.0),
+/// );
+/// // Normalised image coordinates (x/z, y/z).
+/// let image: Vec<[f64; 2]> = model
+///     .iter()
+///     .map(|m| {
+///         let x = truth.transform(&Vector3::new(m[0], m[1], 0.0));
+///         [x.x / x.z, x.y / x.z]
+///     })
+///     .collect();
+/// let options = MethodOptions::default().with_seed(7);
+/// let candidates = estimate(
+///     Method::from_name("rpnp")?,
+///     ModelPoints::Planar(&model),
+///     Observations::Normalized(&image),
+///     &options,
+/// )?;
+/// assert!(candidates[0].pose.rotation_distance(&truth) < 1e-9);
+/// # Ok::<(), planarpose::Error>(())
+/// ```
 pub fn estimate(
     method: Method,
     model: ModelPoints<'_>,
