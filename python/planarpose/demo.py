@@ -179,8 +179,8 @@ def time_against_opencv(seed: int, stream: TextIO, blocks: Tuple[int, int] = (7,
     R, t = random_pose(rng, (0.3, 0.6), 50)
     marker = _marker(0.05)(rng)
     problems: List[Tuple[str, np.ndarray, Optional[int]]] = [("square marker (IPPE_SQUARE)", marker, None)]
-    for n in (10, 100):
-        problems.append((f"n = {n} points (IPPE)", _keypoints(n, 0.3, 0.2)(rng), n))
+    for count in (10, 100):
+        problems.append((f"n = {count} points (IPPE)", _keypoints(count, 0.3, 0.2)(rng), count))
     for label, obj, n in problems:
         cells = []
         for _, dist in TIMING_LENSES:
