@@ -219,7 +219,10 @@ fn score_one(
     let corners = [t + e, t + f, t - e, t - f];
     let mut fit = Fit::EMPTY;
     for (i, x) in corners.iter().enumerate() {
-        fit.add(x, || squared_error(i, x));
+        // Evaluated before the call, not in it: a closure the optimiser outlines would lose the
+        // caller's AVX2. At z = 0 the value is not finite and Fit ignores it.
+        let e = squared_error(i, x);
+        fit.add(x, || e);
     }
     let rms = (fit.sse() * 0.25).sqrt();
     Candidate {
