@@ -37,6 +37,7 @@ pub mod rng;
 pub mod robust;
 pub mod smoothing;
 pub mod solve;
+pub(crate) mod square;
 pub mod validate;
 
 /// `with_<field>(value) -> Self` setters for the `#[non_exhaustive]` option structs, which

@@ -180,7 +180,8 @@ fn sort_pair(c: &mut [Candidate; 2]) {
 pub use crate::homography::square::square_object_points;
 
 /// IPPE for a square marker from its 4 image corners in pixels (OpenCV's corner order: the
-/// images of [`square_object_points`]). `side` in the units wanted for `t`. No heap allocation.
+/// images of [`square_object_points`]). `side` in the units wanted for `t`. No heap allocation (the fused kernel of
+/// [`crate::square`]).
 ///
 /// ```
 /// use planarpose::nalgebra::{Matrix3, Rotation3, Vector3};
@@ -202,40 +203,12 @@ pub use crate::homography::square::square_object_points;
 /// # Ok::<(), planarpose::Error>(())
 /// ```
 pub fn solve_square(corners: &[[f64; 2]; 4], side: f64, camera: &Camera) -> Result<Solution> {
-    crate::validate::check_finite_rows("corners", corners)?;
-    let mut q = [Vector2::zeros(); 4];
-    for (i, p) in corners.iter().enumerate() {
-        q[i] = camera.normalize(Vector2::new(p[0], p[1]), i)?;
-    }
-    solve_square_points(
-        &q,
-        side,
-        Observations::Pixels {
-            camera,
-            points: corners,
-        },
-    )
+    crate::square::solve_pixels(corners, side, camera)
 }
 
 /// [`solve_square`] with corners in undistorted normalised coordinates.
 pub fn solve_square_normalized(corners: &[[f64; 2]; 4], side: f64) -> Result<Solution> {
-    crate::validate::check_finite_rows("corners", corners)?;
-    let q = corners.map(|p| Vector2::new(p[0], p[1]));
-    solve_square_points(&q, side, Observations::Normalized(corners))
-}
-
-fn solve_square_points(
-    q: &[Vector2<f64>; 4],
-    side: f64,
-    obs: Observations<'_>,
-) -> Result<Solution> {
-    let h = square::homography(q, side)?;
-    let u = square::square_corners(side);
-    let poses = ippe::solve_canonical(&u, q, &h, &Vector2::zeros())?;
-    // The square's canonical frame is its own frame: no transform back; its corners are scored
-    // as z = 0 points.
-    let object = square_object_points(side).map(|p| [p[0], p[1]]);
-    rank(poses, ModelPoints::Planar(&object), obs)
+    crate::square::solve_normalized(corners, side)
 }
 
 /// [`solve_square`], then both candidates refined on the pixel reprojection error
