@@ -283,7 +283,11 @@ fn spread(points: impl Iterator<Item = Vector2<f64>> + Clone) -> f64 {
 
 /// Levenberg–Marquardt from `pose`; an error when the cost is undefined there (never an
 /// infinite cost reported as a result).
-fn run(cost: &PoseCost<'_>, pose: &Pose, max_iterations: usize) -> Result<(Pose, RefineReport)> {
+fn levenberg_marquardt(
+    cost: &PoseCost<'_>,
+    pose: &Pose,
+    max_iterations: usize,
+) -> Result<(Pose, RefineReport)> {
     let Some(o) = minimize(cost, *pose, max_iterations) else {
         let on_camera_plane = cost
             .u
@@ -330,7 +334,7 @@ pub fn refine_canonical(
         pixels: None,
         w2: if w2.is_finite() { w2 } else { 0.0 },
     };
-    run(&cost, pose, opts.max_iterations)
+    levenberg_marquardt(&cost, pose, opts.max_iterations)
 }
 
 /// Below this RMS reprojection error, relative to the RMS spread of the image points, the data
@@ -370,7 +374,7 @@ pub fn polish_noise_free(
         pixels: None,
         w2: 0.0,
     };
-    run(&cost, pose, 3).map_or(*pose, |(p, _)| p)
+    levenberg_marquardt(&cost, pose, 3).map_or(*pose, |(p, _)| p)
 }
 
 /// Refines `pose` (object → camera, in the user's frame) of `model` seen at `obs`.
@@ -417,7 +421,8 @@ pub fn refine_pose(
         pixels,
         w2: if w2.is_finite() { w2 } else { 0.0 },
     };
-    let (p, report) = run(&cost, &frame.pose_to_canonical(pose), opts.max_iterations)?;
+    let (p, report) =
+        levenberg_marquardt(&cost, &frame.pose_to_canonical(pose), opts.max_iterations)?;
     Ok((frame.pose_to_user(&p), report))
 }
 

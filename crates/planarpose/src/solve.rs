@@ -142,23 +142,27 @@ fn solve_points(
             *p = crate::refine::refine_in_frame(p, &u, q, obs);
         }
     }
-    finish(&frame, poses, model, obs)
+    to_user_solution(&frame, poses, model, obs)
 }
 
 /// Back to the user's frame, scored and sorted.
-fn finish(
+fn to_user_solution(
     frame: &CanonicalFrame,
     poses: [Pose; 2],
     model: ModelPoints<'_>,
     obs: Observations<'_>,
 ) -> Result<Solution> {
-    let mut s = rank(poses.map(|p| frame.pose_to_user(&p)), model, obs)?;
+    let mut s = scored_solution(poses.map(|p| frame.pose_to_user(&p)), model, obs)?;
     s.plane_deviation = frame.plane_deviation;
     Ok(s)
 }
 
 /// Scores poses of the user's points and sorts them, best first.
-fn rank(poses: [Pose; 2], model: ModelPoints<'_>, obs: Observations<'_>) -> Result<Solution> {
+fn scored_solution(
+    poses: [Pose; 2],
+    model: ModelPoints<'_>,
+    obs: Observations<'_>,
+) -> Result<Solution> {
     let mut c = score_pair(&poses, model, obs);
     for cand in &c {
         check_finite(cand)?;
@@ -229,5 +233,5 @@ pub fn solve_square_refined(
         .candidates
         .map(|c| crate::refine::refine_in_frame(&c.pose, &u, &[], obs));
     let object = square_object_points(side).map(|p| [p[0], p[1]]);
-    rank(poses, ModelPoints::Planar(&object), obs)
+    scored_solution(poses, ModelPoints::Planar(&object), obs)
 }

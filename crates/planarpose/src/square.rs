@@ -53,7 +53,7 @@ fn poses(q: &[Vector2<f64>; 4], side: f64) -> Result<[Pose; 2]> {
     let b = q3 - q0 + q3 * k;
     let centre = (a + b) * 0.5 + q0;
     let w = 0.5 * g + 0.5 * k + 1.0;
-    // homography::finish's test: H₃₃ against the centre's image alone (unit-free).
+    // homography::with_unit_h33's test: H₃₃ against the centre's image alone (unit-free).
     if !(w.abs() > 1e-14 * centre.x.abs().max(centre.y.abs()).max(w.abs())) {
         return Err(Error::DegenerateHomography);
     }

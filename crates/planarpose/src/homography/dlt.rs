@@ -6,7 +6,7 @@
 
 use super::normalization::{Normalization, Whitening};
 use super::{
-    check_inputs, finish, four_point_shortcut, refine_null_vector9, smallest_eigenvector9,
+    check_inputs, four_point_shortcut, refine_null_vector9, smallest_eigenvector9, with_unit_h33,
 };
 use crate::error::Result;
 use nalgebra::{Matrix3, SMatrix, SVector, Vector2};
@@ -47,5 +47,5 @@ pub fn homography(u: &[Vector2<f64>], q: &[Vector2<f64>]) -> Result<Matrix3<f64>
         h = refine_null_vector9(&ata, &h, &grad);
     }
     let hn = Matrix3::new(h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], h[8]);
-    finish(nb.inverse_matrix() * hn * na.matrix())
+    with_unit_h33(nb.inverse_matrix() * hn * na.matrix())
 }

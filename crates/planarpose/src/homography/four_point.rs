@@ -4,8 +4,8 @@
 //!
 //! Contract: 4 points `u[i] → q[i]`, no three collinear in either set → `H`, `H[2,2] = 1`.
 
-use super::finish;
 use super::normalization::Whitening;
+use super::with_unit_h33;
 use crate::error::{Error, Result};
 use nalgebra::{Matrix3, Vector2};
 
@@ -51,5 +51,5 @@ pub fn homography(u: &[Vector2<f64>; 4], q: &[Vector2<f64>; 4]) -> Result<Matrix
     let to_model = unit_square_to_quad(&a).map_err(|_| Error::CollinearPoints)?;
     let to_image = unit_square_to_quad(&b)?;
     let inv = to_model.try_inverse().ok_or(Error::CollinearPoints)?;
-    finish(wq.inverse_matrix() * (to_image * inv) * wu.matrix())
+    with_unit_h33(wq.inverse_matrix() * (to_image * inv) * wu.matrix())
 }

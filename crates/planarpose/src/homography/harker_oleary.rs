@@ -15,7 +15,7 @@
 
 use super::normalization::{Normalization, Whitening};
 use super::{
-    check_inputs, finish, four_point_shortcut, refine_null_vector3, smallest_eigenvector3,
+    check_inputs, four_point_shortcut, refine_null_vector3, smallest_eigenvector3, with_unit_h33,
 };
 use crate::error::{Error, Result};
 use nalgebra::{Matrix2, Matrix2x3, Matrix3, Vector2, Vector3};
@@ -90,7 +90,7 @@ pub fn homography(u: &[Vector2<f64>], q: &[Vector2<f64>]) -> Result<Matrix3<f64>
         let h3 = -mcx.dot(h789) - (rx - abar.dot(&cx));
         let h6 = -mcy.dot(h789) - (ry - abar.dot(&cy));
         let hn = Matrix3::new(h12.x, h12.y, h3, h45.x, h45.y, h6, h789.x, h789.y, h789.z);
-        finish(nb.inverse_matrix() * hn * na.matrix())
+        with_unit_h33(nb.inverse_matrix() * hn * na.matrix())
     };
     // Pass 3 only sharpens the estimate from ε·κ(D)² to ε·κ(D): it matters when the data fit a
     // homography to rounding. With any noise in the data the residual ‖D·h789‖² is orders of

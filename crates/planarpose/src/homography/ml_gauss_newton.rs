@@ -8,7 +8,7 @@
 //! (held at 1), with Levenberg–Marquardt damping whenever a step would raise the cost.
 
 use super::normalization::Normalization;
-use super::{check_inputs, dlt, finish, harker_oleary, taubin};
+use super::{check_inputs, dlt, harker_oleary, taubin, with_unit_h33};
 use crate::error::{Error, Result};
 use crate::lm::{minimize, LeastSquares};
 use nalgebra::{Matrix3, SMatrix, SVector, Vector2};
@@ -118,7 +118,7 @@ pub(crate) fn refine_normalized(
     let a: Vec<Vector2<f64>> = u.iter().map(|p| na.apply(p)).collect();
     let b: Vec<Vector2<f64>> = q.iter().map(|p| nb.apply(p)).collect();
     match refine(&a, &b, hn) {
-        Some(h) => finish(nb.inverse_matrix() * h * na.matrix()).or(Ok(start)),
+        Some(h) => with_unit_h33(nb.inverse_matrix() * h * na.matrix()).or(Ok(start)),
         None => Ok(start),
     }
 }

@@ -103,7 +103,7 @@ pub fn estimate(
 
 /// Rescales so that `H[2,2] = 1`, rejecting homographies that send the model centroid to
 /// infinity or contain non-finite values.
-pub(crate) fn finish(mut h: Matrix3<f64>) -> Result<Matrix3<f64>> {
+pub(crate) fn with_unit_h33(mut h: Matrix3<f64>) -> Result<Matrix3<f64>> {
     // The centroid's image is the third column: compare H[2,2] with it alone, since the first two
     // columns scale with 1/(model unit) and would make the test depend on the unit.
     let scale = h[(0, 2)].abs().max(h[(1, 2)].abs()).max(h[(2, 2)].abs());

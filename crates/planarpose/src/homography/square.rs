@@ -4,8 +4,8 @@
 //! corners being (−s/2, s/2), (s/2, s/2), (s/2, −s/2), (−s/2, −s/2) → `H`, `H[2,2] = 1`.
 //! About 60 floating-point operations, no allocation.
 
-use super::finish;
 use super::four_point::unit_square_to_quad;
+use super::with_unit_h33;
 use crate::error::{Error, Result};
 use nalgebra::{Matrix3, Vector2};
 
@@ -35,5 +35,5 @@ pub fn homography(q: &[Vector2<f64>; 4], side: f64) -> Result<Matrix3<f64>> {
     let m = unit_square_to_quad(q)?;
     let inv_s = 1.0 / side;
     let to_unit = Matrix3::new(inv_s, 0.0, 0.5, 0.0, -inv_s, 0.5, 0.0, 0.0, 1.0);
-    finish(m * to_unit)
+    with_unit_h33(m * to_unit)
 }

@@ -17,7 +17,7 @@
 use super::dlt::equations;
 use super::harker_oleary::NOISE_FREE_RESIDUAL;
 use super::normalization::{Normalization, Whitening};
-use super::{check_inputs, finish, refine_null_vector9, smallest_eigenvector7};
+use super::{check_inputs, refine_null_vector9, smallest_eigenvector7, with_unit_h33};
 use crate::error::{Error, Result};
 use nalgebra::{Matrix2, Matrix3, SMatrix, SVector, Vector2};
 
@@ -116,5 +116,5 @@ pub fn homography(u: &[Vector2<f64>], q: &[Vector2<f64>]) -> Result<Matrix3<f64>
         }
     }
     let hn = Matrix3::new(h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], h[8]);
-    finish(nb.inverse_matrix() * hn * na.matrix())
+    with_unit_h33(nb.inverse_matrix() * hn * na.matrix())
 }

@@ -1,6 +1,6 @@
-//! Part A of the method family: TAUB / MLGN / STGN homographies, HDZh, HDSt, affine-camera
-//! IPPE, IPPE at the optimal u0, and GEOMREF refinement. Every case is seeded from its test's
-//! name.
+//! IPPE variants and homography decompositions: TAUB / MLGN / STGN homographies, HDZh, HDSt,
+//! affine-camera IPPE, IPPE at the optimal u0, and GEOMREF refinement. Every case is seeded from
+//! its test's name.
 
 mod common;
 

@@ -1,4 +1,4 @@
-//! Part B of the method family: EPnP, RPnP, RPP-SP, P3P and the §4.6 virtual-correspondence
+//! The PnP baselines: EPnP, RPnP, RPP-SP, P3P and the §4.6 virtual-correspondence
 //! strategies. Exactness on noise-free scenes, the P3P solver alone, typed errors on degenerate
 //! input, and no panics on arbitrary input.
 
