@@ -142,23 +142,27 @@ fn solve_points(
             *p = crate::refine::refine_in_frame(p, &u, q, obs);
         }
     }
-    finish(&frame, poses, model, obs)
+    to_user_solution(&frame, poses, model, obs)
 }
 
 /// Back to the user's frame, scored and sorted.
-fn finish(
+fn to_user_solution(
     frame: &CanonicalFrame,
     poses: [Pose; 2],
     model: ModelPoints<'_>,
     obs: Observations<'_>,
 ) -> Result<Solution> {
-    let mut s = rank(poses.map(|p| frame.pose_to_user(&p)), model, obs)?;
+    let mut s = scored_solution(poses.map(|p| frame.pose_to_user(&p)), model, obs)?;
     s.plane_deviation = frame.plane_deviation;
     Ok(s)
 }
 
 /// Scores poses of the user's points and sorts them, best first.
-fn rank(poses: [Pose; 2], model: ModelPoints<'_>, obs: Observations<'_>) -> Result<Solution> {
+fn scored_solution(
+    poses: [Pose; 2],
+    model: ModelPoints<'_>,
+    obs: Observations<'_>,
+) -> Result<Solution> {
     let mut c = score_pair(&poses, model, obs);
     for cand in &c {
         check_finite(cand)?;
@@ -180,7 +184,8 @@ fn sort_pair(c: &mut [Candidate; 2]) {
 pub use crate::homography::square::square_object_points;
 
 /// IPPE for a square marker from its 4 image corners in pixels (OpenCV's corner order: the
-/// images of [`square_object_points`]). `side` in the units wanted for `t`. No heap allocation.
+/// images of [`square_object_points`]). `side` in the units wanted for `t`. No heap allocation (the fused kernel of
+/// [`crate::square`]).
 ///
 /// ```
 /// use planarpose::nalgebra::{Matrix3, Rotation3, Vector3};
@@ -202,40 +207,12 @@ pub use crate::homography::square::square_object_points;
 /// # Ok::<(), planarpose::Error>(())
 /// ```
 pub fn solve_square(corners: &[[f64; 2]; 4], side: f64, camera: &Camera) -> Result<Solution> {
-    crate::validate::check_finite_rows("corners", corners)?;
-    let mut q = [Vector2::zeros(); 4];
-    for (i, p) in corners.iter().enumerate() {
-        q[i] = camera.normalize(Vector2::new(p[0], p[1]), i)?;
-    }
-    solve_square_points(
-        &q,
-        side,
-        Observations::Pixels {
-            camera,
-            points: corners,
-        },
-    )
+    crate::square::solve_pixels(corners, side, camera)
 }
 
 /// [`solve_square`] with corners in undistorted normalised coordinates.
 pub fn solve_square_normalized(corners: &[[f64; 2]; 4], side: f64) -> Result<Solution> {
-    crate::validate::check_finite_rows("corners", corners)?;
-    let q = corners.map(|p| Vector2::new(p[0], p[1]));
-    solve_square_points(&q, side, Observations::Normalized(corners))
-}
-
-fn solve_square_points(
-    q: &[Vector2<f64>; 4],
-    side: f64,
-    obs: Observations<'_>,
-) -> Result<Solution> {
-    let h = square::homography(q, side)?;
-    let u = square::square_corners(side);
-    let poses = ippe::solve_canonical(&u, q, &h, &Vector2::zeros())?;
-    // The square's canonical frame is its own frame: no transform back; its corners are scored
-    // as z = 0 points.
-    let object = square_object_points(side).map(|p| [p[0], p[1]]);
-    rank(poses, ModelPoints::Planar(&object), obs)
+    crate::square::solve_normalized(corners, side)
 }
 
 /// [`solve_square`], then both candidates refined on the pixel reprojection error
@@ -256,5 +233,5 @@ pub fn solve_square_refined(
         .candidates
         .map(|c| crate::refine::refine_in_frame(&c.pose, &u, &[], obs));
     let object = square_object_points(side).map(|p| [p[0], p[1]]);
-    rank(poses, ModelPoints::Planar(&object), obs)
+    scored_solution(poses, ModelPoints::Planar(&object), obs)
 }
