@@ -1,0 +1,391 @@
+//! Values, not only poses (issue 14): the outputs a user reads — `ippe()`'s candidate order,
+//! the RMS reprojection error, the in-front flag, a standalone homography — pinned against
+//! numbers computed independently here, so a mutation that keeps every pose right but changes
+//! a reported value fails. Seeded from each test's name.
+
+mod common;
+
+use common::*;
+use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
+use planarpose::homography::{self, HomographyMethod};
+use planarpose::plane::rotation_z_to;
+use planarpose::reprojection::{score, score_pair, Observations};
+use planarpose::{ippe, Camera, ModelPoints, Pose};
+
+/// The paper's sign convention for Eq. 24: R1 = R_v·[[R̃₂₂, c], [bᵀ, d]] with b₁ ≥ 0, and R2
+/// is the same with −b and −c. `b` is read back from the output as the first two entries of
+/// the third row of R_vᵀ·R1.
+#[test]
+fn ippe_r1_is_the_candidate_whose_b_has_a_non_negative_first_component() {
+    let mut rng = rng("ippe_r1_is_the_candidate_whose_b_has_a_non_negative_first_component");
+    let mut strictly_positive = 0;
+    for case in 0..2000 {
+        let v = Vector2::new(rng.range(-1.5, 1.5), rng.range(-1.5, 1.5));
+        // A Jacobian of a tilted plane, J = γ·[I₂ | −v]·R₃₂, or a random 2×2.
+        let j = if case % 2 == 0 {
+            let r = random_rotation(&mut rng);
+            let gamma = rng.range(0.1, 10.0);
+            let r32 = r.fixed_view::<3, 2>(0, 0).into_owned();
+            let m = nalgebra::Matrix2x3::new(1.0, 0.0, -v.x, 0.0, 1.0, -v.y);
+            m * r32 * gamma
+        } else {
+            Matrix2::new(rng.normal(), rng.normal(), rng.normal(), rng.normal())
+        };
+        let out = ippe(&v, &j).unwrap();
+        let s = (1.0 + v.norm_squared()).sqrt();
+        let rv = rotation_z_to(&Vector3::new(v.x / s, v.y / s, 1.0 / s));
+        let t1 = rv.transpose() * out.r1;
+        let t2 = rv.transpose() * out.r2;
+        let b1 = Vector2::new(t1[(2, 0)], t1[(2, 1)]);
+        let b2 = Vector2::new(t2[(2, 0)], t2[(2, 1)]);
+        assert!(b1.x >= 0.0, "case {case}: R1's b = {b1:?} (b₁ < 0)");
+        assert!(
+            (b1 + b2).norm() <= 1e-12,
+            "case {case}: R2's b {b2:?} ≠ −{b1:?}"
+        );
+        // |b| is the tilt sine ρ, and the top-left blocks agree (both are R̃₂₂ = A/γ).
+        assert!((b1.norm() - out.tilt_sine).abs() <= 1e-12, "case {case}");
+        let d = (t1.fixed_view::<2, 2>(0, 0) - t2.fixed_view::<2, 2>(0, 0))
+            .abs()
+            .max();
+        assert!(d <= 1e-12, "case {case}: R̃₂₂ differs by {d:e}");
+        if b1.x > 1e-6 {
+            strictly_positive += 1;
+        }
+    }
+    // The sign test bites: most cases have b₁ > 0 strictly (R1 and R2 really differ).
+    assert!(strictly_positive > 1900, "{strictly_positive}");
+}
+
+/// A fixed case worked by hand: v = 0, J = diag(1, 1/2) (a plane tilted 60° about the y axis,
+/// γ = 1). Then R̃₂₂ = diag(1, 1/2), b = (0, √3/2) — b₁ = 0 and b₂ > 0, no flip — so
+/// R1 = [[1, 0, 0], [0, 1/2, −√3/2], [0, √3/2, 1/2]].
+#[test]
+fn ippe_fixed_value_at_the_optical_axis() {
+    let out = ippe(&Vector2::zeros(), &Matrix2::new(1.0, 0.0, 0.0, 0.5)).unwrap();
+    let h = 3f64.sqrt() / 2.0;
+    let r1 = Matrix3::new(1.0, 0.0, 0.0, 0.0, 0.5, -h, 0.0, h, 0.5);
+    let r2 = Matrix3::new(1.0, 0.0, 0.0, 0.0, 0.5, h, 0.0, -h, 0.5);
+    assert!((out.gamma - 1.0).abs() <= 1e-15, "γ = {}", out.gamma);
+    assert!((out.tilt_sine - h).abs() <= 1e-15);
+    assert!((out.r1 - r1).abs().max() <= 1e-15, "R1 = {}", out.r1);
+    assert!((out.r2 - r2).abs().max() <= 1e-15, "R2 = {}", out.r2);
+    // Scaled and off-axis inputs: γ scales with J, and b₁ > 0 picks R1.
+    let out = ippe(&Vector2::zeros(), &Matrix2::new(0.25, 0.0, 0.0, -0.5)).unwrap();
+    assert!((out.gamma - 0.5).abs() <= 1e-15, "γ = {}", out.gamma);
+    // A = diag(1/4, −1/2): σ₂'s right singular vector is e₁, so b = (√3/2, 0) with the sign
+    // convention, and R1 = [[1/2, 0, −√3/2], [0, −1, 0], [√3/2, 0, 1/2]]·(det fixes the rest).
+    assert!((out.r1[(2, 0)] - h).abs() <= 1e-15, "R1 = {}", out.r1);
+    assert!((out.r2[(2, 0)] + h).abs() <= 1e-15, "R2 = {}", out.r2);
+    assert!((out.r1[(0, 0)] - 0.5).abs() <= 1e-15 && (out.r1[(1, 1)] + 1.0).abs() <= 1e-15);
+}
+
+/// sqrt(mean_i ‖pixel_i − obs_i‖²), with the projection written out here (pinhole with skew,
+/// no distortion).
+fn independent_rms_pinhole(
+    pose: &Pose,
+    model: &[[f64; 2]],
+    obs: &[[f64; 2]],
+    k: &Matrix3<f64>,
+) -> f64 {
+    let mut sum = 0.0;
+    for (m, o) in model.iter().zip(obs) {
+        let x = pose.r * Vector3::new(m[0], m[1], 0.0) + pose.t;
+        let (px, py) = (x.x / x.z, x.y / x.z);
+        let u = k[(0, 0)] * px + k[(0, 1)] * py + k[(0, 2)];
+        let v = k[(1, 1)] * py + k[(1, 2)];
+        sum += (u - o[0]).powi(2) + (v - o[1]).powi(2);
+    }
+    (sum / model.len() as f64).sqrt()
+}
+
+/// Noisy pixels of `n` points at a generic pose: the model, the observations, the pose.
+fn noisy_case(
+    rng: &mut planarpose::rng::SplitMix64,
+    n: usize,
+    camera: &Camera,
+    sigma: f64,
+) -> (Vec<[f64; 2]>, Vec<[f64; 2]>, Pose) {
+    let pose = facing_pose(rng, 4.0, 60.0, 0.2);
+    let model = uniform_square_points(rng, n, 1.0);
+    let obs = project_pixels(&pose, &lift(&model), camera)
+        .into_iter()
+        .map(|p| [p[0] + sigma * rng.normal(), p[1] + sigma * rng.normal()])
+        .collect();
+    (model, obs, pose)
+}
+
+#[test]
+fn rms_is_the_root_mean_square_pixel_distance_on_noisy_data() {
+    let mut rng = rng("rms_is_the_root_mean_square_pixel_distance_on_noisy_data");
+    // Skewed intrinsics, so every entry of K takes part.
+    let k = Matrix3::new(805.0, 2.5, 318.0, 0.0, 790.0, 243.0, 0.0, 0.0, 1.0);
+    let pinhole = Camera::new(k, &[]).unwrap();
+    let distorted = Camera::new(k, &[-0.21, 0.05, 8e-4, -6e-4, 0.012]).unwrap();
+    for case in 0..50 {
+        let n = 4 + case % 9;
+        let (model, obs, truth) = noisy_case(&mut rng, n, &pinhole, 1.5);
+        // A perturbed pose, so the RMS is well above the noise and not a special value.
+        let pose = Pose::new(
+            truth.r * axis_angle(&random_unit(&mut rng), 0.01),
+            truth.t + Vector3::new(0.01, -0.02, 0.015),
+        );
+        let expected = independent_rms_pinhole(&pose, &model, &obs, &k);
+        assert!(expected > 1.0, "case {case}: {expected}");
+        let obs_px = Observations::Pixels {
+            camera: &pinhole,
+            points: &obs,
+        };
+        let c = score(&pose, ModelPoints::Planar(&model), obs_px);
+        assert!(
+            (c.rms - expected).abs() <= 1e-12 * expected,
+            "case {case}: rms {} px, expected {expected} px",
+            c.rms
+        );
+        assert!(c.in_front);
+        // Both candidates in one pass give the same numbers, in order.
+        let other = Pose::new(truth.r, truth.t * 1.01);
+        let [a, b] = score_pair(&[pose, other], ModelPoints::Planar(&model), obs_px);
+        let expected_b = independent_rms_pinhole(&other, &model, &obs, &k);
+        assert!((a.rms - expected).abs() <= 1e-12 * expected, "case {case}");
+        assert!(
+            (b.rms - expected_b).abs() <= 1e-12 * expected_b,
+            "case {case}"
+        );
+        // The same model as 3D points on z = 0 (the general path).
+        let spatial = lift(&model);
+        let c3 = score(&pose, ModelPoints::Spatial(&spatial), obs_px);
+        assert!((c3.rms - expected).abs() <= 1e-12 * expected, "case {case}");
+        // Normalised observations: the error is in normalised units (pixels / f for fx = fy).
+        let kn = Matrix3::identity();
+        let obs_n: Vec<[f64; 2]> = obs
+            .iter()
+            .map(|p| {
+                let q = pinhole.normalize(v2(*p), 0).unwrap();
+                [q.x, q.y]
+            })
+            .collect();
+        let cn = score(
+            &pose,
+            ModelPoints::Planar(&model),
+            Observations::Normalized(&obs_n),
+        );
+        let expected_n = independent_rms_pinhole(&pose, &model, &obs_n, &kn);
+        assert!(
+            (cn.rms - expected_n).abs() <= 1e-12 * expected_n,
+            "case {case}"
+        );
+        // Through a distorted camera: the per-point distance of the camera's own projection
+        // (pinned to OpenCV by camera_opencv.rs), averaged here.
+        let obs_d = project_pixels(&truth, &lift(&model), &distorted);
+        let sum: f64 = model
+            .iter()
+            .zip(&obs_d)
+            .map(|(m, o)| {
+                let p = distorted.project(&(pose.r * Vector3::new(m[0], m[1], 0.0) + pose.t));
+                (p - v2(*o)).norm_squared()
+            })
+            .sum();
+        let expected_d = (sum / n as f64).sqrt();
+        let cd = score(
+            &pose,
+            ModelPoints::Planar(&model),
+            Observations::Pixels {
+                camera: &distorted,
+                points: &obs_d,
+            },
+        );
+        assert!(expected_d > 1.0);
+        assert!(
+            (cd.rms - expected_d).abs() <= 1e-12 * expected_d,
+            "case {case}"
+        );
+    }
+}
+
+/// The reported RMS of a solution is the RMS of its own pose, recomputed independently, and
+/// the best candidate is the one with the smaller recomputed RMS.
+#[test]
+fn solve_reports_the_rms_of_the_pose_it_returns() {
+    let mut rng = rng("solve_reports_the_rms_of_the_pose_it_returns");
+    let k = Matrix3::new(805.0, 0.0, 318.0, 0.0, 790.0, 243.0, 0.0, 0.0, 1.0);
+    let camera = Camera::new(k, &[]).unwrap();
+    for case in 0..50 {
+        let n = 5 + case % 20;
+        let (model, obs, _) = noisy_case(&mut rng, n, &camera, 1.0);
+        let sol = planarpose::solve(
+            ModelPoints::Planar(&model),
+            &obs,
+            &camera,
+            &Default::default(),
+        )
+        .unwrap();
+        let rms: Vec<f64> = sol
+            .candidates
+            .iter()
+            .map(|c| independent_rms_pinhole(&c.pose, &model, &obs, &k))
+            .collect();
+        for (c, e) in sol.candidates.iter().zip(&rms) {
+            assert!(
+                (c.rms - e).abs() <= 1e-12 * e,
+                "case {case}: {} vs {e}",
+                c.rms
+            );
+        }
+        assert!(rms[0] <= rms[1], "case {case}: {rms:?}");
+        assert!(
+            rms[0] > 0.05,
+            "case {case}: rms {} px with 1 px noise",
+            rms[0]
+        );
+    }
+}
+
+/// The rotation about x by 90°: object y goes to camera z, so a model point with y = −t_z lies
+/// exactly on the camera plane.
+fn edge_on_pose() -> Pose {
+    Pose::new(
+        Matrix3::new(1.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 1.0, 0.0),
+        Vector3::new(0.0, 0.0, 1.0),
+    )
+}
+
+#[test]
+fn a_point_exactly_on_the_camera_plane_is_not_in_front() {
+    let pose = edge_on_pose();
+    let pinhole = camera(false);
+    let distorted = camera(true);
+    // Point 2 has z = y + 1 = 0 exactly; the others are in front.
+    let model = [[0.0, 0.0], [0.3, 0.5], [0.2, -1.0], [-0.4, 0.2]];
+    let obs = [[0.1, 0.1], [0.2, 0.1], [0.2, 0.2], [0.1, 0.2]];
+    let obs_px = [
+        [300.0, 200.0],
+        [330.0, 210.0],
+        [320.0, 250.0],
+        [310.0, 220.0],
+    ];
+    let x = pose.transform(&Vector3::new(0.2, -1.0, 0.0));
+    assert_eq!(x.z, 0.0);
+    let spatial = lift(&model);
+    for (what, m) in [
+        ("planar", ModelPoints::Planar(&model)),
+        ("spatial", ModelPoints::Spatial(&spatial)),
+    ] {
+        for (path, o) in [
+            ("normalised", Observations::Normalized(&obs)),
+            (
+                "pixels",
+                Observations::Pixels {
+                    camera: &pinhole,
+                    points: &obs_px,
+                },
+            ),
+            (
+                "distorted pixels",
+                Observations::Pixels {
+                    camera: &distorted,
+                    points: &obs_px,
+                },
+            ),
+        ] {
+            let c = score(&pose, m, o);
+            assert!(
+                !c.in_front,
+                "{what}, {path}: on the camera plane reported in front"
+            );
+            assert_eq!(c.rms, f64::INFINITY, "{what}, {path}");
+            let [a, b] = score_pair(&[pose, Pose::new(pose.r, pose.t * 2.0)], m, o);
+            assert!(!a.in_front && a.rms == f64::INFINITY, "{what}, {path}");
+            // t·2 moves the point to z = 1: every point in front, a finite RMS.
+            assert!(b.in_front && b.rms.is_finite(), "{what}, {path}: {b:?}");
+        }
+    }
+    // Just behind (z < 0): not in front, but a finite RMS (the mirror image's distance).
+    let behind = Pose::new(pose.r, Vector3::new(0.0, 0.0, 0.999));
+    let c = score(
+        &behind,
+        ModelPoints::Planar(&model),
+        Observations::Normalized(&obs),
+    );
+    assert!(!c.in_front && c.rms.is_finite(), "{c:?}");
+    // Just in front of the plane: in front.
+    let ahead = Pose::new(pose.r, Vector3::new(0.0, 0.0, 1.001));
+    let c = score(
+        &ahead,
+        ModelPoints::Planar(&model),
+        Observations::Normalized(&obs),
+    );
+    assert!(c.in_front && c.rms.is_finite(), "{c:?}");
+}
+
+/// Image of `u` under `h`.
+fn apply(h: &Matrix3<f64>, u: &Vector2<f64>) -> Vector2<f64> {
+    let x = h * Vector3::new(u.x, u.y, 1.0);
+    Vector2::new(x.x / x.z, x.y / x.z)
+}
+
+/// The standalone estimators on model points in millimetres far from their origin (a board
+/// corner at (5 m, −3 m)): each one's homography predicts the same image points as its own
+/// answer for the same correspondences in centred, unit-scale model coordinates. The
+/// normalisation of the model points makes the algebraic estimators exactly invariant to that
+/// change of units (the geometric ones converge to the same minimum); an estimator that skips
+/// it is biased by ~10⁻³ of the image spread at this noise, far above the 1e-10 allowed (the
+/// estimators agree to ~3e-14).
+#[test]
+fn homography_estimators_are_unaffected_by_uncentred_large_unit_model_points() {
+    let mut rng = rng("homography_estimators_are_unaffected_by_uncentred_large_unit_model_points");
+    let methods = [
+        HomographyMethod::Dlt,
+        HomographyMethod::HarkerOLeary,
+        HomographyMethod::Taubin,
+        HomographyMethod::MlGaussNewton,
+        HomographyMethod::SymmetricTransfer,
+    ];
+    let offset = Vector2::new(5000.0, -3000.0);
+    let scale = 300.0;
+    let mut worst = vec![0.0f64; methods.len()];
+    for case in 0..40 {
+        let n = 6 + case % 15;
+        let pose = facing_pose(&mut rng, 3.0, 65.0, 0.3);
+        let unit: Vec<Vector2<f64>> = uniform_square_points(&mut rng, n, 1.0)
+            .iter()
+            .map(|p| v2(*p))
+            .collect();
+        let big: Vec<Vector2<f64>> = unit.iter().map(|p| offset + p * scale).collect();
+        // Normalised image points with noise of ~0.5 px at f = 800.
+        let q: Vec<Vector2<f64>> = unit
+            .iter()
+            .map(|p| {
+                let x = pose.transform(&Vector3::new(p.x, p.y, 0.0));
+                Vector2::new(x.x / x.z, x.y / x.z)
+                    + Vector2::new(rng.normal(), rng.normal()) * (0.5 / 800.0)
+            })
+            .collect();
+        let image_spread = spread(&q.iter().map(|p| [p.x, p.y]).collect::<Vec<_>>());
+        for (k, &m) in methods.iter().enumerate() {
+            let h_unit = homography::estimate(m, &unit, &q).unwrap();
+            let h_big = homography::estimate(m, &big, &q).unwrap();
+            assert_eq!(h_big[(2, 2)], 1.0, "{m:?}");
+            let mut gap = 0.0f64;
+            for (u, b) in unit.iter().zip(&big) {
+                gap = gap.max((apply(&h_unit, u) - apply(&h_big, b)).norm());
+            }
+            let rel = gap / image_spread;
+            worst[k] = worst[k].max(rel);
+            assert!(
+                rel <= 1e-10,
+                "{m:?} case {case}: predictions differ by {rel:e} of the spread"
+            );
+            // And the fit is a fit: within a few noise levels of the data.
+            let rms = (q
+                .iter()
+                .zip(&big)
+                .map(|(qi, b)| (apply(&h_big, b) - qi).norm_squared())
+                .sum::<f64>()
+                / n as f64)
+                .sqrt();
+            assert!(rms <= 4.0 * 0.5 / 800.0, "{m:?} case {case}: rms {rms:e}");
+        }
+    }
+    eprintln!("worst relative gaps {methods:?}: {worst:?}");
+}
