@@ -183,8 +183,40 @@ fn every_method_is_as_accurate_as_the_reproduction_e6() {
             (P3pRandom, HarkerOLeary, 0.5843),
             (P3pRegular, HarkerOLeary, 0.6882),
             (RpnpVirtual, HarkerOLeary, 0.4859),
+            // Not in the reproduction: §3.2.2 finds IPPE at the optimal u0 as accurate as at
+            // the centroid, so IPPE's median is its reference (measured 1.015 × IPPE here).
+            (IppeOptimalU0, HarkerOLeary, 0.4273),
         ],
     );
+}
+
+/// The affine IPPE variants (Appendix A) are not exact under perspective and have no row in
+/// the reproduction: their bound is their own median measured on E6's scenes when this test
+/// was written (4.76 and 23.2 × IPPE's), relative to IPPE's on the same cases, with 10 %.
+#[test]
+fn affine_ippe_variants_keep_their_accuracy_on_e6() {
+    let name = "every_method_is_as_accurate_as_the_reproduction_e6";
+    let ippe = median_rotation_error_deg(
+        name,
+        Method::Ippe,
+        HomographyMethod::HarkerOLeary,
+        10,
+        300.0,
+        0.5,
+    );
+    for (method, measured) in [
+        (Method::IppeParaperspective, 4.76),
+        (Method::IppeWeakPerspective, 23.2),
+    ] {
+        let ours =
+            median_rotation_error_deg(name, method, HomographyMethod::HarkerOLeary, 10, 300.0, 0.5);
+        let ratio = ours / ippe;
+        eprintln!("{method:?}: median {ours:.4}°, {ratio:.3} × IPPE's");
+        assert!(
+            ratio <= 1.1 * measured,
+            "{method:?}: {ratio:.3} × IPPE's median (was {measured})"
+        );
+    }
 }
 
 /// E2 at n = 10: σ_I = 2 px, w = 300 — every homography estimator under IPPE, and Sturm's
