@@ -389,3 +389,48 @@ fn homography_estimators_are_unaffected_by_uncentred_large_unit_model_points() {
     }
     eprintln!("worst relative gaps {methods:?}: {worst:?}");
 }
+
+/// Fisheye undistortion over the whole one-to-one range of folding lenses, densely up to the
+/// fold (θ within 3e-7 of θ_max) and from every side of the series start: each point comes
+/// back to what the forward model reproduces to rounding, inside the fold (closer than ~1e-7 the
+/// distorted radius no longer tells θ from θ_max). Near the fold the
+/// slope vanishes and Newton's step leaves its bracket, so this is where the bisection
+/// safeguard has to be right.
+#[test]
+fn fisheye_undistortion_is_exact_up_to_the_fold() {
+    let mut rng = rng("fisheye_undistortion_is_exact_up_to_the_fold");
+    for k in [
+        [-0.2, 0.01, 0.0, 0.0],
+        [-0.3, 0.05, -0.01, 0.0],
+        [-0.12, -0.02, 0.004, -0.001],
+        [0.1, -0.2, 0.0, 0.0],
+    ] {
+        let d = planarpose::Distortion::fisheye(k).unwrap();
+        let r_max = d.max_undistorted_radius();
+        assert!(r_max.is_finite(), "{k:?} does not fold");
+        let theta_max = r_max.atan();
+        for i in 0..3000 {
+            // θ log-uniformly close to the fold, or uniform over the range.
+            let theta = if i % 2 == 0 {
+                theta_max * (1.0 - 10f64.powf(rng.range(-6.5, -0.5)))
+            } else {
+                theta_max * rng.range(0.0, 1.0)
+            };
+            let a = rng.range(0.0, std::f64::consts::TAU);
+            let p = Vector2::new(a.cos(), a.sin()) * theta.tan();
+            let pd = d.distort(p);
+            let back = d
+                .undistort(pd, i)
+                .unwrap_or_else(|e| panic!("{k:?} θ = {theta} (θ_max {theta_max}): {e}"));
+            let again = d.distort(back);
+            assert!(
+                (again - pd).norm() <= 1e-13 * (1.0 + pd.norm()),
+                "{k:?} θ = {theta}: {back:?} distorts to {again:?}, not {pd:?}"
+            );
+            assert!(
+                back.norm() < r_max,
+                "{k:?} θ = {theta}: {back:?} beyond the fold"
+            );
+        }
+    }
+}
