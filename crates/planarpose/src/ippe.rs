@@ -18,6 +18,7 @@ pub struct IppeRotations {
     pub gamma: f64,
     /// The two rotations of Eq. 24; R2 is R1 reflected about the plane whose normal is the line of
     /// sight `[vᵀ 1]ᵀ` (Theorem 4). Both are proper rotations.
+    /// Order: R1's `b` (Eq. 24; row 3, columns 1–2 of `R_vᵀ·R1`) has `b₁ ≥ 0`, R2's is `−b`.
     pub r1: Matrix3<f64>,
     pub r2: Matrix3<f64>,
     /// ρ = ‖b‖ of Eq. 24: the sine of the angle between the plane's normal and the line of
