@@ -434,3 +434,44 @@ fn fisheye_undistortion_is_exact_up_to_the_fold() {
         }
     }
 }
+
+/// GEOMREF honours `MethodOptions::max_iterations`: one Levenberg–Marquardt iteration stops
+/// short of the converged pose on noisy data, while 100 and 1000 agree (converged).
+#[test]
+fn geomref_honours_its_iteration_cap() {
+    use planarpose::methods::{estimate, Method, MethodOptions};
+    let mut rng = rng("geomref_honours_its_iteration_cap");
+    let mut stopped_short = 0;
+    for case in 0..20 {
+        let camera = camera(false);
+        let (model, obs, _) = noisy_case(&mut rng, 12, &camera, 2.0);
+        let run = |max_iterations| {
+            let opts = MethodOptions {
+                max_iterations,
+                ..Default::default()
+            };
+            let obs = Observations::Pixels {
+                camera: &camera,
+                points: &obs,
+            };
+            estimate(Method::Geomref, ModelPoints::Planar(&model), obs, &opts).unwrap()[0]
+        };
+        let (one, hundred, thousand) = (run(1), run(100), run(1000));
+        let gap = |a: &planarpose::Candidate, b: &planarpose::Candidate| {
+            a.pose.rotation_distance(&b.pose) + (a.pose.t - b.pose.t).norm() / b.pose.t.norm()
+        };
+        assert!(
+            gap(&hundred, &thousand) <= 1e-9,
+            "case {case}: not converged in 100"
+        );
+        // (No RMS order: GEOMREF minimises the normalised error, the RMS is in pixels, fx ≠ fy.)
+        if gap(&one, &hundred) > 1e-7 {
+            stopped_short += 1;
+        }
+    }
+    assert!(
+        stopped_short >= 10,
+        "one iteration converged in {} of 20 cases",
+        20 - stopped_short
+    );
+}
