@@ -18,16 +18,17 @@
 //! (β₁, β₂, β₃) as in §3.5. R, t follow from the camera-frame points by absolute orientation.
 //! `opts.seed` and `opts.max_iterations` are not used.
 
-use super::support::{
-    check_problem, kabsch, lift, polish_rotation, reprojection_sse, DECOMPOSITION_ITERATIONS,
-};
+use super::alignment::{kabsch, polish_rotation};
+use super::support::{check_problem, lift};
 use super::{MethodInfo, MethodOptions, Poses, Problem};
 use crate::error::{Error, Result};
 use crate::homography::normalization::centred_moments;
 use crate::homography::{refine_null_vector9, smallest_eigenvector9};
 use crate::pose::Pose;
+use crate::DECOMPOSITION_ITERATIONS;
 use nalgebra::{Matrix3, SMatrix, SVector, SymmetricEigen, Vector2, Vector3};
 
+/// Name, minimum points, maximum solutions, exactness and citation of this method.
 pub const INFO: MethodInfo = MethodInfo {
     name: "epnp",
     min_points: 4,
@@ -44,6 +45,9 @@ const GN_ITERATIONS: usize = 10;
 /// Camera coordinates of the three control points.
 type Ctrl = [Vector3<f64>; 3];
 
+/// Up to `INFO.max_solutions` poses of the canonical points `p.u` (centred, z = 0) seen at
+/// the undistorted normalised image points `p.q`, unscored ([`crate::methods::estimate`]
+/// scores, sorts and maps them back to the user's frame).
 pub fn solve(p: &Problem<'_>, _opts: &MethodOptions) -> Result<Poses> {
     check_problem(p, INFO.min_points)?;
     let n = p.u.len();
@@ -160,7 +164,8 @@ pub fn solve(p: &Problem<'_>, _opts: &MethodOptions) -> Result<Poses> {
         let Some(pose) = pose_from_betas(&betas, &v, &world, &alphas) else {
             continue;
         };
-        let err = reprojection_sse(p.u, p.q, &pose.r, &pose.t);
+        // A pose with a point behind the camera is never chosen over one in front.
+        let err = crate::reprojection::canonical_fit(&pose, p.u, p.q).in_front_sse();
         if best.as_ref().is_none_or(|(e, _)| err < *e) {
             best = Some((err, pose));
         }

@@ -29,15 +29,16 @@
 //!    the aspect ratio; when the pose fits the data to 1e-6 of their spread it is polished by
 //!    Gauss–Newton ([`crate::refine::polish_noise_free`]). Noisy data never pass that gate.
 
-use super::support::{
-    check_problem, lift, poly_derivative, poly_eval, poly_mul, real_roots, similarity_alignment,
-};
+use super::alignment::similarity_alignment;
+use super::support::{check_problem, lift};
 use super::{MethodInfo, MethodOptions, Poses, Problem};
 use crate::error::{Error, Result};
 use crate::plane::rotation_z_to;
+use crate::poly::{poly_derivative, poly_eval, poly_mul, real_roots};
 use crate::pose::Pose;
 use nalgebra::{Matrix3, SMatrix, SVector, Vector2, Vector3};
 
+/// Name, minimum points, maximum solutions, exactness and citation of this method.
 pub const INFO: MethodInfo = MethodInfo {
     name: "rpnp",
     min_points: 4,
@@ -49,6 +50,9 @@ pub const INFO: MethodInfo = MethodInfo {
 /// Up to this many points the axis pair is found by exhaustive search.
 const EXHAUSTIVE_AXIS_SEARCH: usize = 256;
 
+/// Up to `INFO.max_solutions` poses of the canonical points `p.u` (centred, z = 0) seen at
+/// the undistorted normalised image points `p.q`, unscored ([`crate::methods::estimate`]
+/// scores, sorts and maps them back to the user's frame).
 pub fn solve(p: &Problem<'_>, _opts: &MethodOptions) -> Result<Poses> {
     check_problem(p, INFO.min_points)?;
     let n = p.u.len();
