@@ -20,6 +20,9 @@
 //!   the easier samples, so ours run 1.05–1.13 × E6's and 1.34–1.46 × E2's medians: margins
 //!   1.3 and 1.6).
 
+// `!(x <= bound)` also fails on NaN, as the core's checks do.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 mod common;
 
 use common::rng;
@@ -105,11 +108,9 @@ fn median_rotation_error_deg(
     let mut errors = Vec::with_capacity(CASES);
     for i in 0..CASES {
         let case = sample(&mut rng, &camera, n, w, sigma);
-        let opts = MethodOptions {
-            homography,
-            seed: i as u64,
-            ..Default::default()
-        };
+        let opts = MethodOptions::default()
+            .with_homography(homography)
+            .with_seed(i as u64);
         let candidates = estimate_pixels(
             method,
             ModelPoints::Planar(&case.model),

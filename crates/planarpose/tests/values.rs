@@ -446,10 +446,7 @@ fn geomref_honours_its_iteration_cap() {
         let camera = camera(false);
         let (model, obs, _) = noisy_case(&mut rng, 12, &camera, 2.0);
         let run = |max_iterations| {
-            let opts = MethodOptions {
-                max_iterations,
-                ..Default::default()
-            };
+            let opts = MethodOptions::default().with_max_iterations(max_iterations);
             let obs = Observations::Pixels {
                 camera: &camera,
                 points: &obs,
