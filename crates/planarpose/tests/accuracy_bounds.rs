@@ -176,8 +176,11 @@ fn every_method_is_as_accurate_as_the_reproduction_e6() {
         1.3,
         &[
             (Ippe, HarkerOLeary, 0.4273),
-            (RppSp, HarkerOLeary, 0.3826),
-            (Epnp, HarkerOLeary, 0.4572),
+            (RppSpConverged, HarkerOLeary, 0.3826),
+            (EpnpGn, HarkerOLeary, 0.4572),
+            // The toolbox baselines as the paper ran them (columns RPP-SP and EPnP).
+            (RppSp, HarkerOLeary, 0.4247),
+            (Epnp, HarkerOLeary, 1.827),
             (Rpnp, HarkerOLeary, 0.5413),
             (HdZhang, Dlt, 1.921),
             (Geomref, HarkerOLeary, 0.3799),

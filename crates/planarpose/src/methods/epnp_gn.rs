@@ -1,5 +1,11 @@
 //! EPnP (Lepetit, Moreno-Noguer & Fua, "EPnP: An Accurate O(n) Solution to the PnP Problem",
-//! IJCV 81, 2009) in its planar form (§3.4 of the paper: three control points).
+//! IJCV 81, 2009) in its planar form (§3.4 of the paper: three control points), with the
+//! paper's Gauss–Newton refinement.
+//!
+//! `epnp_gn`, not the toolbox's `epnp` (`epnp_toolbox.rs`): control points from the model's
+//! principal axes, normalised image points and Gauss–Newton on β make this one 3–7× more
+//! accurate than the toolbox's `efficient_pnp_planar.m` the paper ran, which fixes the control
+//! points at (1,0,0), (0,1,0), (0,0,0) in the model's units and stops at the linear β.
 //!
 //! Contract: n ≥ 4 canonical points (z = 0) → 1 pose, the best of the N = 1, 2, 3 β-estimates
 //! after Gauss–Newton refinement, by reprojection error. O(n); exact on noise-free data.
@@ -19,18 +25,17 @@
 //! `opts.seed` and `opts.max_iterations` are not used.
 
 use super::alignment::{kabsch, polish_rotation};
+use super::epnp_kernel::{polished_kernel, Ctrl};
 use super::support::{check_problem, lift};
 use super::{MethodInfo, MethodOptions, Poses, Problem};
 use crate::error::{Error, Result};
 use crate::homography::normalization::centred_moments;
-use crate::homography::{refine_null_vector9, smallest_eigenvector9};
 use crate::pose::Pose;
-use crate::DECOMPOSITION_ITERATIONS;
-use nalgebra::{Matrix3, SMatrix, SVector, SymmetricEigen, Vector2, Vector3};
+use nalgebra::{Matrix3, Vector2, Vector3};
 
 /// Name, minimum points, maximum solutions, exactness and citation of this method.
 pub const INFO: MethodInfo = MethodInfo {
-    name: "epnp",
+    name: "epnp_gn",
     min_points: 4,
     max_solutions: 1,
     exact: true,
@@ -41,9 +46,6 @@ pub const INFO: MethodInfo = MethodInfo {
 const PAIRS: [(usize, usize); 3] = [(0, 1), (0, 2), (1, 2)];
 /// Gauss–Newton iterations on β (the paper uses a handful; each is a 3 × 3 solve).
 const GN_ITERATIONS: usize = 10;
-
-/// Camera coordinates of the three control points.
-type Ctrl = [Vector3<f64>; 3];
 
 /// Up to `INFO.max_solutions` poses of the canonical points `p.u` (centred, z = 0) seen at
 /// the undistorted normalised image points `p.q`, unscored ([`crate::methods::estimate`]
@@ -86,69 +88,10 @@ pub fn solve(p: &Problem<'_>, _opts: &MethodOptions) -> Result<Poses> {
     if !k.is_finite() || !(k > 0.0) {
         return Err(Error::DegenerateHomography);
     }
-    let rows = |a: &[f64; 3], q: &Vector2<f64>| {
-        let qn = (q - qm) * k;
-        let mut rx = SVector::<f64, 9>::zeros();
-        let mut ry = SVector::<f64, 9>::zeros();
-        for j in 0..3 {
-            rx[3 * j] = a[j];
-            rx[3 * j + 2] = -a[j] * qn.x;
-            ry[3 * j + 1] = a[j];
-            ry[3 * j + 2] = -a[j] * qn.y;
-        }
-        (rx, ry)
-    };
-    let mut mtm = SMatrix::<f64, 9, 9>::zeros();
-    for (a, q) in alphas.iter().zip(p.q) {
-        let (rx, ry) = rows(a, q);
-        mtm += rx * rx.transpose() + ry * ry.transpose();
-    }
-    if mtm.iter().any(|x| !x.is_finite()) {
-        return Err(Error::Numerical(
-            "epnp: the measurement matrix is not finite",
-        ));
-    }
-    let eig = SymmetricEigen::try_new(mtm, f64::EPSILON, DECOMPOSITION_ITERATIONS).ok_or(
-        Error::Numerical("epnp: the eigen-decomposition did not converge"),
-    )?;
-    let mut order: [usize; 9] = std::array::from_fn(|i| i);
-    order.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
-    let mut basis: [SVector<f64, 9>; 3] =
-        std::array::from_fn(|m| eig.eigenvectors.column(order[m]).into_owned());
-    // The null vector (N = 1, the exact solution on noise-free data) from the eigenvectors of
-    // MᵀM is accurate only to ε·κ(M)², and the eigen solver may mislabel it when the spectrum
-    // spans many decades (thin targets): take the smallest eigenvector by its Rayleigh residual
-    // and polish it by Newton steps with the residuals of the rows themselves (ε·κ(M)), as the
-    // DLT does. On noisy data the steps leave the smallest eigenvector where it is. The other two
-    // directions are re-orthogonalised against it.
-    let mut v0 = smallest_eigenvector9(&mtm);
-    for _ in 0..2 {
-        let mut grad = SVector::<f64, 9>::zeros();
-        for (a, q) in alphas.iter().zip(p.q) {
-            let (rx, ry) = rows(a, q);
-            grad += rx * rx.dot(&v0) + ry * ry.dot(&v0);
-        }
-        v0 = refine_null_vector9(&mtm, &v0, &grad);
-    }
-    basis[0] = v0;
-    for m in 1..3 {
-        let (done, rest) = basis.split_at_mut(m);
-        let b = &mut rest[0];
-        for prev in done.iter() {
-            *b -= prev * prev.dot(b);
-        }
-        let nb = b.norm();
-        if nb > 0.0 {
-            *b /= nb;
-        }
-    }
+    let kernel = polished_kernel(&alphas, p.q.iter().map(|q| (q - qm) * k))?;
     // Null vectors back in camera coordinates: x = x'/k + q̄ₓ·z, y = y'/k + q̄ᵧ·z, z = z'.
     let v: [Ctrl; 3] = std::array::from_fn(|m| {
-        let col = &basis[m];
-        std::array::from_fn(|j| {
-            let (x, y, z) = (col[3 * j], col[3 * j + 1], col[3 * j + 2]);
-            Vector3::new(x / k + qm.x * z, y / k + qm.y * z, z)
-        })
+        kernel[m].map(|c| Vector3::new(c.x / k + qm.x * c.z, c.y / k + qm.y * c.z, c.z))
     });
 
     let d2: [f64; 3] = PAIRS.map(|(a, b)| (world[a] - world[b]).norm_squared());
