@@ -49,7 +49,7 @@ def scene(rng, n):
     while True:
         obj = np.c_[rng.uniform(-150, 150, (n, 2)), np.zeros(n)]
         rv = rng.normal(0, 0.5, 3)
-        R = cv2.Rodrigues(rv)[0] if cv2 is not None else np.eye(3)
+        R = planarpose.rodrigues(rv)
         t = np.array([rng.uniform(-100, 100), rng.uniform(-100, 100), rng.uniform(400, 1600)])
         x = obj @ R.T + t
         if (x[:, 2] > 1).all():
