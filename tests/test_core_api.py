@@ -326,3 +326,18 @@ def test_refine_never_worsens_the_fit_and_keeps_both_candidates(rng):
         corners = project_px(SQUARE(0.3), R, t) + rng.normal(0, 1.0, (4, 2))
         ps, rs = planarpose.solve_square(corners, 0.3, K), planarpose.solve_square(corners, 0.3, K, refine=True)
         assert rs.best.rms <= ps.best.rms * (1 + 1e-12)
+
+
+def test_affine_fit_is_the_least_squares_affine_map(rng):
+    u = rng.uniform(-1, 1, (30, 2))
+    A_true = np.array([[1.3, -0.4, 0.2], [0.7, 0.9, -0.5]])
+    q = u @ A_true[:, :2].T + A_true[:, 2] + rng.normal(0, 0.01, (30, 2))
+    A, sse = planarpose.affine_fit(u, q)
+    design = np.c_[u, np.ones(30)]
+    sol, res, *_ = np.linalg.lstsq(design, q, rcond=None)
+    assert A.shape == (2, 3) and np.allclose(A, sol.T, atol=1e-12)
+    assert sse == pytest.approx(float(res.sum()), rel=1e-10)
+    with pytest.raises(planarpose.PlanarPoseError, match="at least 3"):
+        planarpose.affine_fit(u[:2], q[:2])
+    with pytest.raises(planarpose.PlanarPoseError, match="image_points"):
+        planarpose.affine_fit(u, np.r_[q[:-1], [[np.nan, 0.0]]])

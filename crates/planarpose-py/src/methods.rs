@@ -166,6 +166,24 @@ pub fn homography<'py>(
     let method = method.or(planarpose::HomographyMethod::HarkerOLeary, |m| {
         planarpose::HomographyMethod::from_name(&text(m, "method")?).map_err(err)
     })?;
+    let (u, q) = plane_correspondences(model_points, image_points)?;
+    let h = py
+        .detach(|| planarpose::homography::estimate(method, &u, &q))
+        .map_err(err)?;
+    if !h.iter().all(|x| x.is_finite()) {
+        return Err(err(Error::DegenerateHomography));
+    }
+    Ok(mat3_out(py, &h))
+}
+
+type Points2 = Vec<Vector2<f64>>;
+
+/// (N, 2) model and image points as vectors, every coordinate finite (else the error names
+/// the argument and the index).
+fn plane_correspondences(
+    model_points: &Bound<'_, PyAny>,
+    image_points: &Bound<'_, PyAny>,
+) -> PyResult<(Points2, Points2)> {
     let u = points(model_points, "model_points", &[2])?;
     let q = points(image_points, "image_points", &[2])?;
     let vecs = |p: &[[f64; 2]]| {
@@ -182,13 +200,25 @@ pub fn homography<'py>(
             return Err(err(Error::NonFinite { what, index }));
         }
     }
-    let h = py
-        .detach(|| planarpose::homography::estimate(method, &u, &q))
-        .map_err(err)?;
-    if !h.iter().all(|x| x.is_finite()) {
-        return Err(err(Error::DegenerateHomography));
-    }
-    Ok(mat3_out(py, &h))
+    Ok((u, q))
+}
+
+/// The least-squares affine map of (N, 2) model points onto (N, 2) image points, N ≥ 3:
+/// ``(A, sse)`` with ``A`` (2, 3) such that ``image ≈ A @ [u, 1]`` and ``sse`` the sum of squared
+/// residuals (image units squared): the maximum-likelihood affine fit and its cost, as the
+/// affine-camera methods and the paper's Eq. 38 use it.
+#[pyfunction]
+pub fn affine_fit<'py>(
+    py: Python<'py>,
+    model_points: &Bound<'py, PyAny>,
+    image_points: &Bound<'py, PyAny>,
+) -> PyResult<(Bound<'py, PyArray2<f64>>, f64)> {
+    let (u, q) = plane_correspondences(model_points, image_points)?;
+    let (a, sse) = planarpose::methods::ippe_affine::affine_fit_residual(&u, &q).map_err(err)?;
+    let rows: Vec<Vec<f64>> = (0..2)
+        .map(|r| (0..3).map(|c| a[(r, c)]).collect())
+        .collect();
+    Ok((numpy::PyArray2::from_vec2(py, &rows)?, sse))
 }
 
 /// Algorithm 1 of the paper: ``(gamma, R1, R2)`` from ``v`` (2,) and ``J`` (2, 2).

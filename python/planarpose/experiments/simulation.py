@@ -104,14 +104,9 @@ def ml_homography_sse(uv, xy):
 
 
 def affine_sse(uv, xy):
-    """SSE of the least-squares affine fit uv -> xy, batched (the ML affine estimate)."""
-    a = np.concatenate([uv, np.ones(uv.shape[:2] + (1,))], axis=2)  # (b, n, 3)
-    ata = np.einsum("bni,bnj->bij", a, a)
-    atb = np.einsum("bni,bnj->bij", a, xy)
-    ata += 1e-12 * np.trace(ata, axis1=1, axis2=2)[:, None, None] * np.eye(3)
-    m = np.linalg.solve(ata, atb)  # (b, 3, 2)
-    res = np.einsum("bni,bij->bnj", a, m) - xy
-    return np.sum(res**2, axis=(1, 2))
+    """SSE of the least-squares affine fit uv -> xy, per sample (the ML affine estimate): the
+    core's ``planarpose.affine_fit``."""
+    return np.array([planarpose.affine_fit(u, x)[1] for u, x in zip(uv, xy)])
 
 
 def ambiguity_d(uv_obs, px_obs, f, w, sigma_i):

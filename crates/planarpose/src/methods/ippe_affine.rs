@@ -19,7 +19,7 @@ use crate::error::{Error, Result};
 use crate::homography::normalization::Normalization;
 use crate::ippe::ippe;
 use crate::pose::Pose;
-use nalgebra::{Matrix2, Vector2, Vector3};
+use nalgebra::{Matrix2, Matrix2x3, Vector2, Vector3};
 
 use super::{Poses, Problem};
 
@@ -58,6 +58,29 @@ pub fn affine_fit(
         return Err(Error::DegenerateHomography);
     }
     Ok((j, um, qm))
+}
+
+/// The least-squares affine map of `u` onto `q` as a 2 × 3 matrix `A` (`qᵢ ≈ A·[uᵢ, 1]`) and
+/// its residual `Σ‖qᵢ − A·[uᵢ, 1]‖²` in the units of `q` squared: the maximum-likelihood affine
+/// fit and its cost (under Gaussian image noise), e.g. the affine likelihood of the paper's
+/// Eq. 38. Errors as [`affine_fit`].
+pub fn affine_fit_residual(
+    u: &[Vector2<f64>],
+    q: &[Vector2<f64>],
+) -> Result<(Matrix2x3<f64>, f64)> {
+    let (j, um, qm) = affine_fit(u, q)?;
+    // Residuals about the centroids, where the fit is exact in its translation.
+    let sse = u
+        .iter()
+        .zip(q)
+        .map(|(ui, qi)| ((qi - qm) - j * (ui - um)).norm_squared())
+        .sum::<f64>();
+    let c = qm - j * um;
+    let a = Matrix2x3::new(j.m11, j.m12, c.x, j.m21, j.m22, c.y);
+    if !(sse.is_finite() && a.iter().all(|x| x.is_finite())) {
+        return Err(Error::DegenerateHomography);
+    }
+    Ok((a, sse))
 }
 
 /// Both candidates of the affine-camera IPPE, with `v` the image centroid (`para = true`) or 0.
@@ -116,5 +139,49 @@ pub mod weak_perspective {
     /// scores, sorts and maps them back to the user's frame).
     pub fn solve(p: &Problem<'_>, _opts: &MethodOptions) -> Result<Poses> {
         super::solve_affine(p, false)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::SplitMix64;
+
+    #[test]
+    fn affine_fit_residual_is_the_least_squares_cost() {
+        let mut rng = SplitMix64::from_name("affine_fit_residual_is_the_least_squares_cost");
+        let a = Matrix2x3::new(1.3, -0.4, 0.2, 0.7, 0.9, -0.5);
+        let u: Vec<Vector2<f64>> = (0..20)
+            .map(|_| Vector2::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0)))
+            .collect();
+        let exact: Vec<Vector2<f64>> = u.iter().map(|p| a * Vector3::new(p.x, p.y, 1.0)).collect();
+        let (fit, sse) = affine_fit_residual(&u, &exact).unwrap();
+        assert!((fit - a).norm() < 1e-14, "{fit}");
+        assert!(sse < 1e-28, "{sse}");
+        // Noisy: the cost of the normal equations' solution, computed independently, and no
+        // perturbation of the fit lowers it.
+        let q: Vec<Vector2<f64>> = exact
+            .iter()
+            .map(|p| p + Vector2::new(0.01 * rng.normal(), 0.01 * rng.normal()))
+            .collect();
+        let (fit, sse) = affine_fit_residual(&u, &q).unwrap();
+        let cost = |m: &Matrix2x3<f64>| {
+            u.iter()
+                .zip(&q)
+                .map(|(p, x)| (x - m * Vector3::new(p.x, p.y, 1.0)).norm_squared())
+                .sum::<f64>()
+        };
+        assert!(
+            (cost(&fit) - sse).abs() <= 1e-12 * sse,
+            "{} vs {sse}",
+            cost(&fit)
+        );
+        assert!(sse > 1e-4 && sse < 1e-2, "{sse}");
+        for k in 0..6 {
+            let mut d = Matrix2x3::zeros();
+            d[k] = 1e-4;
+            assert!(cost(&(fit + d)) > sse && cost(&(fit - d)) > sse);
+        }
+        assert!(affine_fit_residual(&u[..2], &q[..2]).is_err());
     }
 }
