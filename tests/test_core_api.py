@@ -341,3 +341,22 @@ def test_affine_fit_is_the_least_squares_affine_map(rng):
         planarpose.affine_fit(u[:2], q[:2])
     with pytest.raises(planarpose.PlanarPoseError, match="image_points"):
         planarpose.affine_fit(u, np.r_[q[:-1], [[np.nan, 0.0]]])
+
+
+def test_homography_transfer_error_is_the_sum_of_squared_transfer_residuals(rng):
+    u = rng.uniform(-1, 1, (20, 2))
+    H = np.array([[1.1, 0.2, 0.3], [-0.1, 0.9, 0.2], [0.05, -0.02, 1.0]])
+    p = np.c_[u, np.ones(20)] @ H.T
+    q = p[:, :2] / p[:, 2:] + rng.normal(0, 0.01, (20, 2))
+    expected = float(np.sum((p[:, :2] / p[:, 2:] - q) ** 2))
+    assert planarpose.homography_transfer_error(H, u, q) == pytest.approx(expected, rel=1e-12)
+    # The ML estimator ("mlgn") minimises this cost: its homography does no worse than the truth.
+    assert planarpose.homography_transfer_error(planarpose.homography(u, q, method="mlgn"), u, q) <= expected
+    # A point mapped to infinity: an infinite cost, not NaN.
+    u_inf = u.copy()
+    u_inf[0] = [0.5, 0.25]
+    H_inf = H.copy()
+    H_inf[2] = [2.0, 0.0, -1.0]  # w = 2 * 0.5 - 1 = 0 exactly at the first point
+    assert planarpose.homography_transfer_error(H_inf, u_inf, q) == np.inf
+    with pytest.raises(planarpose.PlanarPoseError, match="image_points"):
+        planarpose.homography_transfer_error(H, u, q[:-1])

@@ -25,6 +25,7 @@ __all__ = [
     "affine_fit",
     "estimate",
     "homography",
+    "homography_transfer_error",
     "ippe",
     "methods",
     "p3p",
@@ -358,6 +359,10 @@ def estimate(
 ) -> List[Candidate]: ...
 def methods() -> List[Dict[str, Any]]: ...
 def homography(model_points: _ArrayLike, image_points: _ArrayLike, method: str = "ho") -> _F64: ...
+def homography_transfer_error(H: _ArrayLike, model_points: _ArrayLike, image_points: _ArrayLike) -> float:
+    """Sum of squared transfer errors |pi(H [u, 1]) - q|^2 (image units squared; inf when a
+    point maps to infinity)."""
+
 def affine_fit(model_points: _ArrayLike, image_points: _ArrayLike) -> Tuple[_F64, float]:
     """Least-squares affine map (2, 3) of (N, 2) model points onto (N, 2) image points, N >= 3,
     and its sum of squared residuals (image units squared)."""

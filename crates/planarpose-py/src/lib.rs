@@ -47,6 +47,7 @@ fn _planarpose(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(robust::solve_ransac, m)?)?;
     m.add_function(wrap_pyfunction!(methods::estimate, m)?)?;
     m.add_function(wrap_pyfunction!(methods::affine_fit, m)?)?;
+    m.add_function(wrap_pyfunction!(methods::homography_transfer_error, m)?)?;
     m.add_function(wrap_pyfunction!(methods::method_list, m)?)?;
     m.add_function(wrap_pyfunction!(methods::homography, m)?)?;
     m.add_function(wrap_pyfunction!(methods::ippe, m)?)?;

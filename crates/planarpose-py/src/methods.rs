@@ -3,7 +3,7 @@
 
 use crate::camera::camera_arg;
 use crate::convert::{
-    bad, count, err, homography_method, iterations, mat3_out, observations, points, real,
+    bad, count, err, homography_method, iterations, mat3_out, matrix3, observations, points, real,
     shape_str, text, u0, with_f64, Opt,
 };
 use crate::types::PyCandidate;
@@ -201,6 +201,28 @@ fn plane_correspondences(
         }
     }
     Ok((u, q))
+}
+
+/// Sum over points of the squared transfer error ``|pi(H @ [u, 1]) - q|^2`` of a (3, 3)
+/// homography from (N, 2) model points to (N, 2) image points (image units squared; infinite
+/// when a point maps to infinity): the cost the "mlgn" estimator minimises.
+#[pyfunction]
+pub fn homography_transfer_error<'py>(
+    h: &Bound<'py, PyAny>,
+    model_points: &Bound<'py, PyAny>,
+    image_points: &Bound<'py, PyAny>,
+) -> PyResult<f64> {
+    let h = matrix3(h, "H")?;
+    let (u, q) = plane_correspondences(model_points, image_points)?;
+    if u.len() != q.len() {
+        return Err(err(Error::CountMismatch {
+            object: u.len(),
+            image: q.len(),
+        }));
+    }
+    Ok(planarpose::homography::ml_gauss_newton::transfer_error(
+        &h, &u, &q,
+    ))
 }
 
 /// The least-squares affine map of (N, 2) model points onto (N, 2) image points, N ≥ 3:

@@ -90,17 +90,12 @@ def project(r, t, uv, f):
 # --- Ambiguity test, Eq. (38) -------------------------------------------------------------------
 
 
-def _transfer_sse(h, uv, xy):
-    """Sum over points of |xy - h(uv)|^2 for one (3, 3) homography (the core binds the ML
-    homography but not its residual)."""
-    p = uv @ h[:, :2].T + h[:, 2]
-    return float(np.sum((p[:, :2] / p[:, 2:3] - xy) ** 2))
-
-
 def ml_homography_sse(uv, xy):
     """SSE of the ML homography fit uv -> xy, per sample: the core's Gauss-Newton estimate
     (``planarpose.homography(method="mlgn")``). Coordinates should be normalised (order 1)."""
-    return np.array([_transfer_sse(planarpose.homography(u, x, method="mlgn"), u, x) for u, x in zip(uv, xy)])
+    return np.array(
+        [planarpose.homography_transfer_error(planarpose.homography(u, x, method="mlgn"), u, x) for u, x in zip(uv, xy)]
+    )
 
 
 def affine_sse(uv, xy):
