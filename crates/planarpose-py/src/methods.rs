@@ -207,12 +207,13 @@ fn plane_correspondences(
 /// homography from (N, 2) model points to (N, 2) image points (image units squared; infinite
 /// when a point maps to infinity): the cost the "mlgn" estimator minimises.
 #[pyfunction]
+#[allow(non_snake_case)]
 pub fn homography_transfer_error<'py>(
-    h: &Bound<'py, PyAny>,
+    H: &Bound<'py, PyAny>,
     model_points: &Bound<'py, PyAny>,
     image_points: &Bound<'py, PyAny>,
 ) -> PyResult<f64> {
-    let h = matrix3(h, "H")?;
+    let h = matrix3(H, "H")?;
     let (u, q) = plane_correspondences(model_points, image_points)?;
     if u.len() != q.len() {
         return Err(err(Error::CountMismatch {
