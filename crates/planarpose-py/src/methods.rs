@@ -178,8 +178,8 @@ pub fn homography<'py>(
 
 type Points2 = Vec<Vector2<f64>>;
 
-/// (N, 2) model and image points as vectors, every coordinate finite (else the error names
-/// the argument and the index).
+/// (N, 2) model and image points as vectors, as many of each and every coordinate finite (else
+/// the error names the argument and the index, or both counts).
 fn plane_correspondences(
     model_points: &Bound<'_, PyAny>,
     image_points: &Bound<'_, PyAny>,
@@ -200,6 +200,12 @@ fn plane_correspondences(
             return Err(err(Error::NonFinite { what, index }));
         }
     }
+    if u.len() != q.len() {
+        return Err(err(Error::CountMismatch {
+            object: u.len(),
+            image: q.len(),
+        }));
+    }
     Ok((u, q))
 }
 
@@ -215,12 +221,6 @@ pub fn homography_transfer_error<'py>(
 ) -> PyResult<f64> {
     let h = matrix3(H, "H")?;
     let (u, q) = plane_correspondences(model_points, image_points)?;
-    if u.len() != q.len() {
-        return Err(err(Error::CountMismatch {
-            object: u.len(),
-            image: q.len(),
-        }));
-    }
     Ok(planarpose::homography::ml_gauss_newton::transfer_error(
         &h, &u, &q,
     ))
