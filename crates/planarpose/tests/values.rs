@@ -472,3 +472,64 @@ fn geomref_honours_its_iteration_cap() {
         20 - stopped_short
     );
 }
+
+/// `Observations::len` and `is_empty` count the points of either variant (public API the
+/// crate's own pipeline does not call).
+#[test]
+fn observations_count_their_points() {
+    let cam = camera(false);
+    let three = [[1.0, 2.0], [3.0, 4.0], [5.0, 6.0]];
+    let none: [[f64; 2]; 0] = [];
+    for (points, n) in [(&three[..], 3), (&none[..], 0)] {
+        for obs in [
+            Observations::Pixels {
+                camera: &cam,
+                points,
+            },
+            Observations::Normalized(points),
+        ] {
+            assert_eq!(obs.len(), n);
+            assert_eq!(obs.is_empty(), n == 0);
+        }
+    }
+}
+
+/// P3P on a triangle seen with very unequal distances (C at 1, A and B ~100 times farther, rays
+/// wide apart): the distance ratios x, y ≈ 100 put the whole scale of the start in the
+/// `r·x·y` term of `s₃² = c²/((x − y)² + r·x·y)`, so a wrong start there is not something the
+/// Newton polish of the distances can recover in its eight steps. Every pose of a random rigid
+/// motion of the scene is recovered exactly.
+#[test]
+fn p3p_is_exact_on_a_triangle_with_very_unequal_distances() {
+    use planarpose::methods::p3p::p3p;
+    let mut rng = rng("p3p_is_exact_on_a_triangle_with_very_unequal_distances");
+    for _ in 0..200 {
+        let far = rng.range(50.0, 200.0);
+        // Camera-frame points: C near the centre, A and B far, the rays spread.
+        let c_cam = Vector3::new(rng.range(-0.3, 0.3), rng.range(-0.3, 0.3), 1.0);
+        let a_cam = Vector3::new(rng.range(0.5, 0.8), rng.range(-0.2, 0.2), 1.0) * far;
+        let b_cam = Vector3::new(rng.range(-0.2, 0.2), rng.range(0.5, 0.8), 1.0)
+            * (far * rng.range(0.8, 1.25));
+        let r = random_rotation(&mut rng);
+        let t = Vector3::new(rng.normal(), rng.normal(), rng.normal());
+        // Model points X with R·X + t = camera point.
+        let to_model = |xc: &Vector3<f64>| r.transpose() * (xc - t);
+        let model = [to_model(&a_cam), to_model(&b_cam), to_model(&c_cam)];
+        let poses = p3p(model, [a_cam, b_cam, c_cam]);
+        let best = poses
+            .iter()
+            .map(|p| ((p.r - r).norm(), (p.t - t).norm() / far))
+            .fold((f64::INFINITY, f64::INFINITY), |a, b| {
+                if b.0 < a.0 {
+                    b
+                } else {
+                    a
+                }
+            });
+        assert!(
+            best.0 < 1e-9 && best.1 < 1e-9,
+            "far = {far}: best of {} poses off by {best:?}",
+            poses.len()
+        );
+    }
+}
