@@ -1432,6 +1432,59 @@ mod tests {
         assert_eq!(out[0], 0.5);
     }
 
+    /// The lockstep pass is the fast path of every batch: on ordinary lenses, within 0.4 of the
+    /// axis (undistorted; a 640 × 480 image at f = 800 px reaches 0.5), it settles every point
+    /// in its two steps from the series start, to what [`invert`] returns. (Farther out these
+    /// strong test lenses need more steps: from 0.44 on, up to a third of the points go on to
+    /// the one-point path.) A worse start, step or acceptance test would not
+    /// change a result (unsettled lanes are redone by `invert`) but would make every batch pay
+    /// the one-point path: this pins the fast path's contract, not a timing.
+    #[test]
+    fn the_lockstep_pass_settles_every_point_of_an_ordinary_lens() {
+        type Lockstep<'a> =
+            dyn Fn(&[Vector2<f64>; LANES]) -> ([Vector2<f64>; LANES], [bool; LANES]) + 'a;
+        let full = [
+            0.35, -0.12, 6e-4, -9e-4, 0.02, 0.62, -0.08, 0.04, 1e-3, -2e-4, 8e-4, 1e-4, 0.01,
+            -0.008,
+        ];
+        let mut rng = crate::rng::SplitMix64::from_name("lockstep_settles_ordinary_lenses");
+        for coefficients in [
+            &[-0.21, 0.05, 8e-4, -6e-4, 0.012][..],
+            &full[..8],
+            &full[..12],
+        ] {
+            let d = Distortion::from_slice(coefficients).unwrap();
+            for _ in 0..250 {
+                let targets: [Vector2<f64>; LANES] = std::array::from_fn(|_| {
+                    let a = rng.range(0.0, std::f64::consts::TAU);
+                    let r = 0.4 * rng.uniform().sqrt();
+                    d.distort(Vector2::new(a.cos(), a.sin()) * r)
+                });
+                let check = |m: &Lockstep, one: &dyn Fn(Vector2<f64>) -> Result<Vector2<f64>>| {
+                    let (p, settled) = m(&targets);
+                    for l in 0..LANES {
+                        assert!(
+                            settled[l],
+                            "{coefficients:?}: lane {l} ({:?}) unsettled",
+                            targets[l]
+                        );
+                        let q = one(targets[l]).unwrap();
+                        assert!(
+                            (p[l] - q).norm() <= 4.0 * f64::EPSILON * (1.0 + q.norm()),
+                            "{coefficients:?}: lane {l}: {:?} against {q:?}",
+                            p[l]
+                        );
+                    }
+                };
+                match &d.kernel {
+                    Kernel::Polynomial(m) => check(&|t| invert_lanes(m, t), &|t| invert(m, t, 0)),
+                    Kernel::Full(m, None) => check(&|t| invert_lanes(m, t), &|t| invert(m, t, 0)),
+                    _ => unreachable!("{coefficients:?}"),
+                }
+            }
+        }
+    }
+
     #[test]
     fn bad_camera_matrices_are_rejected() {
         assert!(Camera::new(

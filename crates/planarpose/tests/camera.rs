@@ -288,6 +288,60 @@ fn beyond_the_fold_over_radius_undistortion_fails_or_returns_the_inner_preimage(
     }
 }
 
+/// At and just beyond the largest distorted radius a strong lens produces, where Newton's
+/// method stalls against the fold, undistortion either fails (naming the point) or returns a
+/// preimage inside the fold that reproduces its input to rounding: a stalled iterate is never a
+/// success. Both paths (one point, the lockstep batch), 48 directions, 1e-15 to 1e-3 past the
+/// peak of each direction.
+#[test]
+fn at_the_peak_of_a_strong_lens_a_success_always_reproduces_its_input() {
+    let mut failures = 0;
+    let mut successes = 0;
+    for (name, d) in strong_lenses() {
+        let fold = d.max_undistorted_radius();
+        let cam = Camera::with_distortion(Matrix3::identity(), d).unwrap();
+        let mut px = Vec::new();
+        for a in 0..48 {
+            let a = a as f64 * std::f64::consts::TAU / 48.0 + 0.1;
+            let dir = Vector2::new(a.cos(), a.sin());
+            let peak = d.distort(dir * fold).norm();
+            for e in [0.0, 1e-15, 1e-13, 1e-11, 1e-9, 1e-7, 1e-5, 1e-3] {
+                let pd = dir * peak * (1.0 + e);
+                px.push([pd.x, pd.y]);
+            }
+        }
+        for (i, q) in px.iter().enumerate() {
+            let pd = Vector2::new(q[0], q[1]);
+            let ctx = format!("{name} point {i} at radius {:.17}", pd.norm());
+            let one = d.undistort(pd, i);
+            // The lockstep path on a chunk of eight copies of the point.
+            let mut batch = Vec::new();
+            let lanes = cam.normalize_all(&[*q; 8], &mut batch);
+            match (one, lanes) {
+                (Ok(p), Ok(())) => {
+                    successes += 1;
+                    assert_reproduces(&d, p, pd, &ctx);
+                    assert!(p.norm() < fold, "{ctx}: {p:?} is beyond the fold");
+                    for b in &batch {
+                        assert_reproduces(&d, *b, pd, &format!("{ctx} (lockstep)"));
+                    }
+                }
+                (Err(Error::UndistortionFailed { index }), Err(e)) => {
+                    failures += 1;
+                    assert_eq!(index, i, "{ctx}");
+                    assert_eq!(e, Error::UndistortionFailed { index: 0 }, "{ctx}");
+                }
+                (one, lanes) => panic!("{ctx}: one point {one:?}, lockstep {lanes:?}"),
+            }
+        }
+    }
+    // Both outcomes occur (tangential terms move the 2D map's peak off the radial one).
+    assert!(
+        failures > 100 && successes > 50,
+        "{failures} failures, {successes} successes"
+    );
+}
+
 #[test]
 fn batch_and_one_point_paths_agree_and_report_the_first_failure() {
     let mut rng = rng("batch_and_one_point_paths_agree_and_report_the_first_failure");
