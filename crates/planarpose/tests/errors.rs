@@ -233,6 +233,32 @@ fn singular_or_malformed_camera_matrix() {
             Camera::new(k, &[])
         );
     }
+    // Each refusal says which rule the matrix breaks.
+    let reason = |k: Matrix3<f64>| match Camera::new(k, &[]) {
+        Err(Error::InvalidCameraMatrix(why)) => why,
+        other => panic!("K = {k} gave {other:?}"),
+    };
+    for k in [
+        Matrix3::new(0.0, 0.0, 320.0, 0.0, 800.0, 240.0, 0.0, 0.0, 1.0),
+        Matrix3::new(800.0, 0.0, 320.0, 0.0, 0.0, 240.0, 0.0, 0.0, 1.0),
+    ] {
+        assert_eq!(reason(k), "fx and fy must be non-zero (singular matrix)");
+    }
+    for (i, j) in [(1, 0), (2, 0), (2, 1)] {
+        let mut k = good;
+        k[(i, j)] = 0.5;
+        assert_eq!(
+            reason(k),
+            "its bottom-left entries must be zero (upper triangular)",
+            "K[{i},{j}]"
+        );
+    }
+    assert_eq!(
+        reason(Matrix3::new(
+            1e-300, 0.0, 320.0, 0.0, 800.0, 240.0, 0.0, 0.0, 1.0
+        )),
+        "it is numerically singular"
+    );
     assert!(Camera::new(good, &[]).is_ok());
     // Negative focal lengths (flipped axes) are invertible and accepted.
     assert!(Camera::new(

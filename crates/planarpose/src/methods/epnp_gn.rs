@@ -240,3 +240,51 @@ fn pose_from_betas(
     let t = mc - r * mw;
     t.iter().all(|x| x.is_finite()).then_some(Pose::new(r, t))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::SplitMix64;
+
+    /// §3.5's refinement reaches the β that satisfy the three distance constraints from a
+    /// start 5 % off (what the linearised N = 2, 3 estimates give under noise) — in all but the
+    /// rare ill-conditioned random configurations, where Gauss–Newton's first step overshoots
+    /// and the start is kept — and never returns a worse β than its start. The step's sign and
+    /// its acceptance test are what make EPnP-GN more accurate than the linear β.
+    #[test]
+    fn gauss_newton_recovers_the_betas_from_a_perturbed_start() {
+        let mut rng = SplitMix64::from_name("epnp_gn_gauss_newton_recovers_the_betas");
+        let mut recovered = 0;
+        for _ in 0..200 {
+            let v: [[Vector3<f64>; 3]; 3] = std::array::from_fn(|_| {
+                std::array::from_fn(|_| Vector3::new(rng.normal(), rng.normal(), rng.normal()))
+            });
+            let truth = [
+                rng.range(0.5, 2.0),
+                rng.range(-1.0, 1.0),
+                rng.range(-1.0, 1.0),
+            ];
+            let s: [[Vector3<f64>; 3]; 3] =
+                PAIRS.map(|(a, b)| std::array::from_fn(|m| v[m][a] - v[m][b]));
+            let d2 =
+                s.map(|sp| (sp[0] * truth[0] + sp[1] * truth[1] + sp[2] * truth[2]).norm_squared());
+            let start = truth.map(|b| b + 0.05 * rng.normal());
+            let beta = gauss_newton(start, &s, &d2);
+            let residual = |b: &[f64; 3]| {
+                (0..3)
+                    .map(|i| {
+                        ((s[i][0] * b[0] + s[i][1] * b[1] + s[i][2] * b[2]).norm_squared() - d2[i])
+                            / d2[i]
+                    })
+                    .map(|x| x * x)
+                    .sum::<f64>()
+                    .sqrt()
+            };
+            assert!(residual(&beta) <= residual(&start), "{start:?} → {beta:?}");
+            if residual(&beta) < 1e-10 {
+                recovered += 1;
+            }
+        }
+        assert!(recovered >= 190, "recovered {recovered} of 200");
+    }
+}
