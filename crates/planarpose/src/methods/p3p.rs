@@ -317,6 +317,27 @@ mod tests {
             .any(|s| (s.r - r).norm() < 1e-10 && (s.t - t).norm() < 1e-9));
     }
 
+    /// The horizon test is relative to H's scale and to |u| (w is a sum of H's entries times
+    /// u's coordinates and 1): at the centroid a w of 1e-14 of H's largest entry is at the
+    /// horizon, at |u| = 10⁴ a w of 1e-9 of it is, and just inside both the point has an image.
+    #[test]
+    fn virtual_points_at_the_horizon_have_no_image() {
+        let at = |h22: f64, u: Vector2<f64>, h20: f64| {
+            let h = Matrix3::new(2.0, 0.0, 0.1, 0.0, 2.0, -0.1, h20, 0.0, h22);
+            virtual_image_point(&h, &u)
+        };
+        let centre = Vector2::zeros();
+        assert_eq!(at(1e-14, centre, 0.0), None);
+        assert!(at(1e-11, centre, 0.0).is_some());
+        // |u| = 10⁴: w = h20·u.x + h22.
+        let far = Vector2::new(1e4, 0.0);
+        assert_eq!(at(1.0, far, -(1.0 - 1e-9) * 1e-4), None);
+        assert!(at(1.0, far, -(1.0 - 1e-6) * 1e-4).is_some());
+        assert_eq!(at(1.0, far, -2e-4), None);
+        let v = at(1.0, Vector2::new(3.0, -2.0), 0.0).unwrap();
+        assert!((v - Vector2::new(6.1, -4.1)).norm() < 1e-15, "{v}");
+    }
+
     #[test]
     fn degenerate_triangles_give_no_solution() {
         let line = [Vector3::zeros(), Vector3::x(), Vector3::x() * 2.0];
