@@ -924,6 +924,14 @@ impl Fisheye {
         (p * f, j)
     }
 
+    /// The series inverse of `θ_d` at `target`, Newton's start: `θ_d·(1 + i1·θ_d² + i2·θ_d⁴)`,
+    /// exact to O(θ_d⁷).
+    #[inline(always)]
+    fn series_start(&self, target: f64) -> f64 {
+        let s = target * target;
+        target * (1.0 + s * (self.i1 + s * self.i2))
+    }
+
     /// The undistorted point of `pd`: Newton's method on `θ_d(θ) = |pd|` over the monotonic
     /// range `[0, θ_max)`, safeguarded by bisection, then `r = tan θ`.
     #[inline(always)]
@@ -940,8 +948,7 @@ impl Fisheye {
         let tol = 4.0 * f64::EPSILON * (1.0 + target);
         let (mut lo, mut hi) = (0.0, self.theta_max);
         // The series inverse as the start, kept inside the bracket.
-        let s = target * target;
-        let mut theta = target * (1.0 + s * (self.i1 + s * self.i2));
+        let mut theta = self.series_start(target);
         if !(theta > lo && theta < hi) {
             theta = 0.5 * (lo + hi);
         }
@@ -1481,6 +1488,27 @@ mod tests {
                     Kernel::Full(m, None) => check(&|t| invert_lanes(m, t), &|t| invert(m, t, 0)),
                     _ => unreachable!("{coefficients:?}"),
                 }
+            }
+        }
+    }
+
+    /// The fisheye's Newton start is the third-order series inverse of θ_d: its error falls
+    /// as θ_d⁷ (halving θ_d divides it by ~2⁷), so ordinary angles need a step or two.
+    #[test]
+    fn the_fisheye_series_start_is_exact_to_seventh_order() {
+        for k in [
+            [0.05, -0.01, 0.003, -0.0005],
+            [-0.2, 0.01, 0.0, 0.0],
+            [0.3, 0.1, -0.05, 0.01],
+        ] {
+            let f = Fisheye::new(k);
+            let error = |theta: f64| (f.series_start(f.theta_d(theta)) - theta).abs();
+            for theta in [0.2, 0.1] {
+                let ratio = error(theta) / error(theta / 2.0);
+                assert!(
+                    (90.0..180.0).contains(&ratio),
+                    "{k:?} θ = {theta}: ratio {ratio}"
+                );
             }
         }
     }
