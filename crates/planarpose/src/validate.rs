@@ -5,7 +5,7 @@
 use crate::error::{Error, Result};
 use crate::homography::normalization::Whitening;
 use crate::pose::{Candidate, Pose};
-use nalgebra::{SMatrix, Vector2};
+use nalgebra::{Matrix2, Matrix3, SMatrix, Vector2, Vector3};
 
 /// Below this [`general_position`] measure the model points are refused as having fewer than
 /// four points in general position.
@@ -293,11 +293,18 @@ pub fn check_model_conditioning(u: &[Vector2<f64>], q: &[Vector2<f64>]) -> Resul
 /// Rule 2 of [`check_model_conditioning`] (four points only; more points pass with `false`).
 pub(crate) fn check_four_points(u: &[Vector2<f64>], q: &[Vector2<f64>]) -> Result<bool> {
     if let ([u0, u1, u2, u3], [q0, q1, q2, q3]) = (u, q) {
-        let bound = four_point_error_bound(&[*u0, *u1, *u2, *u3], &[*q0, *q1, *q2, *q3]);
+        let (u, q) = ([*u0, *u1, *u2, *u3], [*q0, *q1, *q2, *q3]);
+        // The cheap evaluation decides alone only far below the exactness limit, where its
+        // difference from the LU evaluation is ~1e-9 relative (see `four_point_error_bound_fast`):
+        // every decision, and every reported bound, is the LU evaluation's.
+        if four_point_error_bound_fast(&u, &q) <= FOUR_POINT_ERROR_LIMIT / FAST_BOUND_MARGIN {
+            return Ok(false);
+        }
+        let bound = four_point_error_bound(&u, &q);
         if bound <= FOUR_POINT_REFUSAL_LIMIT {
             return Ok(bound > FOUR_POINT_ERROR_LIMIT);
         }
-        check_general_position(u)?;
+        check_general_position(&u)?;
         if bound == f64::INFINITY {
             // An exactly singular system with the model in general position: the image points
             // are coincident or three of them collinear, which the estimators name.
@@ -357,6 +364,17 @@ pub fn four_point_error_bound(u: &[Vector2<f64>; 4], q: &[Vector2<f64>; 4]) -> f
         inv_norm2 += x.iter().map(|v| v * v).sum::<f64>();
     }
     let h = lu8_solve(&lu, &perm, h);
+    bound_from(norm_a, inv_norm2, &h, &nq)
+}
+
+/// The last step of both evaluations of the four-point bound: `ε·κ(Â)` mapped to the pose
+/// columns of `H` (see [`four_point_error_bound`]), from `‖Â‖_F`, `‖Â⁻¹‖²_F` and `H_n`.
+fn bound_from(
+    norm_a: f64,
+    inv_norm2: f64,
+    h: &[f64; 8],
+    nq: &crate::homography::normalization::Normalization,
+) -> f64 {
     let kappa = norm_a * inv_norm2.sqrt();
     let hn = nalgebra::Matrix3::new(h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], 1.0);
     let nq_inv = nq.inverse_matrix();
@@ -367,6 +385,107 @@ pub fn four_point_error_bound(u: &[Vector2<f64>; 4], q: &[Vector2<f64>; 4]) -> f
     } else {
         bound
     }
+}
+
+/// The fast evaluation of the four-point bound decides alone only when it is this many times
+/// below [`FOUR_POINT_ERROR_LIMIT`].
+const FAST_BOUND_MARGIN: f64 = 4.0;
+
+/// [`four_point_error_bound`] by block elimination of the 8 × 8 system instead of an LU
+/// factorisation and nine solves (~6 times fewer instructions): the same quantity, equal to the
+/// LU evaluation up to rounding.
+///
+/// Write the rows of the normalised model points as `P̃` (4 × 3, rows `(pᵢ, 1)`), their
+/// coordinates as `Q` (4 × 2), the normalised image coordinates as the diagonals `Dₓ`, `D_y`, and
+/// `h = (a, b, c)` (the rows of `H_n`, `h₃₃ = 1`). The system is `P̃a − DₓQc = rₓ`,
+/// `P̃b − D_yQc = r_y`. With `n` the left null vector of `P̃` (`nᵢ = (−1)ⁱ det` of the other three
+/// rows: signed triangle areas) the two projections `nᵀ·(…)` leave the 2 × 2 system
+/// `S·c = (nᵀrₓ, nᵀr_y)`, `S = −(QᵀDₓn, QᵀD_yn)ᵀ`; then `a = G(rₓ + DₓQc)`, `b = G(r_y + D_yQc)`
+/// with `G = (P̃ᵀP̃)⁻¹P̃ᵀ` (any left inverse gives the same solution, the right-hand side being in
+/// the range of `P̃`). So the columns of `Â⁻¹` for `rₓ = eᵢ` and for `r_y = eᵢ` are
+/// `(Gᵢ + nᵢα₀, nᵢβ₀, nᵢσ₀)` and `(nᵢα₁, Gᵢ + nᵢβ₁, nᵢσ₁)`, with `σₛ` the columns of `S⁻¹`,
+/// `αₛ = GDₓQσₛ`, `βₛ = GD_yQσₛ`. Since `Gn = (P̃ᵀP̃)⁻¹(P̃ᵀn) = 0` the cross terms vanish and
+///
+/// `‖Â⁻¹‖²_F = 2·tr (P̃ᵀP̃)⁻¹ + ‖n‖²·Σₛ (‖αₛ‖² + ‖βₛ‖² + ‖σₛ‖²)`,
+///
+/// a sum of positive terms (no cancellation). `‖Â‖²_F = Σᵢ 2(‖pᵢ‖² + 1) + ‖wᵢ‖²‖pᵢ‖²`.
+///
+/// Why the fast value may decide alone below `FOUR_POINT_ERROR_LIMIT / FAST_BOUND_MARGIN`: both
+/// evaluations compute the same `‖Â‖`, `‖Â⁻¹‖` and `H_n` from the same normalised entries, each
+/// with a relative error of order `c·ε·κ(Â)`, `c` a small constant: the LU one by backward
+/// stability of the solves; this one because every factor it inverts is no worse conditioned than
+/// `Â` itself (`[P̃; 0]` is three columns of `Â`, so `κ(P̃) ≤ κ(Â)`; `S⁻¹·nᵀ` is the `c` block of
+/// `Â⁻¹` and `‖S‖ ≤ ‖n‖·‖Â‖`, so `κ(S) ≤ κ(Â)`; `n` and `tr (P̃ᵀP̃)⁻¹` are products of those).
+/// The final factor `‖N_q⁻¹‖‖H_n‖/‖N_q⁻¹H_n[:, :2]‖` is ≥ 1, so a fast value ≤ 2.5e-11 means
+/// `ε·κ(Â) ≤ ~2.5e-11` and both evaluations agree to ~`c`·2.5e-11 relative: the LU value is
+/// then below 1e-10 as well, and the decision (`false`, no polish) is the same. Anywhere else the
+/// LU evaluation decides (and is the value reported). Non-finite fast values fall through too.
+/// `tests::fast_four_point_bound_agrees_with_lu` compares the two over thin, nearly collinear
+/// and degenerate quadrilaterals.
+fn four_point_error_bound_fast(u: &[Vector2<f64>; 4], q: &[Vector2<f64>; 4]) -> f64 {
+    use crate::homography::normalization::Normalization;
+    let (Ok(nu), Ok(nq)) = (Normalization::of(u), Normalization::of(q)) else {
+        return f64::INFINITY;
+    };
+    let p = u.map(|x| nu.apply(&x));
+    let w = q.map(|x| nq.apply(&x));
+    // Signed area of the triangle (a, b, c): det of the rows (a, 1), (b, 1), (c, 1).
+    let area = |a: &Vector2<f64>, b: &Vector2<f64>, c: &Vector2<f64>| {
+        (b.x - a.x) * (c.y - a.y) - (c.x - a.x) * (b.y - a.y)
+    };
+    let nv = [
+        area(&p[1], &p[2], &p[3]),
+        -area(&p[0], &p[2], &p[3]),
+        area(&p[0], &p[1], &p[3]),
+        -area(&p[0], &p[1], &p[2]),
+    ];
+    let (mut sxx, mut sxy, mut syy, mut sx, mut sy) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    let (mut gx, mut gy) = (Vector2::zeros(), Vector2::zeros());
+    let mut norm_a2 = 0.0;
+    for i in 0..4 {
+        let (pi, wi) = (&p[i], &w[i]);
+        sxx += pi.x * pi.x;
+        sxy += pi.x * pi.y;
+        syy += pi.y * pi.y;
+        sx += pi.x;
+        sy += pi.y;
+        gx += pi * (nv[i] * wi.x);
+        gy += pi * (nv[i] * wi.y);
+        let pp = pi.norm_squared();
+        norm_a2 += 2.0 * (pp + 1.0) + wi.norm_squared() * pp;
+    }
+    let Some(ptp_inv) = Matrix3::new(sxx, sxy, sx, sxy, syy, sy, sx, sy, 4.0).try_inverse() else {
+        return f64::INFINITY;
+    };
+    let Some(s_inv) = Matrix2::new(-gx.x, -gx.y, -gy.x, -gy.y).try_inverse() else {
+        return f64::INFINITY;
+    };
+    // G·r for a 4-vector r: (P̃ᵀP̃)⁻¹·P̃ᵀr.
+    let apply_g = |r: [f64; 4]| {
+        let mut t = Vector3::zeros();
+        for i in 0..4 {
+            t += Vector3::new(p[i].x, p[i].y, 1.0) * r[i];
+        }
+        ptp_inv * t
+    };
+    let mut spread = 0.0;
+    for s in 0..2 {
+        let sigma = s_inv.column(s).into_owned();
+        let v: [f64; 4] = std::array::from_fn(|i| p[i].dot(&sigma));
+        let alpha = apply_g(std::array::from_fn(|i| w[i].x * v[i]));
+        let beta = apply_g(std::array::from_fn(|i| w[i].y * v[i]));
+        spread += alpha.norm_squared() + beta.norm_squared() + sigma.norm_squared();
+    }
+    let n2: f64 = nv.iter().map(|x| x * x).sum();
+    let inv_norm2 = 2.0 * ptp_inv.trace() + n2 * spread;
+    // The solution itself, for the last factor.
+    let nx: f64 = (0..4).map(|i| nv[i] * w[i].x).sum();
+    let ny: f64 = (0..4).map(|i| nv[i] * w[i].y).sum();
+    let c = s_inv * Vector2::new(nx, ny);
+    let a = apply_g(std::array::from_fn(|i| w[i].x * (1.0 + p[i].dot(&c))));
+    let b = apply_g(std::array::from_fn(|i| w[i].y * (1.0 + p[i].dot(&c))));
+    let h = [a.x, a.y, a.z, b.x, b.y, b.z, c.x, c.y];
+    bound_from(norm_a2.sqrt(), inv_norm2, &h, &nq)
 }
 
 /// LU factors (unit lower and upper in one array) of an 8 × 8 matrix with partial pivoting,
@@ -437,4 +556,109 @@ pub fn check_finite(c: &Candidate) -> Result<()> {
     } else {
         "a pose candidate"
     }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::SplitMix64;
+
+    /// Rule 2 of [`check_model_conditioning`] as it was before the fast bound: the LU
+    /// evaluation decides alone.
+    fn check_four_points_lu(u: &[Vector2<f64>; 4], q: &[Vector2<f64>; 4]) -> Result<bool> {
+        let bound = four_point_error_bound(u, q);
+        if bound <= FOUR_POINT_REFUSAL_LIMIT {
+            return Ok(bound > FOUR_POINT_ERROR_LIMIT);
+        }
+        check_general_position(u)?;
+        if bound == f64::INFINITY {
+            return Ok(false);
+        }
+        Err(Error::IllConditioned {
+            what: "",
+            measure: bound,
+            limit: FOUR_POINT_REFUSAL_LIMIT,
+        })
+    }
+
+    /// A random homography image of `u`: a perspective map with a random tilt, in front.
+    fn image_of(rng: &mut SplitMix64, u: &[Vector2<f64>; 4], offset: f64) -> [Vector2<f64>; 4] {
+        let h = Matrix3::new(
+            rng.range(0.5, 1.5),
+            rng.range(-0.5, 0.5),
+            rng.range(-1.0, 1.0) * offset,
+            rng.range(-0.5, 0.5),
+            rng.range(0.5, 1.5),
+            rng.range(-1.0, 1.0) * offset,
+            rng.range(-0.3, 0.3),
+            rng.range(-0.3, 0.3),
+            rng.range(2.0, 5.0),
+        );
+        u.map(|p| {
+            let x = h * Vector3::new(p.x, p.y, 1.0);
+            Vector2::new(x.x / x.z, x.y / x.z)
+        })
+    }
+
+    /// Uniform, thin (1:1 to 1:1e6) and nearly degenerate (a triple collinear to 1e-1..1e-14 of
+    /// the spread, in the model or the image) quadrilaterals, and exactly degenerate ones.
+    fn quads(rng: &mut SplitMix64, count: usize) -> Vec<([Vector2<f64>; 4], [Vector2<f64>; 4])> {
+        (0..count)
+            .map(|k| {
+                let aspect = 10f64.powf(-rng.range(0.0, 6.0));
+                let mut u: [Vector2<f64>; 4] = std::array::from_fn(|_| {
+                    Vector2::new(rng.range(-0.5, 0.5), rng.range(-0.5, 0.5) * aspect)
+                });
+                let off = 10f64.powf(-rng.range(1.0, 14.0));
+                match k % 5 {
+                    1 => u[2] = (u[0] + u[1]) * 0.5 + Vector2::new(0.0, off),
+                    2 => u[3] = u[1],
+                    3 => u[2] = u[0] * 0.3 + u[1] * 0.7,
+                    _ => {}
+                }
+                let shift = 10f64.powf(rng.range(-2.0, 1.0));
+                let mut q = image_of(rng, &u, shift);
+                if k % 5 == 4 {
+                    q[1] = (q[0] + q[2]) * 0.5 + Vector2::new(off, -off);
+                }
+                (u, q)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn fast_four_point_bound_agrees_with_lu() {
+        let mut rng = SplitMix64::from_name("fast_four_point_bound_agrees_with_lu");
+        let (mut fast_decided, mut worst) = (0, 0.0f64);
+        for (u, q) in quads(&mut rng, 50_000) {
+            let (fast, lu) = (
+                four_point_error_bound_fast(&u, &q),
+                four_point_error_bound(&u, &q),
+            );
+            if lu <= FOUR_POINT_REFUSAL_LIMIT {
+                let rel = (fast - lu).abs() / lu;
+                assert!(rel <= 1e-6, "fast {fast:e} vs LU {lu:e}");
+                if lu <= FOUR_POINT_ERROR_LIMIT {
+                    worst = worst.max(rel);
+                }
+            }
+            if fast <= FOUR_POINT_ERROR_LIMIT / FAST_BOUND_MARGIN {
+                fast_decided += 1;
+                assert!(lu <= FOUR_POINT_ERROR_LIMIT, "fast {fast:e}, LU {lu:e}");
+            } else {
+                // The fast path is not lost on well-conditioned quadrilaterals.
+                assert!(
+                    lu > FOUR_POINT_ERROR_LIMIT / (2.0 * FAST_BOUND_MARGIN),
+                    "LU {lu:e}"
+                );
+            }
+            // The decision and any reported measure are the LU evaluation's.
+            assert_eq!(
+                format!("{:?}", check_four_points(&u, &q)),
+                format!("{:?}", check_four_points_lu(&u, &q)).replace("what: \"\"", "what: \"four points forming an elongated or nearly degenerate quadrilateral (in the model or in the image)\""),
+            );
+        }
+        eprintln!("fast path decided {fast_decided} of 50000; worst relative difference below 1e-10: {worst:e}");
+        assert!(fast_decided > 5_000, "{fast_decided}");
+    }
 }
