@@ -159,6 +159,21 @@ impl QuarticMoments {
 
     /// The [`general_position`] measure of the points added.
     fn general_position(&self) -> f64 {
+        let m8 = self.normal_matrix();
+        let trace = m8.trace();
+        let Some(trace_inv) = trace_of_inverse(m8) else {
+            return 0.0;
+        };
+        let g = 8.0 / (trace * trace_inv).sqrt();
+        if g.is_finite() {
+            g.min(1.0)
+        } else {
+            0.0
+        }
+    }
+
+    /// The 8 × 8 normal matrix `M` of [`general_position`] for the points added.
+    fn normal_matrix(&self) -> SMatrix<f64, 8, 8> {
         let m = &self.m;
         // With E trace-free, E = [[e0, e1, e2], [e3, e4, e5], [e6, e7, −e0 − e4]], the two rows
         // of (E·ã) × ã = 0 at ã = (x, y, 1) are gₓ·e and g_y·e with
@@ -195,37 +210,113 @@ impl QuarticMoments {
                 m8[(b, a)] = v;
             }
         }
-        let trace = m8.trace();
-        let Some(chol) = m8.cholesky() else {
-            return 0.0;
-        };
-        // tr M⁻¹ = ‖L⁻¹‖²_F, L⁻¹ by forward substitution column by column (lower triangular).
-        let l = chol.l_dirty();
-        let mut trace_inv = 0.0;
-        for j in 0..8 {
-            let mut x = [0.0f64; 8];
-            for i in j..8 {
-                let mut acc = if i == j { 1.0 } else { 0.0 };
-                for k in j..i {
-                    acc -= l[(i, k)] * x[k];
-                }
-                x[i] = acc / l[(i, i)];
-                trace_inv += x[i] * x[i];
+        m8
+    }
+}
+
+/// `tr M⁻¹` of a symmetric positive definite 8 × 8 matrix (`None` when Cholesky fails).
+fn trace_of_inverse(m8: SMatrix<f64, 8, 8>) -> Option<f64> {
+    let chol = m8.cholesky()?;
+    // tr M⁻¹ = ‖L⁻¹‖²_F, L⁻¹ by forward substitution column by column (lower triangular).
+    let l = chol.l_dirty();
+    let mut trace_inv = 0.0;
+    for j in 0..8 {
+        let mut x = [0.0f64; 8];
+        for i in j..8 {
+            let mut acc = if i == j { 1.0 } else { 0.0 };
+            for k in j..i {
+                acc -= l[(i, k)] * x[k];
             }
+            x[i] = acc / l[(i, i)];
+            trace_inv += x[i] * x[i];
         }
-        let g = 8.0 / (trace * trace_inv).sqrt();
-        if g.is_finite() {
-            g.min(1.0)
-        } else {
-            0.0
+    }
+    Some(trace_inv)
+}
+
+/// Point counts from which [`check_general_position`] tries [`general_position_lower_bound`]
+/// first (below, the exact measure costs about as much).
+const FAST_GENERAL_POSITION_MIN_POINTS: usize = 32;
+/// Points sampled by [`general_position_lower_bound`].
+const GENERAL_POSITION_SAMPLES: usize = 16;
+/// [`general_position_lower_bound`] accepts alone from this many times
+/// [`GENERAL_POSITION_TOLERANCE`].
+const FAST_GENERAL_POSITION_MARGIN: f64 = 10.0;
+
+/// A lower bound on [`general_position`] from one cheap pass over the points and the exact
+/// normal matrix of a few of them (~4 times fewer instructions than the measure at n = 500).
+///
+/// Why it is a lower bound. The measure is `8/√(tr M · tr M⁻¹)`, `M = Σᵢ Mᵢ` with each
+/// `Mᵢ = gₓgₓᵀ + g_y g_yᵀ` positive semi-definite (the rows of point i). For any subset S of
+/// distinct points, `M ⪰ M_S = Σ_{i∈S} Mᵢ`, so when `M_S` is positive definite
+/// `M⁻¹ ⪯ M_S⁻¹` and `tr M⁻¹ ≤ tr M_S⁻¹`. The trace needs no matrix:
+/// `‖gₓ‖² + ‖g_y‖² = 6r² + 2 + r⁴` with `r² = x² + y²` the whitened radius, so
+/// `tr M = Σᵢ (r⁴ᵢ + 6r²ᵢ + 2)` (`r²` from the inverse covariance, [`Whitening::radius_form`]). Hence `general_position ≥ 8/√(tr M · tr M_S⁻¹)` (and the
+/// `min(1, ·)` keeps the order). S: `GENERAL_POSITION_SAMPLES` points, one per equal block
+/// of indices at a varying offset in its block (so that neither a grid's rows nor a regular
+/// index pattern makes the sample collinear), whitened by the same [`Whitening`] as the
+/// measure.
+///
+/// Rounding: the bound is used only from `FAST_GENERAL_POSITION_MARGIN` × the tolerance
+/// (1e-4). There `κ(M_S) ≤ tr M_S · tr M_S⁻¹ ≤ 64/1e-8`, so `tr M_S⁻¹` is computed to
+/// ~1e-5 relative, the sum `tr M` to ~n·ε: the bound's own value is accurate to far better
+/// than the factor 10, and the exact measure is then ≥ 1e-4·(1 − 1e-5) > 1e-5 (its rounding is
+/// ~√ε absolute, see [`general_position`]). Every point set the bound cannot certify goes to
+/// the exact measure, so every decision is the exact measure's; `0` when it cannot decide.
+fn general_position_lower_bound(u: &[Vector2<f64>], w: &Whitening) -> f64 {
+    let n = u.len();
+    if n < GENERAL_POSITION_SAMPLES {
+        return 0.0;
+    }
+    // Σ r⁴ + 6r² over independent lanes (the one pass over all points; 2n added after).
+    let (c, [qa, qb, qc]) = w.radius_form();
+    let term = |p: &Vector2<f64>| {
+        let (dx, dy) = (p.x - c.x, p.y - c.y);
+        let r2 = qa * dx * dx + 2.0 * qb * dx * dy + qc * dy * dy;
+        r2 * (r2 + 6.0)
+    };
+    let mut lanes = [0.0f64; 4];
+    let chunks = u.chunks_exact(4);
+    let rest: f64 = chunks.remainder().iter().map(term).sum();
+    for chunk in chunks {
+        for (lane, p) in lanes.iter_mut().zip(chunk) {
+            *lane += term(p);
         }
+    }
+    let trace = (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]) + rest + 2.0 * n as f64;
+    let stride = n / GENERAL_POSITION_SAMPLES;
+    let mut sample = QuarticMoments::default();
+    for k in 0..GENERAL_POSITION_SAMPLES {
+        // Distinct indices: k·stride + (offset < stride).
+        sample.add(&w.apply(&u[k * stride + (5 * k + 3) % stride]));
+    }
+    let Some(trace_inv) = trace_of_inverse(sample.normal_matrix()) else {
+        return 0.0;
+    };
+    let g = 8.0 / (trace * trace_inv).sqrt();
+    if g.is_finite() {
+        g.min(1.0)
+    } else {
+        0.0
     }
 }
 
 /// Refuses model points without four points in general position ([`general_position`] below
 /// [`GENERAL_POSITION_TOLERANCE`]): no homography, hence no IPPE pose, is defined by them.
 pub fn check_general_position(u: &[Vector2<f64>]) -> Result<()> {
-    let g = general_position(u);
+    let Ok(w) = Whitening::of(u) else {
+        return Err(Error::NotInGeneralPosition {
+            measure: 0.0,
+            tolerance: GENERAL_POSITION_TOLERANCE,
+        });
+    };
+    if u.len() >= FAST_GENERAL_POSITION_MIN_POINTS
+        && general_position_lower_bound(u, &w)
+            >= FAST_GENERAL_POSITION_MARGIN * GENERAL_POSITION_TOLERANCE
+    {
+        return Ok(());
+    }
+    let g = general_position_whitened(u, &w);
     if g < GENERAL_POSITION_TOLERANCE {
         return Err(Error::NotInGeneralPosition {
             measure: g,
@@ -660,5 +751,157 @@ mod tests {
         }
         eprintln!("fast path decided {fast_decided} of 50000; worst relative difference below 1e-10: {worst:e}");
         assert!(fast_decided > 5_000, "{fast_decided}");
+    }
+
+    /// The general-position rule as it was before the lower bound: the exact measure decides.
+    fn check_general_position_exact(u: &[Vector2<f64>]) -> Result<()> {
+        let g = general_position(u);
+        if g < GENERAL_POSITION_TOLERANCE {
+            return Err(Error::NotInGeneralPosition {
+                measure: g,
+                tolerance: GENERAL_POSITION_TOLERANCE,
+            });
+        }
+        Ok(())
+    }
+
+    /// Point sets for the general-position rule: random boards (uniform, elongated to 1:1e4,
+    /// row-major grids, rings), the hostile sweeps (all but one point within 1e-1..1e-12 of a
+    /// line, in index order or shuffled; three nearly collinear clusters), and exactly
+    /// degenerate sets (collinear but one, three distinct places).
+    fn point_sets(rng: &mut SplitMix64) -> Vec<(String, Vec<Vector2<f64>>)> {
+        let mut sets = Vec::new();
+        let turn = |rng: &mut SplitMix64, p: Vec<Vector2<f64>>| {
+            let a = rng.range(0.0, std::f64::consts::TAU);
+            let (c, s) = (a.cos(), a.sin());
+            let o = Vector2::new(rng.range(-1e3, 1e3), rng.range(-1e3, 1e3));
+            p.into_iter()
+                .map(|x| o + Vector2::new(c * x.x - s * x.y, s * x.x + c * x.y))
+                .collect::<Vec<_>>()
+        };
+        for k in 0..300 {
+            let n = 32 + rng.below(970);
+            let aspect = 10f64.powf(-rng.range(0.0, 4.0));
+            let p = (0..n)
+                .map(|_| Vector2::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0) * aspect))
+                .collect();
+            sets.push((format!("uniform {k} n {n} aspect {aspect:e}"), turn(rng, p)));
+        }
+        for (cols, rows) in [
+            (8, 4),
+            (10, 10),
+            (16, 32),
+            (32, 16),
+            (7, 9),
+            (64, 2),
+            (2, 64),
+        ] {
+            let p = (0..rows)
+                .flat_map(|r| (0..cols).map(move |c| Vector2::new(c as f64, r as f64)))
+                .collect();
+            sets.push((format!("grid {cols}x{rows}"), turn(rng, p)));
+        }
+        for n in [32, 100, 1000] {
+            let p = (0..n)
+                .map(|i| {
+                    let a = i as f64 * std::f64::consts::TAU / n as f64;
+                    Vector2::new(a.cos(), a.sin())
+                })
+                .collect();
+            sets.push((format!("ring {n}"), turn(rng, p)));
+        }
+        for k in 1..=12 {
+            let d = 10f64.powi(-k);
+            for n in [32, 200] {
+                // All but one point within d of a line (alternating sides), one well off it.
+                let mut p: Vec<Vector2<f64>> = (0..n - 1)
+                    .map(|i| Vector2::new(i as f64, if i % 3 == 1 { d * n as f64 } else { 0.0 }))
+                    .collect();
+                p.push(Vector2::new(n as f64 / 2.0, 0.3 * n as f64));
+                sets.push((format!("line+1 n {n} offset {d:e}"), turn(rng, p.clone())));
+                for i in (1..p.len()).rev() {
+                    p.swap(i, rng.below(i + 1));
+                }
+                sets.push((format!("line+1 shuffled n {n} offset {d:e}"), turn(rng, p)));
+                // Three clusters of nearly coincident points: the measure is the clusters'.
+                let three = [
+                    Vector2::new(0.0, 0.0),
+                    Vector2::new(1.0, 0.0),
+                    Vector2::new(0.3, 0.8),
+                ];
+                let p = (0..n)
+                    .map(|i| three[i % 3] + Vector2::new(rng.range(-d, d), rng.range(-d, d)))
+                    .collect();
+                sets.push((format!("three clusters n {n} size {d:e}"), turn(rng, p)));
+            }
+        }
+        for n in [32, 40, 500] {
+            let mut p: Vec<Vector2<f64>> =
+                (0..n - 1).map(|i| Vector2::new(i as f64, 0.0)).collect();
+            p.push(Vector2::new(3.0, 2.0));
+            sets.push((format!("collinear+1 n {n}"), p));
+            let three = [
+                Vector2::new(0.0, 0.0),
+                Vector2::new(1.0, 0.0),
+                Vector2::new(0.3, 0.8),
+            ];
+            sets.push((
+                format!("three places n {n}"),
+                (0..n).map(|i| three[i % 3]).collect(),
+            ));
+        }
+        sets
+    }
+
+    #[test]
+    fn general_position_lower_bound_is_sufficient() {
+        let mut rng = SplitMix64::from_name("general_position_lower_bound_is_sufficient");
+        let (mut fast, mut total) = (0, 0);
+        for (name, u) in point_sets(&mut rng) {
+            total += 1;
+            let g = general_position(&u);
+            let lower = Whitening::of(&u)
+                .map(|w| general_position_lower_bound(&u, &w))
+                .unwrap_or(0.0);
+            // A lower bound, to the measure's rounding floor (~√ε: both are computed from
+            // nearly singular matrices there, and an exact measure of 0 is a failed Cholesky).
+            assert!(
+                lower <= g * (1.0 + 1e-9) + 1e-7,
+                "{name}: lower bound {lower:e} above {g:e}"
+            );
+            // The decision, and the measure an error reports, are the exact measure's.
+            assert_eq!(
+                format!("{:?}", check_general_position(&u)),
+                format!("{:?}", check_general_position_exact(&u)),
+                "{name}"
+            );
+            if lower >= FAST_GENERAL_POSITION_MARGIN * GENERAL_POSITION_TOLERANCE {
+                fast += 1;
+            } else if name.starts_with("uniform")
+                || name.starts_with("grid")
+                || name.starts_with("ring")
+            {
+                panic!(
+                    "{name}: the fast path did not decide (lower bound {lower:e}, measure {g:e})"
+                );
+            }
+            // tr M in closed form is the matrix's trace.
+            if let Ok(w) = Whitening::of(&u) {
+                let mut m = QuarticMoments::default();
+                let mut closed = 0.0;
+                for p in &u {
+                    let a = w.apply(p);
+                    m.add(&a);
+                    let r2 = a.norm_squared();
+                    closed += r2 * (r2 + 6.0) + 2.0;
+                }
+                let trace = m.normal_matrix().trace();
+                assert!(
+                    (closed - trace).abs() <= 1e-12 * trace,
+                    "{name}: {closed} vs {trace}"
+                );
+            }
+        }
+        eprintln!("lower bound decided {fast} of {total} sets");
     }
 }

@@ -177,6 +177,22 @@ impl Whitening {
         )
     }
 
+    /// The centroid and the quadratic form `(α, β, γ)` of the squared whitened radius:
+    /// `‖W·(p − centroid)‖² = α·dx² + 2β·dx·dy + γ·dy²` with `d = p − centroid` (the inverse
+    /// covariance, from the same factors as [`Whitening::apply`]).
+    pub fn radius_form(&self) -> (Vector2<f64>, [f64; 3]) {
+        let (c, s) = (self.axis.x, self.axis.y);
+        let (k1, k2) = (self.scale.x * self.scale.x, self.scale.y * self.scale.y);
+        (
+            self.centroid,
+            [
+                k1 * c * c + k2 * s * s,
+                (k1 - k2) * c * s,
+                k1 * s * s + k2 * c * c,
+            ],
+        )
+    }
+
     /// The matrix of [`Whitening::apply`].
     pub fn matrix(&self) -> Matrix3<f64> {
         let (c, s) = (self.axis.x, self.axis.y);
