@@ -147,13 +147,18 @@ fn score_with<const K: usize>(
     let planar = matches!(model, ModelPoints::Planar(_));
     for i in 0..n {
         let p = model.point(i);
-        for k in 0..K {
-            let x = if planar {
+        let x: [Vector3<f64>; K] = std::array::from_fn(|k| {
+            if planar {
                 transform_planar(&poses[k], p.x, p.y)
             } else {
                 poses[k].r * p + poses[k].t
-            };
-            fit[k].add(&x, || squared_error(i, &x));
+            }
+        });
+        // Every candidate's error computed without a branch (a point on the camera plane gives
+        // a value `add_computed` discards), so the K candidates run as K identical lanes.
+        let e: [f64; K] = std::array::from_fn(|k| squared_error(i, &x[k]));
+        for k in 0..K {
+            fit[k].add_computed(&x[k], e[k]);
         }
     }
     let inv_n = 1.0 / n as f64;
@@ -206,6 +211,19 @@ impl Fit {
         } else {
             self.sum += squared_error();
         }
+    }
+
+    /// [`Fit::add`] with the squared error already computed, whatever it is for a point on the
+    /// camera plane (it is then replaced by +inf, which is what `add` leaves in the sum): the
+    /// same sum, without a branch.
+    #[inline(always)]
+    pub(crate) fn add_computed(&mut self, x: &Vector3<f64>, squared_error: f64) {
+        self.in_front &= x.z > 0.0;
+        self.sum += if x.z == 0.0 {
+            f64::INFINITY
+        } else {
+            squared_error
+        };
     }
 
     /// The sum of squared errors: +inf when a residual could not be computed (a point on the

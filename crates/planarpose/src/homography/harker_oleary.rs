@@ -77,11 +77,22 @@ pub fn homography(u: &[Vector2<f64>], q: &[Vector2<f64>]) -> Result<Matrix3<f64>
         let dy = Vector3::new(-b.y * a.x, -b.y * a.y, -b.y) - mcy - by.transpose() * a;
         (a, dx, dy)
     };
-    let mut dtd = Matrix3::zeros();
+    // The upper triangle only (each entry as `dx·dxᵀ + dy·dyᵀ` would compute it, so the
+    // matrix is bit for bit the full product's), mirrored after the pass.
+    let mut upper = [0.0f64; 6];
     for (ui, qi) in u.iter().zip(q) {
         let (_, dx, dy) = rows(ui, qi);
-        dtd += dx * dx.transpose() + dy * dy.transpose();
+        let mut k = 0;
+        for i in 0..3 {
+            for j in i..3 {
+                upper[k] += dx[i] * dx[j] + dy[i] * dy[j];
+                k += 1;
+            }
+        }
     }
+    let dtd = Matrix3::new(
+        upper[0], upper[1], upper[2], upper[1], upper[3], upper[4], upper[2], upper[4], upper[5],
+    );
     let h789 = smallest_eigenvector3(&dtd);
     let abar = sa / n;
     let assemble = |h789: &Vector3<f64>, cx: Vector2<f64>, cy: Vector2<f64>, rx: f64, ry: f64| {
