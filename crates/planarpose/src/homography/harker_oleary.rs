@@ -40,24 +40,42 @@ pub fn homography(u: &[Vector2<f64>], q: &[Vector2<f64>]) -> Result<Matrix3<f64>
 
     // Pass 1: means of the equation columns, AᵀA and Aᵀ·M (A: the normalised model points, M:
     // the uncentred equation columns −x'a, −x'b, −x' and −y'a, −y'b, −y').
-    let mut sx = Vector3::zeros();
-    let mut sy = Vector3::zeros();
+    // Accumulators indexed [entry][lane], lane 0 for the x' equations and 1 for y' (the two
+    // run as identical lanes): Σm and Σa·mᵀ per lane, with the products and sums of the
+    // per-equation form.
+    let mut sm = [[0.0f64; 2]; 3];
+    let mut am = [[[0.0f64; 2]; 3]; 2];
     let mut sa = Vector2::zeros();
-    let mut amx = Matrix2x3::zeros();
-    let mut amy = Matrix2x3::zeros();
     let mut aat = Matrix2::zeros();
     for (ui, qi) in u.iter().zip(q) {
         let a = na.apply(ui);
         let b = nb.apply(qi);
-        let mx = Vector3::new(-b.x * a.x, -b.x * a.y, -b.x);
-        let my = Vector3::new(-b.y * a.x, -b.y * a.y, -b.y);
-        sx += mx;
-        sy += my;
+        let (bl, av) = ([b.x, b.y], [a.x, a.y, 1.0]);
+        for c in 0..3 {
+            for l in 0..2 {
+                let m = -bl[l] * av[c];
+                sm[c][l] += m;
+                am[0][c][l] += a.x * m;
+                am[1][c][l] += a.y * m;
+            }
+        }
         sa += a;
-        amx += a * mx.transpose();
-        amy += a * my.transpose();
         aat += a * a.transpose();
     }
+    let lane = |l: usize| {
+        (
+            Vector3::new(sm[0][l], sm[1][l], sm[2][l]),
+            Matrix2x3::new(
+                am[0][0][l],
+                am[0][1][l],
+                am[0][2][l],
+                am[1][0][l],
+                am[1][1][l],
+                am[1][2][l],
+            ),
+        )
+    };
+    let ((sx, mut amx), (sy, mut amy)) = (lane(0), lane(1));
     let mcx = sx / n;
     let mcy = sy / n;
     // Aᵀ·(M − 1·m̄ᵀ): exact centring even where Σa is a rounding residue rather than 0.
@@ -79,13 +97,25 @@ pub fn homography(u: &[Vector2<f64>], q: &[Vector2<f64>]) -> Result<Matrix3<f64>
     };
     // The upper triangle only (each entry as `dx·dxᵀ + dy·dyᵀ` would compute it, so the
     // matrix is bit for bit the full product's), mirrored after the pass.
+    // The rows as two lanes, [column][lane], with the arithmetic of `rows`.
+    let (mc, bl) = (
+        [[mcx.x, mcy.x], [mcx.y, mcy.y], [mcx.z, mcy.z]],
+        [0, 1].map(|r| [0, 1, 2].map(|c| [bx[(r, c)], by[(r, c)]])),
+    );
     let mut upper = [0.0f64; 6];
     for (ui, qi) in u.iter().zip(q) {
-        let (_, dx, dy) = rows(ui, qi);
+        let a = na.apply(ui);
+        let b = nb.apply(qi);
+        let (bq, av) = ([b.x, b.y], [a.x, a.y, 1.0]);
+        let d: [[f64; 2]; 3] = std::array::from_fn(|c| {
+            std::array::from_fn(|l| {
+                (-bq[l] * av[c] - mc[c][l]) - (bl[0][c][l] * a.x + bl[1][c][l] * a.y)
+            })
+        });
         let mut k = 0;
         for i in 0..3 {
             for j in i..3 {
-                upper[k] += dx[i] * dx[j] + dy[i] * dy[j];
+                upper[k] += d[i][0] * d[j][0] + d[i][1] * d[j][1];
                 k += 1;
             }
         }
