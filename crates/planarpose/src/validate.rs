@@ -506,7 +506,7 @@ const FAST_BOUND_MARGIN: f64 = 4.0;
 /// with a relative error of order `c·ε·κ(Â)`, `c` a small constant: the LU one by backward
 /// stability of the solves; this one because every factor it inverts is no worse conditioned than
 /// `Â` itself (`[P̃; 0]` is three columns of `Â`, so `κ(P̃) ≤ κ(Â)`; `S⁻¹·nᵀ` is the `c` block of
-/// `Â⁻¹` and `‖S‖ ≤ ‖n‖·‖Â‖`, so `κ(S) ≤ κ(Â)`; `n` and `tr (P̃ᵀP̃)⁻¹` are products of those).
+/// `Â⁻¹` (so `‖S⁻¹‖·‖n‖ ≤ ‖Â⁻¹‖`) and `‖S‖ ≤ √2·‖n‖·‖Â‖`, so `κ(S) ≤ √2·κ(Â)`; `n` and `tr (P̃ᵀP̃)⁻¹` are products of those).
 /// The final factor `‖N_q⁻¹‖‖H_n‖/‖N_q⁻¹H_n[:, :2]‖` is ≥ 1, so a fast value ≤ 2.5e-11 means
 /// `ε·κ(Â) ≤ ~2.5e-11` and both evaluations agree to ~`c`·2.5e-11 relative: the LU value is
 /// then below 1e-10 as well, and the decision (`false`, no polish) is the same. Anywhere else the
@@ -672,6 +672,8 @@ mod tests {
         })
     }
 
+    type Quad = [Vector2<f64>; 4];
+
     /// A random homography image of `u`: a perspective map with a random tilt, in front.
     fn image_of(rng: &mut SplitMix64, u: &[Vector2<f64>; 4], offset: f64) -> [Vector2<f64>; 4] {
         let h = Matrix3::new(
@@ -693,7 +695,7 @@ mod tests {
 
     /// Uniform, thin (1:1 to 1:1e6) and nearly degenerate (a triple collinear to 1e-1..1e-14 of
     /// the spread, in the model or the image) quadrilaterals, and exactly degenerate ones.
-    fn quads(rng: &mut SplitMix64, count: usize) -> Vec<([Vector2<f64>; 4], [Vector2<f64>; 4])> {
+    fn quads(rng: &mut SplitMix64, count: usize) -> Vec<(Quad, Quad)> {
         (0..count)
             .map(|k| {
                 let aspect = 10f64.powf(-rng.range(0.0, 6.0));
