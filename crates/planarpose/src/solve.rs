@@ -85,17 +85,43 @@ pub fn solve(
     opts: &SolveOptions,
 ) -> Result<Solution> {
     check_counts(model.len(), image.len(), 4)?;
-    let mut q = Vec::new();
-    camera.normalize_all(image, &mut q)?;
-    solve_points(
-        model,
-        &q,
-        Observations::Pixels {
-            camera,
-            points: image,
-        },
-        opts,
-    )
+    with_scratch(|q, u| {
+        camera.normalize_all(image, q)?;
+        solve_points(
+            model,
+            q,
+            u,
+            Observations::Pixels {
+                camera,
+                points: image,
+            },
+            opts,
+        )
+    })
+}
+
+/// Largest point count whose working arrays [`with_scratch`] keeps for the thread's next solve
+/// (2 × 64 KiB); larger solves allocate and free their own.
+const SCRATCH_POINTS: usize = 4096;
+
+/// The two working arrays of a solve: normalised image points, canonical model points.
+type Scratch = (Vec<Vector2<f64>>, Vec<Vector2<f64>>);
+
+thread_local! {
+    static SCRATCH: std::cell::Cell<Scratch> = const { std::cell::Cell::new((Vec::new(), Vec::new())) };
+}
+
+/// Runs `f` with the thread's two working arrays (normalised image points, canonical model
+/// points), emptied: at small n the two heap allocations per solve cost as much as the
+/// conditioning checks (~10 % of a four-point solve). Taken out of the thread-local cell for
+/// the call, so a nested solve simply gets fresh arrays.
+fn with_scratch<R>(f: impl FnOnce(&mut Vec<Vector2<f64>>, &mut Vec<Vector2<f64>>) -> R) -> R {
+    let (mut q, mut u) = SCRATCH.with(|s| s.take());
+    let result = f(&mut q, &mut u);
+    if q.capacity().max(u.capacity()) <= SCRATCH_POINTS {
+        SCRATCH.with(|s| s.set((q, u)));
+    }
+    result
 }
 
 /// IPPE for n ≥ 4 points on any plane, image points already in undistorted normalised
@@ -106,40 +132,42 @@ pub fn solve_normalized(
     opts: &SolveOptions,
 ) -> Result<Solution> {
     check_counts(model.len(), image.len(), 4)?;
-    let mut q = Vec::new();
-    Observations::Normalized(image).normalized_points(&mut q)?;
-    solve_points(model, &q, Observations::Normalized(image), opts)
+    with_scratch(|q, u| {
+        Observations::Normalized(image).normalized_points(q)?;
+        solve_points(model, q, u, Observations::Normalized(image), opts)
+    })
 }
 
 /// The canonical-frame part shared by [`solve`] and [`solve_normalized`].
 fn solve_points(
     model: ModelPoints<'_>,
     q: &[Vector2<f64>],
+    u: &mut Vec<Vector2<f64>>,
     obs: Observations<'_>,
     opts: &SolveOptions,
 ) -> Result<Solution> {
     if let Some(p) = opts.u0 {
         crate::validate::check_finite_rows("u0", &[[p.x, p.y, p.z]])?;
     }
-    let mut u = Vec::new();
-    let frame = canonicalize(model, opts.plane_tolerance, &mut u)?;
-    let polish = crate::validate::check_model_conditioning(&u, q)?;
-    let h = homography::estimate(opts.homography, &u, q)?;
+    let frame = canonicalize(model, opts.plane_tolerance, u)?;
+    let u: &[Vector2<f64>] = u;
+    let polish = crate::validate::check_model_conditioning(u, q)?;
+    let h = homography::estimate(opts.homography, u, q)?;
     let u0 = opts
         .u0
         .map(|p| frame.to_canonical(&p))
         .unwrap_or_else(Vector2::zeros);
-    let mut poses = ippe::solve_canonical(&u, q, &h, &u0)?;
+    let mut poses = ippe::solve_canonical(u, q, &h, &u0)?;
     if polish {
         for p in &mut poses {
-            *p = crate::refine::polish_noise_free(p, &u, q, 0.0);
+            *p = crate::refine::polish_noise_free(p, u, q, 0.0);
         }
     }
     if opts.refine {
         // In the frame just computed: the canonical points and normalised image points are
         // already at hand, and the refined poses are scored once, below.
         for p in &mut poses {
-            *p = crate::refine::refine_in_frame(p, &u, q, obs);
+            *p = crate::refine::refine_in_frame(p, u, q, obs);
         }
     }
     to_user_solution(&frame, poses, model, obs)
