@@ -5,10 +5,11 @@
 //!     valgrind --tool=callgrind target/release/examples/profile_solve 4 none 1000
 //!     valgrind --tool=callgrind target/release/examples/profile_solve 500 k5 20
 //!
-//! Arguments: N (points), lens model (`none` or `k5`), repetitions. Instructions per call =
-//! (total − total at 0 repetitions) / repetitions. The scene: random points on a 0.2 × 0.2
-//! plane at 0.7 from the camera, 0.5 px noise, the default options (Harker–O'Leary; the
-//! four-point closed form at N = 4).
+//! Arguments: N (points), lens model (`none` or `k5`), repetitions, pixel noise (default 0.5 px),
+//! number of scenes cycled through (default 1). Instructions per call = (total − total at 0
+//! repetitions) / repetitions. The scenes: random points on a 0.2 × 0.2 plane at 0.7 from the
+//! camera under random small rotations, the default options (Harker–O'Leary; the four-point
+//! closed form at N = 4).
 
 use nalgebra::{Matrix3, Rotation3, Vector3};
 use planarpose::rng::SplitMix64;
@@ -20,6 +21,8 @@ fn main() {
     let n: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(4);
     let model = args.get(2).map(String::as_str).unwrap_or("none");
     let reps: usize = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(100);
+    let sigma: f64 = args.get(4).and_then(|s| s.parse().ok()).unwrap_or(0.5);
+    let scenes: usize = args.get(5).and_then(|s| s.parse().ok()).unwrap_or(1);
     let k = Matrix3::new(800.0, 0.0, 320.0, 0.0, 780.0, 240.0, 0.0, 0.0, 1.0);
     let cam = match model {
         "none" => Camera::new(k, &[]),
@@ -28,22 +31,37 @@ fn main() {
     }
     .unwrap();
     let mut rng = SplitMix64::new(11);
-    let points: Vec<[f64; 2]> = (0..n)
-        .map(|_| [rng.range(-0.1, 0.1), rng.range(-0.1, 0.1)])
-        .collect();
-    let pose = Pose::new(
-        *Rotation3::from_euler_angles(0.3, -0.2, 0.1).matrix(),
-        Vector3::new(0.05, -0.03, 0.7),
-    );
-    let image: Vec<[f64; 2]> = points
-        .iter()
-        .map(|m| {
-            let x = cam.project(&pose.transform(&Vector3::new(m[0], m[1], 0.0)));
-            [x.x + 0.5 * rng.normal(), x.y + 0.5 * rng.normal()]
+    let data: Vec<(Vec<[f64; 2]>, Vec<[f64; 2]>)> = (0..scenes)
+        .map(|s| {
+            let points: Vec<[f64; 2]> = (0..n)
+                .map(|_| [rng.range(-0.1, 0.1), rng.range(-0.1, 0.1)])
+                .collect();
+            let (a, b, c) = if s == 0 {
+                (0.3, -0.2, 0.1)
+            } else {
+                (
+                    rng.range(-0.6, 0.6),
+                    rng.range(-0.6, 0.6),
+                    rng.range(-3.0, 3.0),
+                )
+            };
+            let pose = Pose::new(
+                *Rotation3::from_euler_angles(a, b, c).matrix(),
+                Vector3::new(0.05, -0.03, 0.7),
+            );
+            let image: Vec<[f64; 2]> = points
+                .iter()
+                .map(|m| {
+                    let x = cam.project(&pose.transform(&Vector3::new(m[0], m[1], 0.0)));
+                    [x.x + sigma * rng.normal(), x.y + sigma * rng.normal()]
+                })
+                .collect();
+            (points, image)
         })
         .collect();
     let opts = SolveOptions::default();
-    for _ in 0..reps {
-        black_box(solve(ModelPoints::Planar(black_box(&points)), &image, &cam, &opts).ok());
+    for r in 0..reps {
+        let (points, image) = &data[r % scenes];
+        black_box(solve(ModelPoints::Planar(black_box(points)), image, &cam, &opts).ok());
     }
 }
