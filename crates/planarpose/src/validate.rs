@@ -160,16 +160,7 @@ impl QuarticMoments {
     /// The [`general_position`] measure of the points added.
     fn general_position(&self) -> f64 {
         let m8 = self.normal_matrix();
-        let trace = m8.trace();
-        let Some(trace_inv) = trace_of_inverse(m8) else {
-            return 0.0;
-        };
-        let g = 8.0 / (trace * trace_inv).sqrt();
-        if g.is_finite() {
-            g.min(1.0)
-        } else {
-            0.0
-        }
+        measure_from_traces(m8.trace(), trace_of_inverse(m8))
     }
 
     /// The 8 × 8 normal matrix `M` of [`general_position`] for the points added.
@@ -290,7 +281,12 @@ fn general_position_lower_bound(u: &[Vector2<f64>], w: &Whitening) -> f64 {
         // Distinct indices: k·stride + (offset < stride).
         sample.add(&w.apply(&u[k * stride + (5 * k + 3) % stride]));
     }
-    let Some(trace_inv) = trace_of_inverse(sample.normal_matrix()) else {
+    measure_from_traces(trace, trace_of_inverse(sample.normal_matrix()))
+}
+
+/// `min(1, 8/√(tr M · tr M⁻¹))`, 0 when `M` is not positive definite or the value not finite.
+fn measure_from_traces(trace: f64, trace_inv: Option<f64>) -> f64 {
+    let Some(trace_inv) = trace_inv else {
         return 0.0;
     };
     let g = 8.0 / (trace * trace_inv).sqrt();
