@@ -16,6 +16,9 @@ use planarpose::rng::SplitMix64;
 use planarpose::{solve, Camera, ModelPoints, Pose, SolveOptions};
 use std::hint::black_box;
 
+/// Model points on z = 0 and their pixels.
+type Scene = (Vec<[f64; 2]>, Vec<[f64; 2]>);
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let n: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(4);
@@ -31,7 +34,7 @@ fn main() {
     }
     .unwrap();
     let mut rng = SplitMix64::new(11);
-    let data: Vec<(Vec<[f64; 2]>, Vec<[f64; 2]>)> = (0..scenes)
+    let data: Vec<Scene> = (0..scenes)
         .map(|s| {
             let points: Vec<[f64; 2]> = (0..n)
                 .map(|_| [rng.range(-0.1, 0.1), rng.range(-0.1, 0.1)])
