@@ -533,3 +533,69 @@ fn p3p_is_exact_on_a_triangle_with_very_unequal_distances() {
         );
     }
 }
+
+/// GEOMREF refines both IPPE candidates and returns the second only when it ends in another
+/// basin: where both refine to the same pose (a well-spread board, where the flipped
+/// candidate is far worse), one candidate, never a duplicate pair.
+#[test]
+fn geomref_never_returns_the_same_pose_twice() {
+    use planarpose::methods::{estimate, Method, MethodOptions};
+    let mut rng = rng("geomref_never_returns_the_same_pose_twice");
+    let camera = camera(false);
+    let mut single = 0;
+    for case in 0..60 {
+        let (model, obs, _) = noisy_case(&mut rng, 30, &camera, 0.5);
+        let obs = Observations::Pixels {
+            camera: &camera,
+            points: &obs,
+        };
+        let out = estimate(
+            Method::Geomref,
+            ModelPoints::Planar(&model),
+            obs,
+            &MethodOptions::default(),
+        )
+        .unwrap();
+        if let [a, b] = &out[..] {
+            let gap =
+                a.pose.rotation_distance(&b.pose) + (a.pose.t - b.pose.t).norm() / a.pose.t.norm();
+            assert!(gap > 1e-9, "case {case}: the same pose twice ({gap:e})");
+        } else {
+            single += 1;
+        }
+    }
+    assert!(
+        single >= 5,
+        "only {single} of 60 cases refined both candidates to one pose"
+    );
+}
+
+/// The four-point homography refuses a quad whose area is below 1e-14 of its squared extent,
+/// in any unit: a 1 × ε rectangle at scales 10⁻³..10⁶ is refused at ε = 1e-16 and solved at
+/// ε = 1e-12 (mapping the unit square's corners onto it).
+#[test]
+fn the_four_point_degeneracy_test_is_relative_to_the_quad_extent() {
+    use planarpose::homography::four_point::unit_square_to_quad;
+    for scale in [1e-3, 1.0, 1e3, 1e6] {
+        let quad = |eps: f64| {
+            [(0.0, 0.0), (1.0, 0.0), (1.0, eps), (0.0, eps)]
+                .map(|(x, y)| Vector2::new(x * scale, y * scale))
+        };
+        assert!(
+            unit_square_to_quad(&quad(1e-16)).is_err(),
+            "scale {scale}: a 1 × 1e-16 rectangle was accepted"
+        );
+        let q = quad(1e-12);
+        let h = unit_square_to_quad(&q).unwrap();
+        for (corner, target) in [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)]
+            .iter()
+            .zip(&q)
+        {
+            let mapped = apply(&h, &Vector2::new(corner.0, corner.1));
+            assert!(
+                (mapped - target).norm() <= 1e-12 * scale,
+                "scale {scale}: {mapped} vs {target}"
+            );
+        }
+    }
+}
