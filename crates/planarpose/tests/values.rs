@@ -599,3 +599,45 @@ fn the_four_point_degeneracy_test_is_relative_to_the_quad_extent() {
         }
     }
 }
+
+/// Algorithm 2 refuses an expansion point that the homography sends to (or within rounding of)
+/// the horizon: w = H₃·[u0, 1] against the magnitude of the terms of H·[u0, 1], whatever the
+/// model unit (here u0 = (1000, 0.5), where the horizon test must weigh H₁₁·u0ₓ = 1000).
+#[test]
+fn algorithm_2_refuses_an_expansion_point_at_the_horizon() {
+    use planarpose::ippe::solve_canonical_with_moments;
+    let u0 = Vector2::new(1000.0, 0.5);
+    let u = [
+        Vector2::new(-1.0, -1.0),
+        Vector2::new(1.0, -1.0),
+        Vector2::new(1.0, 1.0),
+        Vector2::new(-1.0, 1.0),
+    ];
+    let q = u.map(|x| x * 0.1);
+    let run = |w_at_u0: f64| {
+        // H = [[1, 0, 0], [0, 1, 0], [h, 0, 1]] with h·1000 + 1 = w.
+        let h = Matrix3::new(
+            1.0,
+            0.0,
+            0.0,
+            0.0,
+            1.0,
+            0.0,
+            (w_at_u0 - 1.0) / 1000.0,
+            0.0,
+            1.0,
+        );
+        solve_canonical_with_moments(&u, &q, &h, &u0, &Vector2::zeros(), 0.02)
+    };
+    for w in [0.0, 1e-13, 1e-10, -1e-10] {
+        assert_eq!(
+            run(w).err(),
+            Some(planarpose::Error::DegenerateHomography),
+            "w = {w:e}"
+        );
+    }
+    assert_ne!(
+        run(1e-3).err(),
+        Some(planarpose::Error::DegenerateHomography)
+    );
+}
