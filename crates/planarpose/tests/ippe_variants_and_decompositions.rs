@@ -638,6 +638,8 @@ fn optimal_u0_lowers_the_first_order_uncertainty_of_j() {
          propagation vs numerical DLT: {worst_prop:.2e}"
     );
     assert_eq!(lower, trials);
+    // Strictly lower on these scenes (measured 0.958): the centroid alone would pass the above.
+    assert!(mean_ratio < 0.98, "mean ratio {mean_ratio}");
     assert!(worst_prop < 1e-4, "{worst_prop}");
 }
 
