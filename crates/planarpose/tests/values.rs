@@ -641,3 +641,39 @@ fn algorithm_2_refuses_an_expansion_point_at_the_horizon() {
         Some(planarpose::Error::DegenerateHomography)
     );
 }
+
+/// P3P on symmetric views — an equilateral or isosceles triangle seen head-on from its axis,
+/// where the resultant's elimination is 0/0 at a double root — finds the true pose (it was
+/// lost there: y came from rounding) and returns each pose once.
+#[test]
+fn p3p_returns_each_pose_once() {
+    use planarpose::methods::p3p::p3p;
+    let mut returned = 0;
+    for (apex, depth) in [(1.0, 5.0), (1.0, 2.0), (1.3, 4.0), (0.8, 3.0), (1.0, 50.0)] {
+        let a = std::f64::consts::TAU / 3.0;
+        let model = [
+            Vector3::new(0.0, apex, 0.0),
+            Vector3::new(a.sin(), a.cos(), 0.0),
+            Vector3::new(-a.sin(), a.cos(), 0.0),
+        ];
+        let cam = model.map(|x| x + Vector3::new(0.0, 0.0, depth));
+        let poses = p3p(model, cam);
+        assert!(
+            poses
+                .iter()
+                .any(|p| (p.r - Matrix3::identity()).norm() < 1e-9),
+            "apex {apex}, depth {depth}: the true pose is missing"
+        );
+        for (i, p) in poses.iter().enumerate() {
+            for q in &poses[..i] {
+                let gap = (p.r - q.r).norm() + (p.t - q.t).norm() / p.t.norm();
+                assert!(
+                    gap > 1e-9,
+                    "apex {apex}, depth {depth}: a pose twice ({gap:e})"
+                );
+            }
+        }
+        returned += poses.len();
+    }
+    assert!(returned >= 10, "{returned} poses in all");
+}

@@ -120,28 +120,57 @@ pub fn p3p(model: [Vector3<f64>; 3], bearings: [Vector3<f64>; 3]) -> ArrayVec<Po
         }
         let mut ys: ArrayVec<f64, 2> = ArrayVec::new();
         let d = eval1(&den, z);
-        let d_scale = (ca2 * eval1(&cb1, z)).abs() + (ca1 * eval1(&cb2, z)).abs();
+        // Singular against the size of den's terms, not of their values at z: at a double root
+        // of a symmetric view (x = 1 for an equilateral triangle seen from its axis) every term
+        // of den(z) vanishes with den, and num/den is then 0/0 — rounding, not the root's y.
+        let d_scale = (1.0 + z.abs())
+            * ((ca2 * cb1[0]).abs()
+                + (ca2 * cb1[1]).abs()
+                + (ca1 * cb2[0]).abs()
+                + (ca1 * cb2[1]).abs());
         if d.abs() > 1e-9 * d_scale {
             ys.push(eval2(&num, z) / d);
         } else {
             // The linear elimination is singular here: take the roots of the first conic (or
-            // of the second when the first degenerates) and keep the one on the other conic.
+            // of the second when the first degenerates) that lie on the other conic. Both can
+            // (symmetric views: an equilateral triangle seen from its axis makes the first
+            // conic vanish at x = 1 and both roots of the second lie on it), so every root
+            // within rounding of the best is kept, not the best alone.
             let e1 = [eval2(&cc1, z), eval1(&cb1, z), ca1];
             let e2 = [eval2(&cc2, z), eval1(&cb2, z), ca2];
-            let (solve_on, check_on) = if ca1.abs() > 1e-12 {
-                (e1, e2)
-            } else {
-                (e2, e1)
+            // Each conic's size: its coefficients' magnitudes (as polynomials in z) — the
+            // check conic's values at z can all be rounding-sized at a symmetric view.
+            let size = |cc: &[f64; 3], cb: &[f64; 2], ca: f64| {
+                let az = z.abs();
+                [
+                    cc[0].abs() + az * (cc[1].abs() + az * cc[2].abs()),
+                    cb[0].abs() + az * cb[1].abs(),
+                    ca.abs(),
+                ]
             };
-            let mut best: Option<(f64, f64)> = None;
-            for y in real_roots(&solve_on, 1e-6) {
+            let (solve_on, check_on, check_size) = if ca1.abs() > 1e-12 {
+                (e1, e2, size(&cc2, &cb2, ca2))
+            } else {
+                (e2, e1, size(&cc1, &cb1, ca1))
+            };
+            let on_check = |y: f64| {
                 let res = (check_on[0] + y * (check_on[1] + y * check_on[2])).abs();
-                if best.is_none_or(|(_, r)| res < r) {
-                    best = Some((y, res));
+                let scale = (1.0 + z.abs())
+                    * (1.0 + y.abs())
+                    * (1.0 + y.abs())
+                    * (check_size[0] + check_size[1] + check_size[2]).max(sigma * sigma);
+                (res, scale)
+            };
+            let roots = real_roots(&solve_on, 1e-6);
+            let best = roots
+                .iter()
+                .map(|&y| on_check(y).0)
+                .fold(f64::INFINITY, f64::min);
+            for &y in &roots {
+                let (res, scale) = on_check(y);
+                if res <= best.max(1e-9 * scale) && ys.try_push(y).is_err() {
+                    break;
                 }
-            }
-            if let Some((y, _)) = best {
-                ys.push(y);
             }
         }
         for big_y in ys {
