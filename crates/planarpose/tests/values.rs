@@ -577,25 +577,28 @@ fn geomref_never_returns_the_same_pose_twice() {
 fn the_four_point_degeneracy_test_is_relative_to_the_quad_extent() {
     use planarpose::homography::four_point::unit_square_to_quad;
     for scale in [1e-3, 1.0, 1e3, 1e6] {
-        let quad = |eps: f64| {
-            [(0.0, 0.0), (1.0, 0.0), (1.0, eps), (0.0, eps)]
-                .map(|(x, y)| Vector2::new(x * scale, y * scale))
-        };
-        assert!(
-            unit_square_to_quad(&quad(1e-16)).is_err(),
-            "scale {scale}: a 1 × 1e-16 rectangle was accepted"
-        );
-        let q = quad(1e-12);
-        let h = unit_square_to_quad(&q).unwrap();
-        for (corner, target) in [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)]
-            .iter()
-            .zip(&q)
-        {
-            let mapped = apply(&h, &Vector2::new(corner.0, corner.1));
+        // At the origin and 1000 widths away: the extent is the quad's own, not its position's.
+        for offset in [0.0, 1000.0] {
+            let quad = |eps: f64| {
+                [(0.0, 0.0), (1.0, 0.0), (1.0, eps), (0.0, eps)]
+                    .map(|(x, y)| Vector2::new((x + offset) * scale, (y - offset) * scale))
+            };
             assert!(
-                (mapped - target).norm() <= 1e-12 * scale,
-                "scale {scale}: {mapped} vs {target}"
+                unit_square_to_quad(&quad(1e-16)).is_err(),
+                "scale {scale}, offset {offset}: a 1 × 1e-16 rectangle was accepted"
             );
+            let q = quad(1e-12);
+            let h = unit_square_to_quad(&q).unwrap_or_else(|e| {
+                panic!("scale {scale}, offset {offset}: a 1 × 1e-12 rectangle refused ({e})")
+            });
+            let corners = [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)];
+            for (corner, target) in corners.iter().zip(&q) {
+                let mapped = apply(&h, &Vector2::new(corner.0, corner.1));
+                assert!(
+                    (mapped - target).norm() <= 1e-12 * scale * (1.0 + offset),
+                    "scale {scale}, offset {offset}: {mapped} vs {target}"
+                );
+            }
         }
     }
 }
