@@ -680,3 +680,35 @@ fn p3p_returns_each_pose_once() {
     }
     assert!(returned >= 10, "{returned} poses in all");
 }
+
+/// The homography decompositions (HDZh, HDSt) put the plane in front whatever the sign of H: a
+/// homography is defined up to scale, and −H (H₃₃ < 0) gives the same pose as H, with t_z > 0.
+#[test]
+fn homography_decompositions_do_not_depend_on_the_sign_of_h() {
+    use planarpose::methods::{hd_sturm, hd_zhang};
+    let mut rng = rng("homography_decompositions_do_not_depend_on_the_sign_of_h");
+    for _ in 0..100 {
+        let depth = rng.range(1.0, 10.0);
+        let pose = facing_pose(&mut rng, depth, 60.0, 0.3);
+        let r = pose.r;
+        let h =
+            Matrix3::from_columns(&[r.column(0).into_owned(), r.column(1).into_owned(), pose.t])
+                * rng.range(0.1, 10.0);
+        for (name, decompose) in [
+            (
+                "hd_zhang",
+                hd_zhang::decompose as fn(&Matrix3<f64>) -> planarpose::Result<Pose>,
+            ),
+            ("hd_sturm", hd_sturm::decompose),
+        ] {
+            for sign in [1.0, -1.0] {
+                let got = decompose(&(h * sign)).unwrap();
+                assert!(
+                    got.rotation_distance(&pose) < 1e-12
+                        && (got.t - pose.t).norm() < 1e-12 * pose.t.norm(),
+                    "{name}, sign {sign}: {got:?} against {pose:?}"
+                );
+            }
+        }
+    }
+}
