@@ -712,3 +712,48 @@ fn homography_decompositions_do_not_depend_on_the_sign_of_h() {
         }
     }
 }
+
+/// Spatial model points on the coordinate planes with an RMS spread of exactly 1, ½ or 2 (the
+/// canonical frame's SVD works on the points divided by their spread): every pose exact.
+#[test]
+fn spatial_models_with_a_round_spread_are_exact() {
+    use planarpose::{solve, SolveOptions};
+    let mut rng = rng("spatial_models_with_a_round_spread_are_exact");
+    let cam = camera(false);
+    for spread in [1.0, 0.5, 2.0] {
+        for axis in 0..3 {
+            // A cross of four points at ±spread on the plane normal to `axis`.
+            let (i, j) = ((axis + 1) % 3, (axis + 2) % 3);
+            let mut model = [[0.0; 3]; 4];
+            for (k, (a, b)) in [(1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0)]
+                .iter()
+                .enumerate()
+            {
+                model[k][i] = a * spread;
+                model[k][j] = b * spread;
+            }
+            let mut pose = facing_pose(&mut rng, 8.0 * spread, 40.0, 0.2);
+            // facing_pose faces the z = 0 plane: turn the object so that this plane faces instead.
+            let perm = Matrix3::from_fn(|r, c| if c == [i, j, axis][r] { 1.0 } else { 0.0 });
+            let perm = if perm.determinant() < 0.0 {
+                -perm
+            } else {
+                perm
+            };
+            pose = Pose::new(pose.r * perm, pose.t);
+            let image = project_pixels(&pose, &model, &cam);
+            let best = solve(
+                ModelPoints::Spatial(&model),
+                &image,
+                &cam,
+                &SolveOptions::default(),
+            )
+            .unwrap_or_else(|e| panic!("spread {spread}, axis {axis}: {e}"));
+            let (rot, trans) = pose_error(&best.candidates[0].pose, &pose);
+            assert!(
+                rot < 1e-9 && trans < 1e-9,
+                "spread {spread}, axis {axis}: off by {rot:e} rad, {trans:e}"
+            );
+        }
+    }
+}
