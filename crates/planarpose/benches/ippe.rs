@@ -7,6 +7,9 @@
 //! * `square`, `square_distorted`, `square_k8`: `solve_square` with a camera without
 //!   distortion, with OpenCV 5-coefficient and with 8-coefficient (rational) distortion (both
 //!   candidates with their RMS through the camera).
+//! * `square_batch/{none,k5}/single` and `.../batch`: M = 10⁴ markers (tilt up to 60°), one
+//!   `solve_square` call per marker against one `solve_square_batch` call (the four-lane
+//!   kernel); divide by 10⁴ for the time per marker.
 //! * `ippe_vj`: Algorithm 1 alone.
 //! * `points/{ho,dlt}/n`: `solve` on n random points in pixels through a camera without
 //!   distortion, n = 4, 10, 50, 500, 1000.
@@ -26,8 +29,8 @@ use common::camera;
 use nalgebra::{Matrix2, Rotation3, Unit, Vector2, Vector3};
 use planarpose::rng::SplitMix64;
 use planarpose::{
-    ippe, solve, solve_square, square_object_points, Camera, HomographyMethod, ModelPoints, Pose,
-    SolveOptions,
+    ippe, solve, solve_square, solve_square_batch, square_object_points, Camera, Error,
+    HomographyMethod, ModelPoints, Pose, Result, Solution, SolveOptions,
 };
 
 /// A plane facing the camera with a random tilt up to 60°, at depth 3–6 target widths.
@@ -83,6 +86,39 @@ fn bench_square(c: &mut Criterion<ThreadCpuTime>) {
                 solve_square(black_box(&corners[i]), black_box(side), &cam).unwrap()
             })
         });
+    }
+}
+
+/// Markers per batch of `bench_square_batch`.
+const BATCH: usize = 10_000;
+
+fn bench_square_batch(c: &mut Criterion<ThreadCpuTime>) {
+    for (cam, name) in [(camera(false), "none"), (camera(true), "k5")] {
+        let mut rng = SplitMix64::from_name(&format!("bench_square_batch_{name}"));
+        let side = 0.1;
+        let obj = square_object_points(side);
+        let corners: Vec<[[f64; 2]; 4]> = (0..BATCH)
+            .map(|_| {
+                let mut p = pose(&mut rng);
+                p.t *= side;
+                obj.map(|o| project(&p, &cam, &o))
+            })
+            .collect();
+        let mut out: Vec<Result<Solution>> = vec![Err(Error::CoincidentPoints); BATCH];
+        let mut g = c.benchmark_group(format!("square_batch/{name}"));
+        g.sample_size(20);
+        g.bench_function("single", |b| {
+            b.iter(|| {
+                for (c, o) in corners.iter().zip(out.iter_mut()) {
+                    *o = solve_square(black_box(c), black_box(side), &cam);
+                }
+            })
+        });
+        g.bench_function("batch", |b| {
+            b.iter(|| solve_square_batch(black_box(&corners), black_box(side), &cam, &mut out))
+        });
+        g.finish();
+        assert!(out.iter().all(|r| r.is_ok()));
     }
 }
 
@@ -185,6 +221,6 @@ fn bench_points(c: &mut Criterion<ThreadCpuTime>) {
 criterion_group! {
     name = benches;
     config = Criterion::default().with_measurement(ThreadCpuTime);
-    targets = bench_square, bench_ippe_vj, bench_points
+    targets = bench_square, bench_square_batch, bench_ippe_vj, bench_points
 }
 criterion_main!(benches);

@@ -9,7 +9,9 @@
 //!
 //! Operations: `undistort` (`Camera::normalize_all`), `distort` (`Camera::denormalize`),
 //! `construct` (`Camera::new` per call, as the Python binding pays it), `solve` (the IPPE
-//! pipeline on 500 points through the camera), `refine` (the same with `refine: true`), `square` (`solve_square` through the camera).
+//! pipeline on 500 points through the camera), `refine` (the same with `refine: true`), `square` (`solve_square` through the camera),
+//! `square_batch` (`solve_square_batch` over 1000 such markers per repetition, each with its
+//! own noise: instructions per marker = (total − total at 0 repetitions) / (1000 · repetitions)).
 //! Each `undistort`/`distort` repetition runs over the same 1000 points of a 640 × 480 image
 //! (fisheye: up to 80° off axis); instructions per point = (total − total at 0 repetitions) /
 //! (1000 · repetitions).
@@ -17,7 +19,8 @@
 use nalgebra::{Matrix3, Vector2};
 use planarpose::rng::SplitMix64;
 use planarpose::{
-    solve, solve_square, square_object_points, Camera, ModelPoints, Pose, SolveOptions,
+    solve, solve_square, solve_square_batch, square_object_points, Camera, Error, ModelPoints,
+    Pose, SolveOptions,
 };
 use std::hint::black_box;
 
@@ -89,12 +92,13 @@ fn main() {
                 );
             }
         }
-        "solve" | "refine" | "square" => {
+        "solve" | "refine" | "square" | "square_batch" => {
             // The whole pipeline through this camera: undistortion, homography, IPPE, both
             // candidates scored in pixels. A plane at 3–4 widths from the camera, 0.5 px noise.
-            let n = if op == "square" { 4 } else { POINTS.min(500) };
+            let square = op.starts_with("square");
+            let n = if square { 4 } else { POINTS.min(500) };
             let side = 0.2;
-            let model: Vec<[f64; 2]> = if op == "square" {
+            let model: Vec<[f64; 2]> = if square {
                 square_object_points(side)
                     .iter()
                     .map(|p| [p[0], p[1]])
@@ -116,6 +120,21 @@ fn main() {
                 })
                 .collect();
             let opts = SolveOptions::default().with_refine(op == "refine");
+            if op == "square_batch" {
+                let markers: Vec<[[f64; 2]; 4]> = (0..POINTS)
+                    .map(|_| {
+                        std::array::from_fn(|i| {
+                            [image[i][0] + rng.normal(), image[i][1] + rng.normal()]
+                        })
+                    })
+                    .collect();
+                let mut out = vec![Err(Error::CoincidentPoints); POINTS];
+                for _ in 0..reps {
+                    solve_square_batch(black_box(&markers), side, &cam, &mut out);
+                    black_box(&out);
+                }
+                return;
+            }
             for _ in 0..reps {
                 if op == "square" {
                     let c = [image[0], image[1], image[2], image[3]];
@@ -128,7 +147,7 @@ fn main() {
             }
         }
         other => panic!(
-            "unknown operation {other}: undistort, distort, construct, solve, refine, square"
+            "unknown operation {other}: undistort, distort, construct, solve, refine, square, square_batch"
         ),
     }
 }

@@ -38,6 +38,7 @@ pub mod robust;
 pub mod smoothing;
 pub mod solve;
 pub(crate) mod square;
+pub mod square_batch;
 pub mod validate;
 
 /// `with_<field>(value) -> Self` setters for the `#[non_exhaustive]` option structs, which
@@ -78,6 +79,7 @@ pub use solve::{
     solve, solve_normalized, solve_square, solve_square_normalized, square_object_points,
     SolveOptions,
 };
+pub use square_batch::solve_square_batch;
 
 // The crate README's example runs as a doctest.
 #[cfg(doctest)]

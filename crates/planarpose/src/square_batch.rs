@@ -1,0 +1,665 @@
+//! The square-marker kernel over many markers, four per step (IPPE, Collins & Bartoli, IJCV
+//! 2014, §5.3; the per-marker kernel is `square.rs`).
+//!
+//! Contract: M markers' corners (OpenCV's SOLVEPNP_IPPE_SQUARE order), one side and one camera
+//! → each marker's [`solve_square`](crate::solve_square) result written into the caller's slot,
+//! the same values bit for bit and the same typed errors, with no allocation per marker.
+//!
+//! Structure of arrays: each step holds four markers, one per lane of [`F4`], and runs
+//! `square.rs`'s operations in the same order on all four — the closed-form square homography,
+//! `v` and `J` at the centre (Eqs. 13–14), Algorithm 1 (Eqs. 22–24, `ippe::ippe`) with its sign
+//! conventions as branch-free selects, both translations of Eq. 36 on the diagonals, both RMS
+//! and the candidate order. Rust never contracts to FMA, so equal operations give equal bits.
+//! A lane that any test of the scalar path would refuse, that is near fronto-parallel (where
+//! the scalar path polishes), or whose values leave the range the lane code mirrors exactly,
+//! is flagged and redone by the scalar kernel: results and errors per marker are those of a
+//! single call.
+//!
+//! The lane type is written here rather than taken from `wide`: `wide` picks its width when
+//! the crate is compiled (two 128-bit halves without `-C target-feature=+avx`), while this
+//! crate is built portable and chooses AVX2 at run time (as `camera.rs` and `square.rs` do);
+//! plain per-lane array code inside a `#[target_feature(enable = "avx2")]` function is what
+//! LLVM turns into 256-bit instructions (checked in the assembly: `vdivpd`/`vsqrtpd ymm`).
+
+use crate::camera::Camera;
+use crate::error::Result;
+use crate::ippe::FRONTO_PARALLEL_TILT;
+use crate::pose::{Candidate, Pose, Solution};
+use crate::square;
+use nalgebra::{Matrix3, Vector2, Vector3};
+use std::ops::{Add, BitAnd, BitOr, Div, Mul, Neg, Not, Sub};
+
+/// Markers per step.
+const LANES: usize = 4;
+
+/// Markers whose corners are undistorted in one pass (`Camera::normalize_all`'s 8-lane chunks
+/// over the whole block instead of a padded pass per marker).
+const BLOCK: usize = 64;
+
+/// Four `f64`, one per marker; every operation lane by lane (IEEE, so each lane's bits are
+/// those of the scalar operation).
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(32))]
+struct F4([f64; LANES]);
+
+/// Per-lane truth: all ones or all zeros, so a select is three bitwise operations.
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(32))]
+struct M4([u64; LANES]);
+
+/// `[e(0), e(1), …]` written out: `std::array::from_fn` and `<[T; N]>::map` are not always
+/// inlined, and out of line they would lose the caller's AVX2.
+macro_rules! each {
+    (2, |$i:ident| $e:expr) => {
+        [
+            {
+                let $i = 0;
+                $e
+            },
+            {
+                let $i = 1;
+                $e
+            },
+        ]
+    };
+    (3, |$i:ident| $e:expr) => {
+        [
+            {
+                let $i = 0;
+                $e
+            },
+            {
+                let $i = 1;
+                $e
+            },
+            {
+                let $i = 2;
+                $e
+            },
+        ]
+    };
+    (4, |$i:ident| $e:expr) => {
+        [
+            {
+                let $i = 0;
+                $e
+            },
+            {
+                let $i = 1;
+                $e
+            },
+            {
+                let $i = 2;
+                $e
+            },
+            {
+                let $i = 3;
+                $e
+            },
+        ]
+    };
+}
+
+macro_rules! lanewise {
+    ($tr:ident, $f:ident, $op:tt) => {
+        impl $tr for F4 {
+            type Output = F4;
+            #[inline(always)]
+            fn $f(self, o: F4) -> F4 {
+                F4([
+                    self.0[0] $op o.0[0],
+                    self.0[1] $op o.0[1],
+                    self.0[2] $op o.0[2],
+                    self.0[3] $op o.0[3],
+                ])
+            }
+        }
+        impl $tr<f64> for F4 {
+            type Output = F4;
+            #[inline(always)]
+            fn $f(self, o: f64) -> F4 {
+                self $op F4::splat(o)
+            }
+        }
+        impl $tr<F4> for f64 {
+            type Output = F4;
+            #[inline(always)]
+            fn $f(self, o: F4) -> F4 {
+                F4::splat(self) $op o
+            }
+        }
+    };
+}
+lanewise!(Add, add, +);
+lanewise!(Sub, sub, -);
+lanewise!(Mul, mul, *);
+lanewise!(Div, div, /);
+
+impl Neg for F4 {
+    type Output = F4;
+    #[inline(always)]
+    fn neg(self) -> F4 {
+        self.map(|x| -x)
+    }
+}
+
+macro_rules! compare {
+    ($name:ident, $op:tt) => {
+        #[inline(always)]
+        fn $name(self, o: impl Into<F4>) -> M4 {
+            let o = o.into();
+            M4(each!(4, |l| if self.0[l] $op o.0[l] { u64::MAX } else { 0 }))
+        }
+    };
+}
+
+impl From<f64> for F4 {
+    #[inline(always)]
+    fn from(x: f64) -> F4 {
+        F4::splat(x)
+    }
+}
+
+impl F4 {
+    #[inline(always)]
+    fn splat(x: f64) -> F4 {
+        F4([x; LANES])
+    }
+    #[inline(always)]
+    fn map(self, f: impl Fn(f64) -> f64) -> F4 {
+        F4([f(self.0[0]), f(self.0[1]), f(self.0[2]), f(self.0[3])])
+    }
+    #[inline(always)]
+    fn sqrt(self) -> F4 {
+        self.map(f64::sqrt)
+    }
+    #[inline(always)]
+    fn abs(self) -> F4 {
+        self.map(f64::abs)
+    }
+    /// `f64::max` per lane.
+    #[inline(always)]
+    fn max(self, o: F4) -> F4 {
+        F4(each!(4, |l| self.0[l].max(o.0[l])))
+    }
+    compare!(lt, <);
+    compare!(gt, >);
+    compare!(ge, >=);
+    compare!(eq, ==);
+    /// `|x| < bound` (false for NaN).
+    #[inline(always)]
+    fn bounded(self, bound: f64) -> M4 {
+        self.abs().lt(bound)
+    }
+}
+
+impl M4 {
+    #[inline(always)]
+    fn select(self, yes: F4, no: F4) -> F4 {
+        F4(each!(4, |l| f64::from_bits(
+            (yes.0[l].to_bits() & self.0[l]) | (no.0[l].to_bits() & !self.0[l])
+        )))
+    }
+    #[inline(always)]
+    fn lane(self, l: usize) -> bool {
+        self.0[l] != 0
+    }
+    #[inline(always)]
+    fn none() -> M4 {
+        M4([0; LANES])
+    }
+}
+
+impl BitOr for M4 {
+    type Output = M4;
+    #[inline(always)]
+    fn bitor(self, o: M4) -> M4 {
+        M4(each!(4, |l| self.0[l] | o.0[l]))
+    }
+}
+
+impl BitAnd for M4 {
+    type Output = M4;
+    #[inline(always)]
+    fn bitand(self, o: M4) -> M4 {
+        M4(each!(4, |l| self.0[l] & o.0[l]))
+    }
+}
+
+impl Not for M4 {
+    type Output = M4;
+    #[inline(always)]
+    fn not(self) -> M4 {
+        M4(each!(4, |l| !self.0[l]))
+    }
+}
+
+/// A 2-vector of lanes.
+#[derive(Clone, Copy)]
+struct V2 {
+    x: F4,
+    y: F4,
+}
+
+impl V2 {
+    #[inline(always)]
+    fn sub(self, o: V2) -> V2 {
+        V2 {
+            x: self.x - o.x,
+            y: self.y - o.y,
+        }
+    }
+    #[inline(always)]
+    fn add(self, o: V2) -> V2 {
+        V2 {
+            x: self.x + o.x,
+            y: self.y + o.y,
+        }
+    }
+    #[inline(always)]
+    fn scale(self, k: F4) -> V2 {
+        V2 {
+            x: self.x * k,
+            y: self.y * k,
+        }
+    }
+    /// nalgebra's `dot` of two 2-vectors: `x·x' + y·y'`.
+    #[inline(always)]
+    fn dot(self, o: V2) -> F4 {
+        self.x * o.x + self.y * o.y
+    }
+}
+
+/// Rotations (row-major, `r[i][j]` = R(i, j)) and translations of four markers' two
+/// candidates, in Algorithm 2's order, and the lanes the lane code could not settle.
+struct LanePoses {
+    r: [[[F4; 3]; 3]; 2],
+    t: [[F4; 3]; 2],
+    /// Lanes for the scalar kernel.
+    redo: M4,
+}
+
+/// nalgebra's 3 × 3 product: each entry `(a₀b₀ + a₁b₁) + a₂b₂`.
+#[inline(always)]
+fn mul3(a: &[[F4; 3]; 3], b: &[[F4; 3]; 3]) -> [[F4; 3]; 3] {
+    each!(3, |i| each!(3, |j| a[i][0] * b[0][j]
+        + a[i][1] * b[1][j]
+        + a[i][2] * b[2][j]))
+}
+
+/// `square::poses` for four markers whose corners are seen at the normalised points `q`
+/// (`q[k]`: corner k of each lane), and `ippe::ippe` inside it, operation for operation.
+#[inline(always)]
+fn poses(q: &[V2; 4], side: f64) -> LanePoses {
+    let [q0, q1, q2, q3] = *q;
+    let d1 = q1.sub(q2);
+    let d2 = q3.sub(q2);
+    let d3 = q0.sub(q1).add(q2).sub(q3);
+    let den = d1.x * d2.y - d2.x * d1.y;
+    let (g02, g13) = (q0.sub(q2), q1.sub(q3));
+    let extent = g02.dot(g02).max(g13.dot(g13));
+    let mut redo = !den.abs().gt(1e-14 * extent) | !den.bounded(f64::INFINITY);
+    let inv_den = 1.0 / den;
+    let g = (d3.x * d2.y - d2.x * d3.y) * inv_den;
+    let k = (d1.x * d3.y - d3.x * d1.y) * inv_den;
+    let a = q1.sub(q0).add(q1.scale(g));
+    let b = q3.sub(q0).add(q3.scale(k));
+    let centre = a.add(b).scale(F4::splat(0.5)).add(q0);
+    let w = 0.5 * g + 0.5 * k + 1.0;
+    redo = redo
+        | !w.abs()
+            .gt(1e-14 * centre.x.abs().max(centre.y.abs()).max(w.abs()));
+    let iw = 1.0 / w;
+    let inv_s = 1.0 / side;
+    let sw = inv_s * iw;
+    let v = centre.scale(iw);
+    let (h20, h21) = (g * sw, -k * sw);
+    let (c0, c1) = (a.scale(sw), V2 { x: -b.x, y: -b.y }.scale(sw));
+    // Eq. 14 at u0 = 0; J row-major.
+    let j = [
+        [c0.x - h20 * v.x, c1.x - h21 * v.x],
+        [c0.y - h20 * v.y, c1.y - h21 * v.y],
+    ];
+    // Every entry of v and J finite covers the scalar path's finiteness tests on v, H and J
+    // (a non-finite input to J shows in J) and ippe's own.
+    for x in [v.x, v.y, j[0][0], j[0][1], j[1][0], j[1][1]] {
+        redo = redo | !x.bounded(f64::INFINITY);
+    }
+    // centred_moments.
+    let (mut sx, mut sy, mut ss) = (F4::splat(0.0), F4::splat(0.0), F4::splat(0.0));
+    for p in q {
+        let (dx, dy) = (p.x - q0.x, p.y - q0.y);
+        sx = sx + dx;
+        sy = sy + dy;
+        ss = ss + (dx * dx + dy * dy);
+    }
+    let q_spread2 = (ss - (sx * sx + sy * sy) * 0.25).max(F4::splat(0.0));
+    let q_mean = V2 {
+        x: q0.x + sx * 0.25,
+        y: q0.y + sy * 0.25,
+    };
+    let half = 0.5 * side;
+    let u_spread2 = 8.0 * half * half;
+    let data_scale = (q_spread2 / u_spread2.max(f64::MIN_POSITIVE)).sqrt();
+    // Matrix2::norm: column sums of squares, then their sum.
+    let j_norm =
+        (j[0][0] * j[0][0] + j[1][0] * j[1][0] + (j[0][1] * j[0][1] + j[1][1] * j[1][1])).sqrt();
+    redo = redo | !j_norm.gt(1e-12 * data_scale) | !q_spread2.gt(0.0);
+
+    // ippe::ippe.
+    let jscale = j[0][0]
+        .abs()
+        .max(j[1][0].abs())
+        .max(j[0][1].abs().max(j[1][1].abs()));
+    redo = redo | !jscale.gt(0.0);
+    let ij = 1.0 / jscale;
+    let j = each!(2, |r| each!(2, |c| j[r][c] * ij));
+    // ippe's other branch (‖v‖ ≥ 1e150) is the scalar kernel's.
+    redo = redo | !v.x.abs().max(v.y.abs()).lt(1e150);
+    let s = (1.0 + v.dot(v)).sqrt();
+    let inv_s = 1.0 / s;
+    // plane::rotation_z_to at n = (v/s, 1/s), whose n_z > 0.
+    let (nx, ny, nz) = (v.x * inv_s, v.y * inv_s, inv_s);
+    let d = 1.0 / (1.0 + nz);
+    let (xd, yd) = (nx * d, ny * d);
+    let rv = [
+        [1.0 - nx * xd, -ny * xd, nx],
+        [-ny * xd, 1.0 - ny * yd, ny],
+        [-nx, -ny, nz],
+    ];
+    let am = each!(2, |i| each!(2, |k| rv[i][0] * j[0][k] + rv[i][1] * j[1][k]));
+    let ascale = am[0][0]
+        .abs()
+        .max(am[1][0].abs())
+        .max(am[0][1].abs().max(am[1][1].abs()));
+    redo = redo | !ascale.gt(0.0) | !ascale.bounded(f64::INFINITY);
+    let ia = 1.0 / ascale;
+    let jscale = jscale * ascale;
+    let (a00, a01, a10, a11) = (am[0][0] * ia, am[0][1] * ia, am[1][0] * ia, am[1][1] * ia);
+    let p = ((a00 + a11) * (a00 + a11) + (a01 - a10) * (a01 - a10)).sqrt();
+    let qn = ((a00 - a11) * (a00 - a11) + (a01 + a10) * (a01 + a10)).sqrt();
+    let gamma_unit = 0.5 * (p + qn);
+    let gamma = gamma_unit * jscale;
+    redo = redo | !gamma.gt(0.0) | !gamma.bounded(f64::INFINITY);
+    let ig = 1.0 / gamma_unit;
+    let (r00, r01, r10, r11) = (a00 * ig, a01 * ig, a10 * ig, a11 * ig);
+    let (e, f) = (0.5 * (a00 + a11), 0.5 * (a00 - a11));
+    let (gg, h) = (0.5 * (a10 + a01), 0.5 * (a10 - a01));
+    let (zr, zi) = (f * e + gg * h, gg * e - f * h);
+    let zn = (zr * zr + zi * zi).sqrt();
+    let upper = zr.ge(0.0);
+    let (cw, sw) = (upper.select(zr + zn, zi), upper.select(zi, zn - zr));
+    let wn = (cw * cw + sw * sw).sqrt();
+    let iwn = 1.0 / wn;
+    let turned = wn.gt(0.0);
+    let (cos_t, sin_t) = (
+        turned.select(cw * iwn, F4::splat(1.0)),
+        turned.select(sw * iwn, F4::splat(0.0)),
+    );
+    let rho = 2.0 * (p * qn).sqrt() / (p + qn);
+    redo = redo | !rho.ge(FRONTO_PARALLEL_TILT);
+    let (bx, by) = (-sin_t * rho, cos_t * rho);
+    // The paper's sign convention: first component of b non-negative.
+    let flip = bx.lt(0.0) | (bx.eq(0.0) & by.lt(0.0));
+    let (bx, by) = (flip.select(-bx, bx), flip.select(-by, by));
+    // c3 = c1 × c2 (nalgebra's cross).
+    let c3 = [
+        r10 * by - bx * r11,
+        bx * r01 - r00 * by,
+        r00 * r11 - r10 * r01,
+    ];
+    let rt1 = [[r00, r01, c3[0]], [r10, r11, c3[1]], [bx, by, c3[2]]];
+    let rt2 = [[r00, r01, -c3[0]], [r10, r11, -c3[1]], [-bx, -by, c3[2]]];
+    let rot = [mul3(&rv, &rt1), mul3(&rv, &rt2)];
+
+    // Eq. 36 on the diagonals (square::DiagonalMoments).
+    let s0 = q0.dot(q0.sub(q_mean)) - q2.dot(q2.sub(q_mean));
+    let s1 = q1.dot(q1.sub(q_mean)) - q3.dot(q3.sub(q_mean));
+    let inv_spread2 = 1.0 / q_spread2;
+    let t = each!(2, |c| {
+        let r = rot[c];
+        let (e, f) = corner_images(&r, half);
+        let t3 =
+            (e[0] * g02.x + e[1] * g02.y + f[0] * g13.x + f[1] * g13.y - e[2] * s0 - f[2] * s1)
+                * inv_spread2;
+        [
+            (g02.x * e[2] + g13.x * f[2]) * 0.25 + q_mean.x * t3,
+            (g02.y * e[2] + g13.y * f[2]) * 0.25 + q_mean.y * t3,
+            t3,
+        ]
+    });
+    LanePoses { r: rot, t, redo }
+}
+
+/// `square::corner_images`: `R·(−h, h, 0)` and `R·(h, h, 0)`.
+#[inline(always)]
+fn corner_images(r: &[[F4; 3]; 3], half: f64) -> ([F4; 3], [F4; 3]) {
+    let x = each!(3, |i| r[i][0] * half);
+    let y = each!(3, |i| r[i][1] * half);
+    (each!(3, |i| y[i] - x[i]), each!(3, |i| y[i] + x[i]))
+}
+
+/// One lane's candidate pose out of the lane arrays.
+#[inline(always)]
+fn lane_pose(p: &LanePoses, c: usize, l: usize) -> Pose {
+    let r = &p.r[c];
+    Pose::new(
+        Matrix3::new(
+            r[0][0].0[l],
+            r[0][1].0[l],
+            r[0][2].0[l],
+            r[1][0].0[l],
+            r[1][1].0[l],
+            r[1][2].0[l],
+            r[2][0].0[l],
+            r[2][1].0[l],
+            r[2][2].0[l],
+        ),
+        Vector3::new(p.t[c][0].0[l], p.t[c][1].0[l], p.t[c][2].0[l]),
+    )
+}
+
+/// `square::score_one` for the pinhole camera `K`, in lanes: the RMS in pixels and whether all
+/// four corners are in front; `px` the observed pixels.
+#[inline(always)]
+fn score_pinhole(p: &LanePoses, c: usize, half: f64, k: &[f64; 5], px: &[V2; 4]) -> (F4, M4) {
+    let (e, f) = corner_images(&p.r[c], half);
+    let t = p.t[c];
+    let corners: [[F4; 3]; 4] = [
+        each!(3, |i| t[i] + e[i]),
+        each!(3, |i| t[i] + f[i]),
+        each!(3, |i| t[i] - e[i]),
+        each!(3, |i| t[i] - f[i]),
+    ];
+    let [k00, k01, k02, k11, k12] = *k;
+    let mut sum = F4::splat(0.0);
+    let mut in_front = !M4::none();
+    for (x, o) in corners.iter().zip(px) {
+        let iz = 1.0 / x[2];
+        let (qx, qy) = (x[0] * iz, x[1] * iz);
+        let dx = k00 * qx + k01 * qy + k02 - o.x;
+        let dy = k11 * qy + k12 - o.y;
+        // reprojection::Fit: z = 0 makes the sum infinite (the lane is then redone).
+        in_front = in_front & x[2].gt(0.0);
+        sum = sum + (dx * dx + dy * dy);
+    }
+    ((sum * 0.25).sqrt(), in_front)
+}
+
+/// Solves four markers (`pixels[l]`, lane `l`; `q[k]` their normalised corner `k`) into `out`
+/// (as many slots as real markers, ≤ 4).
+#[inline(always)]
+fn solve_step(
+    pixels: &[[[f64; 2]; 4]],
+    q: &[V2; 4],
+    mut redo: M4,
+    side: f64,
+    camera: &Camera,
+    out: &mut [Result<Solution>],
+) {
+    let p = poses(q, side);
+    redo = redo | p.redo;
+    // Every pose entry well inside the finite range: the scalar kernel's finiteness test of the
+    // candidates (a sum of the entries) then passes too.
+    for c in 0..2 {
+        for row in &p.r[c] {
+            for x in row {
+                redo = redo | !x.bounded(1e300);
+            }
+        }
+        for x in &p.t[c] {
+            redo = redo | !x.bounded(1e300);
+        }
+    }
+    let half = 0.5 * side;
+    if camera.distortion.is_zero() {
+        let k = &camera.k;
+        let k = [k[(0, 0)], k[(0, 1)], k[(0, 2)], k[(1, 1)], k[(1, 2)]];
+        let last = pixels.len() - 1;
+        let px: [V2; 4] = each!(4, |i| V2 {
+            x: F4(each!(4, |l| pixels[l.min(last)][i][0])),
+            y: F4(each!(4, |l| pixels[l.min(last)][i][1])),
+        });
+        let (rms0, front0) = score_pinhole(&p, 0, half, &k, &px);
+        let (rms1, front1) = score_pinhole(&p, 1, half, &k, &px);
+        redo = redo | !rms0.bounded(1e300) | !rms1.bounded(1e300);
+        let swap = rms1.lt(rms0);
+        for (l, slot) in out.iter_mut().enumerate() {
+            if redo.lane(l) {
+                *slot = square::solve_pixels(&pixels[l], side, camera);
+                continue;
+            }
+            let a = Candidate {
+                pose: lane_pose(&p, 0, l),
+                rms: rms0.0[l],
+                in_front: front0.lane(l),
+            };
+            let b = Candidate {
+                pose: lane_pose(&p, 1, l),
+                rms: rms1.0[l],
+                in_front: front1.lane(l),
+            };
+            *slot = Ok(Solution {
+                candidates: if swap.lane(l) { [b, a] } else { [a, b] },
+                plane_deviation: 0.0,
+            });
+        }
+    } else {
+        for (l, slot) in out.iter_mut().enumerate() {
+            *slot = if redo.lane(l) {
+                square::solve_pixels(&pixels[l], side, camera)
+            } else {
+                square::score_distorted(
+                    [lane_pose(&p, 0, l), lane_pose(&p, 1, l)],
+                    side,
+                    &pixels[l],
+                    camera,
+                )
+            };
+        }
+    }
+}
+
+/// [`solve_square`](crate::solve_square) for every marker of `corners` (pixels, each marker's 4
+/// corners in OpenCV's SOLVEPNP_IPPE_SQUARE order, all of side `side` seen by `camera`):
+/// `out[i]` receives marker `i`'s result, equal bit for bit to the single call's (its error
+/// too). `out` must be as long as `corners`. No allocation per marker (one buffer per call
+/// for the undistorted corners when the camera has distortion).
+///
+/// # Panics
+/// If `out.len() != corners.len()`.
+pub fn solve_square_batch(
+    corners: &[[[f64; 2]; 4]],
+    side: f64,
+    camera: &Camera,
+    out: &mut [Result<Solution>],
+) {
+    assert_eq!(corners.len(), out.len(), "one output slot per marker");
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2 (detected just above, cached by std).
+        return unsafe { batch_avx2(corners, side, camera, out) };
+    }
+    batch_portable(corners, side, camera, out)
+}
+
+/// [`solve_square_batch`] compiled for AVX2: the lane code becomes 256-bit instructions.
+/// Rust never contracts to FMA, so the bits are the portable build's.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn batch_avx2(
+    corners: &[[[f64; 2]; 4]],
+    side: f64,
+    camera: &Camera,
+    out: &mut [Result<Solution>],
+) {
+    batch_portable(corners, side, camera, out)
+}
+
+#[inline(always)]
+fn batch_portable(
+    corners: &[[[f64; 2]; 4]],
+    side: f64,
+    camera: &Camera,
+    out: &mut [Result<Solution>],
+) {
+    // A side the scalar kernel refuses fails every marker the same way.
+    if !(side > 0.0 && side.is_finite() && (1.0 / side).is_finite()) {
+        for (slot, c) in out.iter_mut().zip(corners) {
+            *slot = square::solve_pixels(c, side, camera);
+        }
+        return;
+    }
+    if camera.distortion.is_zero() {
+        for (pix, slots) in corners.chunks(LANES).zip(out.chunks_mut(LANES)) {
+            let mut redo = M4::none();
+            let mut q = [V2 {
+                x: F4::splat(0.0),
+                y: F4::splat(0.0),
+            }; 4];
+            for l in 0..LANES {
+                // Padding lanes repeat the last marker; only real lanes are written.
+                let c = &pix[l.min(pix.len() - 1)];
+                for (i, p) in c.iter().enumerate() {
+                    let n = if p[0].is_finite() && p[1].is_finite() {
+                        camera.normalize(Vector2::new(p[0], p[1]), i).ok()
+                    } else {
+                        None
+                    };
+                    let n = n.unwrap_or_else(|| {
+                        redo.0[l] = u64::MAX;
+                        Vector2::new(1.0, 1.0)
+                    });
+                    q[i].x.0[l] = n.x;
+                    q[i].y.0[l] = n.y;
+                }
+            }
+            solve_step(pix, &q, redo, side, camera, slots);
+        }
+        return;
+    }
+    // With distortion: a block's corners undistorted in one pass; a block the pass refuses
+    // (a non-finite corner, a point without preimage) goes marker by marker.
+    let mut normalized: Vec<Vector2<f64>> = Vec::with_capacity(4 * BLOCK.min(corners.len()));
+    for (block, block_out) in corners.chunks(BLOCK).zip(out.chunks_mut(BLOCK)) {
+        if camera
+            .normalize_all(block.as_flattened(), &mut normalized)
+            .is_err()
+        {
+            for (slot, c) in block_out.iter_mut().zip(block) {
+                *slot = square::solve_pixels(c, side, camera);
+            }
+            continue;
+        }
+        let steps = block.chunks(LANES).zip(block_out.chunks_mut(LANES));
+        for (s, (pix, slots)) in steps.enumerate() {
+            let last = pix.len() - 1;
+            let at = |l: usize, i: usize| normalized[4 * (LANES * s + l.min(last)) + i];
+            let q: [V2; 4] = each!(4, |i| V2 {
+                x: F4(each!(4, |l| at(l, i).x)),
+                y: F4(each!(4, |l| at(l, i).y)),
+            });
+            solve_step(pix, &q, M4::none(), side, camera, slots);
+        }
+    }
+}
