@@ -29,6 +29,8 @@ def _corners(rng, m, camera):
 def _assert_item_is_single_call(b, i, s):
     for k, c in enumerate(s):
         assert np.array_equal(b.R[i, k], c.R) and np.array_equal(b.t[i, k], c.t)
+        # rvec is computed from R on first access: still the single call's bits.
+        assert np.array_equal(b.rvec[i, k], c.rvec)
         assert b.rms[i, k] == c.rms and b.in_front[i, k] == c.in_front
     assert b.ok[i] and b.ambiguity[i] == s.ambiguity
 
@@ -46,7 +48,7 @@ def test_square_batch_is_the_single_call_bit_for_bit(rng, dist, m):
         try:
             s = planarpose.solve_square(corners[i], SIDE, cam)
         except PlanarPoseError as e:
-            assert not b.ok[i] and b.reasons[i] == str(e) and np.isnan(b.R[i]).all()
+            assert not b.ok[i] and b.reasons[i] == str(e) and np.isnan(b.R[i]).all() and np.isnan(b.rvec[i]).all()
             continue
         _assert_item_is_single_call(b, i, s)
 

@@ -21,7 +21,6 @@ const TASK_ITEMS: usize = 256;
 struct Slots<'a> {
     r: &'a mut [f64],
     t: &'a mut [f64],
-    rvec: &'a mut [f64],
     rms: &'a mut [f64],
     in_front: &'a mut [bool],
     ok: &'a mut [bool],
@@ -43,7 +42,6 @@ impl Slots<'_> {
     fn split_at(self, k: usize) -> (Self, Self) {
         let (r0, r1) = self.r.split_at_mut(18 * k);
         let (t0, t1) = self.t.split_at_mut(6 * k);
-        let (v0, v1) = self.rvec.split_at_mut(6 * k);
         let (e0, e1) = self.rms.split_at_mut(2 * k);
         let (f0, f1) = self.in_front.split_at_mut(2 * k);
         let (o0, o1) = self.ok.split_at_mut(k);
@@ -57,7 +55,6 @@ impl Slots<'_> {
             Slots {
                 r: r0,
                 t: t0,
-                rvec: v0,
                 rms: e0,
                 in_front: f0,
                 ok: o0,
@@ -69,7 +66,6 @@ impl Slots<'_> {
             Slots {
                 r: r1,
                 t: t1,
-                rvec: v1,
                 rms: e1,
                 in_front: f1,
                 ok: o1,
@@ -102,8 +98,6 @@ impl Slots<'_> {
                         }
                     }
                     self.t[6 * j + 3 * k..6 * j + 3 * k + 3].copy_from_slice(c.pose.t.as_slice());
-                    self.rvec[6 * j + 3 * k..6 * j + 3 * k + 3]
-                        .copy_from_slice(c.pose.rvec().as_slice());
                     self.rms[2 * j + k] = c.rms;
                     self.in_front[2 * j + k] = c.in_front;
                 }
@@ -114,7 +108,6 @@ impl Slots<'_> {
             Err(e) => {
                 self.r[18 * j..18 * j + 18].fill(f64::NAN);
                 self.t[6 * j..6 * j + 6].fill(f64::NAN);
-                self.rvec[6 * j..6 * j + 6].fill(f64::NAN);
                 self.rms[2 * j..2 * j + 2].fill(f64::NAN);
                 self.ambiguity[j] = f64::NAN;
                 self.plane_deviation[j] = f64::NAN;
@@ -128,24 +121,22 @@ impl Slots<'_> {
     }
 }
 
-/// Solves items `first..first + slots.len()` into `slots`, halving across threads down to
-/// `TASK_ITEMS` when `parallel`.
-fn fill<F>(mut slots: Slots<'_>, first: usize, solve: &F, parallel: bool)
+/// Runs `leaf(slots, first)` on runs of consecutive items covering `first..first + slots.len()`,
+/// halving across threads down to `TASK_ITEMS` when `parallel`.
+fn fill<L>(mut slots: Slots<'_>, first: usize, leaf: &L, parallel: bool)
 where
-    F: Fn(usize) -> Item + Sync,
+    L: Fn(&mut Slots<'_>, usize) + Sync,
 {
     if parallel && slots.len() > TASK_ITEMS {
         let mid = slots.len() / 2;
         let (a, b) = slots.split_at(mid);
         rayon::join(
-            || fill(a, first, solve, true),
-            || fill(b, first + mid, solve, true),
+            || fill(a, first, leaf, true),
+            || fill(b, first + mid, leaf, true),
         );
         return;
     }
-    for j in 0..slots.len() {
-        slots.write(j, solve(first + j));
-    }
+    leaf(&mut slots, first);
 }
 
 /// Runs `solve(i)` for each of `m` items without the GIL; a failed item does not stop the batch.
@@ -154,10 +145,27 @@ fn run<F>(py: Python<'_>, m: usize, with_covariance: bool, solve: F) -> PyResult
 where
     F: Fn(usize) -> Item + Sync + Send,
 {
+    run_runs(py, m, with_covariance, |slots: &mut Slots<'_>, first| {
+        for j in 0..slots.len() {
+            slots.write(j, solve(first + j));
+        }
+    })
+}
+
+/// [`run`] with a solver of runs of consecutive items: `leaf(slots, first)` fills `slots`
+/// with items `first..first + slots.len()`.
+fn run_runs<L>(
+    py: Python<'_>,
+    m: usize,
+    with_covariance: bool,
+    leaf: L,
+) -> PyResult<PyBatchSolution>
+where
+    L: Fn(&mut Slots<'_>, usize) + Sync + Send,
+{
     let mut b = BatchBuffers {
         r: vec![0.0; 18 * m],
         t: vec![0.0; 6 * m],
-        rvec: vec![0.0; 6 * m],
         rms: vec![0.0; 2 * m],
         in_front: vec![false; 2 * m],
         ok: vec![false; m],
@@ -171,7 +179,6 @@ where
     let slots = Slots {
         r: &mut b.r,
         t: &mut b.t,
-        rvec: &mut b.rvec,
         rms: &mut b.rms,
         in_front: &mut b.in_front,
         ok: &mut b.ok,
@@ -180,7 +187,7 @@ where
         cov: b.covariance.as_deref_mut().unwrap_or(&mut []),
         errors: &mut errors,
     };
-    py.detach(|| fill(slots, 0, &solve, m >= PARALLEL_BATCH));
+    py.detach(|| fill(slots, 0, &leaf, m >= PARALLEL_BATCH));
     b.failures = errors
         .iter()
         .enumerate()
@@ -406,22 +413,38 @@ pub fn solve_square_batch(
     if let Some(c) = &cov_opts {
         cov::check_dof(c, 4)?;
     }
+    let q = quads.data.as_chunks::<2>().0.as_chunks::<4>().0;
+    if let (false, None, BatchCameras::Shared(cam)) = (refine, &cov_opts, &cams) {
+        // The four-lane kernel over each run of markers, through a small buffer of results.
+        return run_runs(py, quads.m, false, |slots: &mut Slots<'_>, first| {
+            const RUN: usize = 64;
+            let mut out: [Result<Solution>; RUN] =
+                std::array::from_fn(|_| Err(Error::CoincidentPoints));
+            for start in (0..slots.len()).step_by(RUN) {
+                let n = RUN.min(slots.len() - start);
+                let corners = &q[first + start..first + start + n];
+                planarpose::solve_square_batch(corners, side, cam, &mut out[..n]);
+                for (k, r) in out[..n].iter_mut().enumerate() {
+                    let r = std::mem::replace(r, Err(Error::CoincidentPoints));
+                    slots.write(start + k, r.map(|s| (s, None)));
+                }
+            }
+        });
+    }
     let object = planarpose::square_object_points(side);
-    let q = quads.data.as_chunks::<8>().0;
     run(py, quads.m, cov_opts.is_some(), |i| {
-        let v = &q[i];
-        let c = [[v[0], v[1]], [v[2], v[3]], [v[4], v[5]], [v[6], v[7]]];
+        let c = &q[i];
         let cam = cams.get(i)?;
         let s = if refine {
-            planarpose::solve::solve_square_refined(&c, side, cam)
+            planarpose::solve::solve_square_refined(c, side, cam)
         } else {
-            planarpose::solve_square(&c, side, cam)
+            planarpose::solve_square(c, side, cam)
         }?;
         let cv = match &cov_opts {
             Some(o) => {
                 let obs = Observations::Pixels {
                     camera: cam,
-                    points: &c,
+                    points: c,
                 };
                 Some(cov::pair(&s, ModelPoints::Spatial(&object), obs, o)?)
             }

@@ -274,7 +274,9 @@ pub struct PyBatchSolution {
     m: usize,
     r: Py<PyAny>,
     t: Py<PyAny>,
-    rvec: Py<PyAny>,
+    /// Computed from `r` on first access (two arctangents per item, ~40 % of a square batch's
+    /// output cost when every caller paid it).
+    rvec: PyOnceLock<Py<PyAny>>,
     rms: Py<PyAny>,
     in_front: Py<PyAny>,
     ok: Py<PyAny>,
@@ -289,7 +291,6 @@ pub struct PyBatchSolution {
 pub struct BatchBuffers {
     pub r: Vec<f64>,
     pub t: Vec<f64>,
-    pub rvec: Vec<f64>,
     pub rms: Vec<f64>,
     pub in_front: Vec<bool>,
     pub ok: Vec<bool>,
@@ -327,7 +328,7 @@ impl PyBatchSolution {
                 shaped::<_, f64>((m, 2, 3, 3), b.r).map(|a: Array4<f64>| a.into_pyarray(py))?,
             ),
             t: read_only(shaped((m, 2, 3), b.t).map(|a: Array3<f64>| a.into_pyarray(py))?),
-            rvec: read_only(shaped((m, 2, 3), b.rvec).map(|a: Array3<f64>| a.into_pyarray(py))?),
+            rvec: PyOnceLock::new(),
             rms: read_only(shaped((m, 2), b.rms).map(|a: Array2<f64>| a.into_pyarray(py))?),
             in_front: read_only(
                 shaped((m, 2), b.in_front).map(|a: Array2<bool>| a.into_pyarray(py))?,
@@ -374,8 +375,29 @@ impl PyBatchSolution {
 
     /// (M, 2, 3) Rodrigues vectors (radians).
     #[getter]
-    fn rvec(&self, py: Python<'_>) -> Py<PyAny> {
-        self.rvec.clone_ref(py)
+    fn rvec(&self, py: Python<'_>) -> PyResult<Py<PyAny>> {
+        self.rvec
+            .get_or_try_init(py, || {
+                let r = self
+                    .r
+                    .bind(py)
+                    .downcast::<numpy::PyArray4<f64>>()?
+                    .readonly();
+                let ok = self.ok.bind(py).downcast::<PyArray1<bool>>()?.readonly();
+                let (r, ok) = (r.as_slice()?, ok.as_slice()?);
+                let v = py.detach(|| {
+                    let mut v = vec![f64::NAN; 6 * self.m];
+                    for (i, out) in v.chunks_exact_mut(3).enumerate() {
+                        if ok[i / 2] {
+                            let m = Matrix3::from_row_slice(&r[9 * i..9 * i + 9]);
+                            out.copy_from_slice(planarpose::pose::rotation_to_rvec(&m).as_slice());
+                        }
+                    }
+                    v
+                });
+                shaped((self.m, 2, 3), v).map(|a: Array3<f64>| read_only(a.into_pyarray(py)))
+            })
+            .map(|a| a.clone_ref(py))
     }
 
     /// (M, 2) RMS reprojection errors, pixels (NaN for failed items).
