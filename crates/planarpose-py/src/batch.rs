@@ -415,20 +415,12 @@ pub fn solve_square_batch(
     }
     let q = quads.data.as_chunks::<2>().0.as_chunks::<4>().0;
     if let (false, None, BatchCameras::Shared(cam)) = (refine, &cov_opts, &cams) {
-        // The four-lane kernel over each run of markers, through a small buffer of results.
+        // The four-lane kernel over each run of markers, each result written once.
         return run_runs(py, quads.m, false, |slots: &mut Slots<'_>, first| {
-            const RUN: usize = 64;
-            let mut out: [Result<Solution>; RUN] =
-                std::array::from_fn(|_| Err(Error::CoincidentPoints));
-            for start in (0..slots.len()).step_by(RUN) {
-                let n = RUN.min(slots.len() - start);
-                let corners = &q[first + start..first + start + n];
-                planarpose::solve_square_batch(corners, side, cam, &mut out[..n]);
-                for (k, r) in out[..n].iter_mut().enumerate() {
-                    let r = std::mem::replace(r, Err(Error::CoincidentPoints));
-                    slots.write(start + k, r.map(|s| (s, None)));
-                }
-            }
+            let corners = &q[first..first + slots.len()];
+            planarpose::square_batch::solve_square_batch_with(corners, side, cam, |j, r| {
+                slots.write(j, r.map(|s| (s, None)))
+            });
         });
     }
     let object = planarpose::square_object_points(side);

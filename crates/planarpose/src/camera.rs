@@ -1023,6 +1023,12 @@ impl Camera {
         })
     }
 
+    /// `K⁻¹`, as [`Camera::normalize`] applies it (for the batch kernel's lanes).
+    #[inline(always)]
+    pub(crate) fn k_inv(&self) -> &Matrix3<f64> {
+        &self.k_inv
+    }
+
     /// Pixel → distorted normalised coordinates (`K⁻¹`).
     #[inline(always)]
     fn unproject_intrinsics(&self, px: [f64; 2]) -> Vector2<f64> {

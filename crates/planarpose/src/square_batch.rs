@@ -277,6 +277,8 @@ struct LanePoses {
     t: [[F4; 3]; 2],
     /// Lanes for the scalar kernel.
     redo: M4,
+    /// Lanes with a NaN in a pose entry.
+    nan: M4,
 }
 
 /// nalgebra's 3 × 3 product: each entry `(a₀b₀ + a₁b₁) + a₂b₂`.
@@ -428,7 +430,25 @@ fn poses(q: &[V2; 4], side: f64) -> LanePoses {
             t3,
         ]
     });
-    LanePoses { r: rot, t, redo }
+    // NaN propagates through a sum: one test per lane for all 24 entries.
+    let mut sum = F4::splat(0.0);
+    for c in 0..2 {
+        for row in &rot[c] {
+            for x in row {
+                sum = sum + *x;
+            }
+        }
+        for x in &t[c] {
+            sum = sum + *x;
+        }
+    }
+    let nan = !sum.eq(sum);
+    LanePoses {
+        r: rot,
+        t,
+        redo,
+        nan,
+    }
 }
 
 /// `square::corner_images`: `R·(−h, h, 0)` and `R·(h, h, 0)`.
@@ -486,47 +506,47 @@ fn score_pinhole(p: &LanePoses, c: usize, half: f64, k: &[f64; 5], px: &[V2; 4])
     ((sum * 0.25).sqrt(), in_front)
 }
 
-/// Solves four markers (`pixels[l]`, lane `l`; `q[k]` their normalised corner `k`) into `out`
-/// (as many slots as real markers, ≤ 4).
+/// Solves four markers (`pixels[l]`, lane `l`, of which the first `pixels.len()` are real;
+/// `q[k]` their normalised corner `k`; `px` the same pixels in lanes), handing marker `l`'s
+/// result to `emit(l, _)`.
 #[inline(always)]
 fn solve_step(
     pixels: &[[[f64; 2]; 4]],
     q: &[V2; 4],
+    px: &[V2; 4],
     mut redo: M4,
     side: f64,
     camera: &Camera,
-    out: &mut [Result<Solution>],
+    emit: &mut impl FnMut(usize, Result<Solution>),
 ) {
     let p = poses(q, side);
     redo = redo | p.redo;
     // Every pose entry well inside the finite range: the scalar kernel's finiteness test of the
     // candidates (a sum of the entries) then passes too.
+    let mut largest = F4::splat(0.0);
     for c in 0..2 {
         for row in &p.r[c] {
             for x in row {
-                redo = redo | !x.bounded(1e300);
+                largest = largest.max(x.abs());
             }
         }
         for x in &p.t[c] {
-            redo = redo | !x.bounded(1e300);
+            largest = largest.max(x.abs());
         }
     }
+    // f64::max ignores a NaN operand: the NaN test is separate.
+    redo = redo | !largest.lt(1e300) | p.nan;
     let half = 0.5 * side;
     if camera.distortion.is_zero() {
         let k = &camera.k;
         let k = [k[(0, 0)], k[(0, 1)], k[(0, 2)], k[(1, 1)], k[(1, 2)]];
-        let last = pixels.len() - 1;
-        let px: [V2; 4] = each!(4, |i| V2 {
-            x: F4(each!(4, |l| pixels[l.min(last)][i][0])),
-            y: F4(each!(4, |l| pixels[l.min(last)][i][1])),
-        });
-        let (rms0, front0) = score_pinhole(&p, 0, half, &k, &px);
-        let (rms1, front1) = score_pinhole(&p, 1, half, &k, &px);
+        let (rms0, front0) = score_pinhole(&p, 0, half, &k, px);
+        let (rms1, front1) = score_pinhole(&p, 1, half, &k, px);
         redo = redo | !rms0.bounded(1e300) | !rms1.bounded(1e300);
         let swap = rms1.lt(rms0);
-        for (l, slot) in out.iter_mut().enumerate() {
+        for (l, c) in pixels.iter().enumerate() {
             if redo.lane(l) {
-                *slot = square::solve_pixels(&pixels[l], side, camera);
+                emit(l, square::solve_pixels(c, side, camera));
                 continue;
             }
             let a = Candidate {
@@ -539,32 +559,44 @@ fn solve_step(
                 rms: rms1.0[l],
                 in_front: front1.lane(l),
             };
-            *slot = Ok(Solution {
-                candidates: if swap.lane(l) { [b, a] } else { [a, b] },
-                plane_deviation: 0.0,
-            });
+            emit(
+                l,
+                Ok(Solution {
+                    candidates: if swap.lane(l) { [b, a] } else { [a, b] },
+                    plane_deviation: 0.0,
+                }),
+            );
         }
     } else {
-        for (l, slot) in out.iter_mut().enumerate() {
-            *slot = if redo.lane(l) {
-                square::solve_pixels(&pixels[l], side, camera)
-            } else {
-                square::score_distorted(
-                    [lane_pose(&p, 0, l), lane_pose(&p, 1, l)],
-                    side,
-                    &pixels[l],
-                    camera,
-                )
-            };
+        for (l, c) in pixels.iter().enumerate() {
+            emit(
+                l,
+                if redo.lane(l) {
+                    square::solve_pixels(c, side, camera)
+                } else {
+                    let poses = [lane_pose(&p, 0, l), lane_pose(&p, 1, l)];
+                    square::score_distorted(poses, side, c, camera)
+                },
+            );
         }
     }
+}
+
+/// The pixels of up to four markers in lanes (padding lanes repeat the last marker).
+#[inline(always)]
+fn pixel_lanes(pixels: &[[[f64; 2]; 4]]) -> [V2; 4] {
+    let last = pixels.len() - 1;
+    each!(4, |i| V2 {
+        x: F4(each!(4, |l| pixels[l.min(last)][i][0])),
+        y: F4(each!(4, |l| pixels[l.min(last)][i][1])),
+    })
 }
 
 /// [`solve_square`](crate::solve_square) for every marker of `corners` (pixels, each marker's 4
 /// corners in OpenCV's SOLVEPNP_IPPE_SQUARE order, all of side `side` seen by `camera`):
 /// `out[i]` receives marker `i`'s result, equal bit for bit to the single call's (its error
-/// too). `out` must be as long as `corners`. No allocation per marker (one buffer per call
-/// for the undistorted corners when the camera has distortion).
+/// too). No allocation per marker (one buffer per call for the undistorted corners when the
+/// camera has distortion).
 ///
 /// # Panics
 /// If `out.len() != corners.len()`.
@@ -575,15 +607,27 @@ pub fn solve_square_batch(
     out: &mut [Result<Solution>],
 ) {
     assert_eq!(corners.len(), out.len(), "one output slot per marker");
+    solve_square_batch_with(corners, side, camera, |i, r| out[i] = r);
+}
+
+/// [`solve_square_batch`] handing each marker's result to `emit(i, result)` (in order of `i`)
+/// instead of a slice, so that a caller with its own output layout (the Python binding's
+/// arrays) writes it once.
+pub fn solve_square_batch_with(
+    corners: &[[[f64; 2]; 4]],
+    side: f64,
+    camera: &Camera,
+    mut emit: impl FnMut(usize, Result<Solution>),
+) {
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has AVX2 (detected just above, cached by std).
-        return unsafe { batch_avx2(corners, side, camera, out) };
+        return unsafe { batch_avx2(corners, side, camera, &mut emit) };
     }
-    batch_portable(corners, side, camera, out)
+    batch_portable(corners, side, camera, &mut emit)
 }
 
-/// [`solve_square_batch`] compiled for AVX2: the lane code becomes 256-bit instructions.
+/// [`solve_square_batch_with`] compiled for AVX2: the lane code becomes 256-bit instructions.
 /// Rust never contracts to FMA, so the bits are the portable build's.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
@@ -591,9 +635,9 @@ unsafe fn batch_avx2(
     corners: &[[[f64; 2]; 4]],
     side: f64,
     camera: &Camera,
-    out: &mut [Result<Solution>],
+    emit: &mut impl FnMut(usize, Result<Solution>),
 ) {
-    batch_portable(corners, side, camera, out)
+    batch_portable(corners, side, camera, emit)
 }
 
 #[inline(always)]
@@ -601,65 +645,62 @@ fn batch_portable(
     corners: &[[[f64; 2]; 4]],
     side: f64,
     camera: &Camera,
-    out: &mut [Result<Solution>],
+    emit: &mut impl FnMut(usize, Result<Solution>),
 ) {
     // A side the scalar kernel refuses fails every marker the same way.
     if !(side > 0.0 && side.is_finite() && (1.0 / side).is_finite()) {
-        for (slot, c) in out.iter_mut().zip(corners) {
-            *slot = square::solve_pixels(c, side, camera);
+        for (i, c) in corners.iter().enumerate() {
+            emit(i, square::solve_pixels(c, side, camera));
         }
         return;
     }
     if camera.distortion.is_zero() {
-        for (pix, slots) in corners.chunks(LANES).zip(out.chunks_mut(LANES)) {
+        // Camera::normalize of the pinhole (K⁻¹, never an error), in lanes.
+        let ki = camera.k_inv();
+        let (i00, i01, i02, i11, i12) =
+            (ki[(0, 0)], ki[(0, 1)], ki[(0, 2)], ki[(1, 1)], ki[(1, 2)]);
+        for (s, pix) in corners.chunks(LANES).enumerate() {
+            let px = pixel_lanes(pix);
+            // The scalar kernel's first test: finite corners.
             let mut redo = M4::none();
-            let mut q = [V2 {
-                x: F4::splat(0.0),
-                y: F4::splat(0.0),
-            }; 4];
-            for l in 0..LANES {
-                // Padding lanes repeat the last marker; only real lanes are written.
-                let c = &pix[l.min(pix.len() - 1)];
-                for (i, p) in c.iter().enumerate() {
-                    let n = if p[0].is_finite() && p[1].is_finite() {
-                        camera.normalize(Vector2::new(p[0], p[1]), i).ok()
-                    } else {
-                        None
-                    };
-                    let n = n.unwrap_or_else(|| {
-                        redo.0[l] = u64::MAX;
-                        Vector2::new(1.0, 1.0)
-                    });
-                    q[i].x.0[l] = n.x;
-                    q[i].y.0[l] = n.y;
-                }
+            for p in &px {
+                redo = redo | !p.x.bounded(f64::INFINITY) | !p.y.bounded(f64::INFINITY);
             }
-            solve_step(pix, &q, redo, side, camera, slots);
+            let q = each!(4, |i| V2 {
+                x: i00 * px[i].x + i01 * px[i].y + i02,
+                y: i11 * px[i].y + i12,
+            });
+            solve_step(pix, &q, &px, redo, side, camera, &mut |l, r| {
+                emit(LANES * s + l, r)
+            });
         }
         return;
     }
     // With distortion: a block's corners undistorted in one pass; a block the pass refuses
     // (a non-finite corner, a point without preimage) goes marker by marker.
     let mut normalized: Vec<Vector2<f64>> = Vec::with_capacity(4 * BLOCK.min(corners.len()));
-    for (block, block_out) in corners.chunks(BLOCK).zip(out.chunks_mut(BLOCK)) {
+    for (b, block) in corners.chunks(BLOCK).enumerate() {
+        let first = BLOCK * b;
         if camera
             .normalize_all(block.as_flattened(), &mut normalized)
             .is_err()
         {
-            for (slot, c) in block_out.iter_mut().zip(block) {
-                *slot = square::solve_pixels(c, side, camera);
+            for (i, c) in block.iter().enumerate() {
+                emit(first + i, square::solve_pixels(c, side, camera));
             }
             continue;
         }
-        let steps = block.chunks(LANES).zip(block_out.chunks_mut(LANES));
-        for (s, (pix, slots)) in steps.enumerate() {
+        for (s, pix) in block.chunks(LANES).enumerate() {
             let last = pix.len() - 1;
             let at = |l: usize, i: usize| normalized[4 * (LANES * s + l.min(last)) + i];
             let q: [V2; 4] = each!(4, |i| V2 {
                 x: F4(each!(4, |l| at(l, i).x)),
                 y: F4(each!(4, |l| at(l, i).y)),
             });
-            solve_step(pix, &q, M4::none(), side, camera, slots);
+            let px = pixel_lanes(pix);
+            solve_step(pix, &q, &px, M4::none(), side, camera, &mut |l, r| {
+                emit(first + LANES * s + l, r)
+            });
         }
     }
 }
