@@ -275,18 +275,8 @@ fn solve_pixels_portable(corners: &[[f64; 2]; 4], side: f64, camera: &Camera) ->
         });
     }
     let q = camera.normalize_array(corners)?;
-    score_distorted(poses(&q, side)?, side, corners, camera)
-}
-
-/// [`score`] in pixels through a camera with distortion, the projection monomorphised for its
-/// lens model (shared with the batch kernel, `square_batch`).
-#[inline(always)]
-pub(crate) fn score_distorted(
-    poses: [Pose; 2],
-    side: f64,
-    corners: &[[f64; 2]; 4],
-    camera: &Camera,
-) -> Result<Solution> {
+    let poses = poses(&q, side)?;
+    /// Scoring with the projection monomorphised for the camera's lens model.
     struct Scorer<'a> {
         poses: [Pose; 2],
         side: f64,

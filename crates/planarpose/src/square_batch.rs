@@ -21,7 +21,7 @@
 //! plain per-lane array code inside a `#[target_feature(enable = "avx2")]` function is what
 //! LLVM turns into 256-bit instructions (checked in the assembly: `vdivpd`/`vsqrtpd ymm`).
 
-use crate::camera::Camera;
+use crate::camera::{Camera, WithProjection};
 use crate::error::Result;
 use crate::ippe::FRONTO_PARALLEL_TILT;
 use crate::pose::{Candidate, Pose, Solution};
@@ -479,10 +479,17 @@ fn lane_pose(p: &LanePoses, c: usize, l: usize) -> Pose {
     )
 }
 
-/// `square::score_one` for the pinhole camera `K`, in lanes: the RMS in pixels and whether all
-/// four corners are in front; `px` the observed pixels.
+/// `square::score_one` in lanes: the RMS and whether all four corners are in front, with
+/// `squared_error(X, o)` the squared distance of the observation `o` from the projection of
+/// the camera-frame corner `X` (the scalar kernel's formula, lane by lane).
 #[inline(always)]
-fn score_pinhole(p: &LanePoses, c: usize, half: f64, k: &[f64; 5], px: &[V2; 4]) -> (F4, M4) {
+fn score_lanes(
+    p: &LanePoses,
+    c: usize,
+    half: f64,
+    px: &[V2; 4],
+    squared_error: &impl Fn(&[F4; 3], &V2) -> F4,
+) -> (F4, M4) {
     let (e, f) = corner_images(&p.r[c], half);
     let t = p.t[c];
     let corners: [[F4; 3]; 4] = [
@@ -491,19 +498,57 @@ fn score_pinhole(p: &LanePoses, c: usize, half: f64, k: &[f64; 5], px: &[V2; 4])
         each!(3, |i| t[i] - e[i]),
         each!(3, |i| t[i] - f[i]),
     ];
-    let [k00, k01, k02, k11, k12] = *k;
     let mut sum = F4::splat(0.0);
     let mut in_front = !M4::none();
     for (x, o) in corners.iter().zip(px) {
-        let iz = 1.0 / x[2];
-        let (qx, qy) = (x[0] * iz, x[1] * iz);
-        let dx = k00 * qx + k01 * qy + k02 - o.x;
-        let dy = k11 * qy + k12 - o.y;
         // reprojection::Fit: z = 0 makes the sum infinite (the lane is then redone).
         in_front = in_front & x[2].gt(0.0);
-        sum = sum + (dx * dx + dy * dy);
+        sum = sum + squared_error(x, o);
     }
     ((sum * 0.25).sqrt(), in_front)
+}
+
+/// Both candidates of four markers scored through `camera`: (RMS, in front) of each.
+#[inline(always)]
+fn score_both(p: &LanePoses, half: f64, px: &[V2; 4], camera: &Camera) -> [(F4, M4); 2] {
+    if camera.distortion.is_zero() {
+        let k = &camera.k;
+        let (k00, k01, k02, k11, k12) = (k[(0, 0)], k[(0, 1)], k[(0, 2)], k[(1, 1)], k[(1, 2)]);
+        let pinhole = |x: &[F4; 3], o: &V2| {
+            let iz = 1.0 / x[2];
+            let (qx, qy) = (x[0] * iz, x[1] * iz);
+            let dx = k00 * qx + k01 * qy + k02 - o.x;
+            let dy = k11 * qy + k12 - o.y;
+            dx * dx + dy * dy
+        };
+        return [
+            score_lanes(p, 0, half, px, &pinhole),
+            score_lanes(p, 1, half, px, &pinhole),
+        ];
+    }
+    /// The lens model's projection lane by lane (monomorphised per model), the rest in lanes.
+    struct Scorer<'a> {
+        p: &'a LanePoses,
+        half: f64,
+        px: &'a [V2; 4],
+    }
+    impl WithProjection for Scorer<'_> {
+        type Output = [(F4, M4); 2];
+        #[inline(always)]
+        fn run<P: Fn(&Vector3<f64>) -> Vector2<f64>>(self, project: P) -> [(F4, M4); 2] {
+            let through = |x: &[F4; 3], o: &V2| {
+                F4(each!(4, |l| {
+                    let v = project(&Vector3::new(x[0].0[l], x[1].0[l], x[2].0[l]));
+                    (v - Vector2::new(o.x.0[l], o.y.0[l])).norm_squared()
+                }))
+            };
+            [
+                score_lanes(self.p, 0, self.half, self.px, &through),
+                score_lanes(self.p, 1, self.half, self.px, &through),
+            ]
+        }
+    }
+    camera.with_projection(Scorer { p, half, px })
 }
 
 /// Solves four markers (`pixels[l]`, lane `l`, of which the first `pixels.len()` are real;
@@ -536,49 +581,31 @@ fn solve_step(
     }
     // f64::max ignores a NaN operand: the NaN test is separate.
     redo = redo | !largest.lt(1e300) | p.nan;
-    let half = 0.5 * side;
-    if camera.distortion.is_zero() {
-        let k = &camera.k;
-        let k = [k[(0, 0)], k[(0, 1)], k[(0, 2)], k[(1, 1)], k[(1, 2)]];
-        let (rms0, front0) = score_pinhole(&p, 0, half, &k, px);
-        let (rms1, front1) = score_pinhole(&p, 1, half, &k, px);
-        redo = redo | !rms0.bounded(1e300) | !rms1.bounded(1e300);
-        let swap = rms1.lt(rms0);
-        for (l, c) in pixels.iter().enumerate() {
-            if redo.lane(l) {
-                emit(l, square::solve_pixels(c, side, camera));
-                continue;
-            }
-            let a = Candidate {
-                pose: lane_pose(&p, 0, l),
-                rms: rms0.0[l],
-                in_front: front0.lane(l),
-            };
-            let b = Candidate {
-                pose: lane_pose(&p, 1, l),
-                rms: rms1.0[l],
-                in_front: front1.lane(l),
-            };
-            emit(
-                l,
-                Ok(Solution {
-                    candidates: if swap.lane(l) { [b, a] } else { [a, b] },
-                    plane_deviation: 0.0,
-                }),
-            );
+    let [(rms0, front0), (rms1, front1)] = score_both(&p, 0.5 * side, px, camera);
+    redo = redo | !rms0.bounded(1e300) | !rms1.bounded(1e300);
+    let swap = rms1.lt(rms0);
+    for (l, c) in pixels.iter().enumerate() {
+        if redo.lane(l) {
+            emit(l, square::solve_pixels(c, side, camera));
+            continue;
         }
-    } else {
-        for (l, c) in pixels.iter().enumerate() {
-            emit(
-                l,
-                if redo.lane(l) {
-                    square::solve_pixels(c, side, camera)
-                } else {
-                    let poses = [lane_pose(&p, 0, l), lane_pose(&p, 1, l)];
-                    square::score_distorted(poses, side, c, camera)
-                },
-            );
-        }
+        let a = Candidate {
+            pose: lane_pose(&p, 0, l),
+            rms: rms0.0[l],
+            in_front: front0.lane(l),
+        };
+        let b = Candidate {
+            pose: lane_pose(&p, 1, l),
+            rms: rms1.0[l],
+            in_front: front1.lane(l),
+        };
+        emit(
+            l,
+            Ok(Solution {
+                candidates: if swap.lane(l) { [b, a] } else { [a, b] },
+                plane_deviation: 0.0,
+            }),
+        );
     }
 }
 
