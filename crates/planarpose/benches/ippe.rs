@@ -58,6 +58,19 @@ fn project(pose: &Pose, cam: &Camera, p: &[f64; 3]) -> [f64; 2] {
 /// A set of scenes to cycle through, so that branch prediction does not learn one input.
 const SCENES: usize = 64;
 
+/// `count` markers of side `side` seen by `cam` at [`pose`]s drawn from the seed `name`.
+fn square_markers(name: &str, count: usize, side: f64, cam: &Camera) -> Vec<[[f64; 2]; 4]> {
+    let mut rng = SplitMix64::from_name(name);
+    let obj = square_object_points(side);
+    (0..count)
+        .map(|_| {
+            let mut p = pose(&mut rng);
+            p.t *= side;
+            obj.map(|o| project(&p, cam, &o))
+        })
+        .collect()
+}
+
 fn bench_square(c: &mut Criterion<ThreadCpuTime>) {
     let k8 = Camera::new(
         camera(false).k,
@@ -69,16 +82,8 @@ fn bench_square(c: &mut Criterion<ThreadCpuTime>) {
         (camera(true), "square_distorted"),
         (k8, "square_k8"),
     ] {
-        let mut rng = SplitMix64::from_name(&format!("bench_{name}"));
         let side = 0.1;
-        let obj = square_object_points(side);
-        let corners: Vec<[[f64; 2]; 4]> = (0..SCENES)
-            .map(|_| {
-                let mut p = pose(&mut rng);
-                p.t *= side;
-                obj.map(|o| project(&p, &cam, &o))
-            })
-            .collect();
+        let corners = square_markers(&format!("bench_{name}"), SCENES, side, &cam);
         let mut i = 0;
         c.bench_function(name, |b| {
             b.iter(|| {
@@ -94,16 +99,8 @@ const BATCH: usize = 10_000;
 
 fn bench_square_batch(c: &mut Criterion<ThreadCpuTime>) {
     for (cam, name) in [(camera(false), "none"), (camera(true), "k5")] {
-        let mut rng = SplitMix64::from_name(&format!("bench_square_batch_{name}"));
         let side = 0.1;
-        let obj = square_object_points(side);
-        let corners: Vec<[[f64; 2]; 4]> = (0..BATCH)
-            .map(|_| {
-                let mut p = pose(&mut rng);
-                p.t *= side;
-                obj.map(|o| project(&p, &cam, &o))
-            })
-            .collect();
+        let corners = square_markers(&format!("bench_square_batch_{name}"), BATCH, side, &cam);
         let mut out: Vec<Result<Solution>> = vec![Err(Error::CoincidentPoints); BATCH];
         let mut g = c.benchmark_group(format!("square_batch/{name}"));
         g.sample_size(20);
