@@ -15,7 +15,9 @@ through a planarpose.Camera built once.
 Batches: planarpose's solve_square_batch / solve_batch on 10^5 problems (fewer for n >= 500,
 stated in the output) against a Python loop of OpenCV calls over the same problems, without
 distortion, with the 5 and the 8 coefficients, and with the 5 coefficients given per item
-(k5-rig: K of shape (M, 3, 3), dist (M, 5), one camera per item).
+(k5-rig: K of shape (M, 3, 3), dist (M, 5), one camera per item). BatchSolution.rvec is
+computed from R on first access: the square rows time the batch call and state that access's
+cost apart.
 
 Scenes: a 20 cm plane at 0.4-1.5 m, pixels projected by OpenCV (cv2.projectPoints or
 cv2.fisheye.projectPoints) with Gaussian noise of 0.5 px, the size of a detector's corner error.
@@ -213,8 +215,14 @@ def batches(rng, models, quick, results):
             m = (100_000 if n <= 50 else 10_000) // (10 if quick else 1)
             obj, img = scenes(rng, n, m, model.removesuffix("-rig"))
             ks, ds = (np.repeat(K[None], m, axis=0), np.repeat(d[None], m, axis=0)) if rig else (K, d)
+            rvec_s = None
             if n == 0:
                 ours = median_time(lambda: planarpose.solve_square_batch(img, SQUARE_SIDE, ks, ds), 1, 3)
+                # BatchSolution.rvec is computed from R on first access: its cost, per marker.
+                res = planarpose.solve_square_batch(img, SQUARE_SIDE, ks, ds)
+                t0 = clock()
+                _ = res.rvec
+                rvec_s = (clock() - t0) / m
                 sub = min(m, 20_000 // (4 if quick else 1))
                 o = obj[0]
                 t0 = clock()
@@ -232,7 +240,9 @@ def batches(rng, models, quick, results):
             name = "square marker" if n == 0 else f"n = {n}"
             print(
                 f"  {model:<8}{name:<14}{m:>8}{fmt(ours):>13}{fmt(theirs):>14}{theirs / ours:>8.1f}x"
-                f"   (OpenCV timed on {sub} items)"
+                f"   (OpenCV timed on {sub} items"
+                + (f"; reading .rvec then costs {fmt(rvec_s)} per item" if rvec_s is not None else "")
+                + ")"
             )
             results["batch"].append(
                 {
@@ -242,6 +252,7 @@ def batches(rng, models, quick, results):
                     "planarpose_s": ours,
                     "opencv_loop_s": theirs,
                     "opencv_items": sub,
+                    "planarpose_rvec_access_s": rvec_s,
                 }
             )
 
@@ -252,6 +263,7 @@ def main():
     ap.add_argument("--json", help="also write the figures to this JSON file")
     ap.add_argument("--models", default=",".join(MODELS), help="comma-separated lens models to time")
     ap.add_argument("--no-batches", action="store_true", help="single calls only")
+    ap.add_argument("--no-single", action="store_true", help="batches only")
     ap.add_argument(
         "--clock",
         choices=("cpu", "wall"),
@@ -280,7 +292,8 @@ def main():
         f"planarpose {planarpose.__version__} vs OpenCV {cv2.__version__} on {results['machine']}; "
         f"medians of {repeats} blocks; {args.clock} time; pixel noise {SIGMA_PX} px\n"
     )
-    single_calls(rng, models, repeats, args.quick, results)
+    if not args.no_single:
+        single_calls(rng, models, repeats, args.quick, results)
     if not args.no_batches:
         batches(rng, models, args.quick, results)
     if args.json:
