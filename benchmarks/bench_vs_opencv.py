@@ -241,7 +241,7 @@ def batches(rng, models, quick, results):
             print(
                 f"  {model:<8}{name:<14}{m:>8}{fmt(ours):>13}{fmt(theirs):>14}{theirs / ours:>8.1f}x"
                 f"   (OpenCV timed on {sub} items"
-                + (f"; reading .rvec then costs {fmt(rvec_s)} per item" if rvec_s is not None else "")
+                + (f"; reading .rvec then costs {fmt(rvec_s).strip()} per item" if rvec_s is not None else "")
                 + ")"
             )
             results["batch"].append(
