@@ -13,13 +13,17 @@
 //! A lane that any test of the scalar path would refuse, that is near fronto-parallel (where
 //! the scalar path polishes), or whose values leave the range the lane code mirrors exactly,
 //! is flagged and redone by the scalar kernel: results and errors per marker are those of a
-//! single call.
+//! single call. Pinhole corners are normalised in lanes (`K⁻¹`); with distortion, the corners
+//! of 64 markers at a time are undistorted in one `Camera::normalize_all` pass (per point the
+//! same bits as a single call's padded pass), and the candidates are scored through the lens
+//! model's own projection lane by lane (`Camera::with_projection`), the sums in lanes.
 //!
 //! The lane type is written here rather than taken from `wide`: `wide` picks its width when
 //! the crate is compiled (two 128-bit halves without `-C target-feature=+avx`), while this
 //! crate is built portable and chooses AVX2 at run time (as `camera.rs` and `square.rs` do);
 //! plain per-lane array code inside a `#[target_feature(enable = "avx2")]` function is what
-//! LLVM turns into 256-bit instructions (checked in the assembly: `vdivpd`/`vsqrtpd ymm`).
+//! LLVM turns into 256-bit instructions (checked in the assembly: the divisions and square
+//! roots are `vdivpd`/`vsqrtpd` on ymm registers, a few split into xmm halves).
 
 use crate::camera::{Camera, WithProjection};
 use crate::error::Result;
