@@ -483,16 +483,49 @@ fn lane_pose(p: &LanePoses, c: usize, l: usize) -> Pose {
     )
 }
 
-/// `square::score_one` in lanes: the RMS and whether all four corners are in front, with
-/// `squared_error(X, o)` the squared distance of the observation `o` from the projection of
-/// the camera-frame corner `X` (the scalar kernel's formula, lane by lane).
+/// The squared distance of observations `o` from the projections of camera-frame corners `X`,
+/// lane by lane (the scalar kernel's formula). A trait with inlined methods, not a closure: a
+/// closure called from a loop is compiled out of line, and out of line it would lose AVX2.
+trait SquaredError {
+    fn squared_error(&self, x: &[F4; 3], o: &V2) -> F4;
+}
+
+/// The pinhole camera's `K` inline (`square::solve_pixels_portable`'s formula).
+struct Pinhole([f64; 5]);
+
+impl SquaredError for Pinhole {
+    #[inline(always)]
+    fn squared_error(&self, x: &[F4; 3], o: &V2) -> F4 {
+        let [k00, k01, k02, k11, k12] = self.0;
+        let iz = 1.0 / x[2];
+        let (qx, qy) = (x[0] * iz, x[1] * iz);
+        let dx = k00 * qx + k01 * qy + k02 - o.x;
+        let dy = k11 * qy + k12 - o.y;
+        dx * dx + dy * dy
+    }
+}
+
+/// A lens model's projection (`Camera::with_projection`'s), one lane at a time.
+struct Through<'a, P>(&'a P);
+
+impl<P: Fn(&Vector3<f64>) -> Vector2<f64>> SquaredError for Through<'_, P> {
+    #[inline(always)]
+    fn squared_error(&self, x: &[F4; 3], o: &V2) -> F4 {
+        F4(each!(4, |l| {
+            let v = (self.0)(&Vector3::new(x[0].0[l], x[1].0[l], x[2].0[l]));
+            (v - Vector2::new(o.x.0[l], o.y.0[l])).norm_squared()
+        }))
+    }
+}
+
+/// `square::score_one` in lanes: the RMS and whether all four corners are in front.
 #[inline(always)]
 fn score_lanes(
     p: &LanePoses,
     c: usize,
     half: f64,
     px: &[V2; 4],
-    squared_error: &impl Fn(&[F4; 3], &V2) -> F4,
+    error: &impl SquaredError,
 ) -> (F4, M4) {
     let (e, f) = corner_images(&p.r[c], half);
     let t = p.t[c];
@@ -507,7 +540,7 @@ fn score_lanes(
     for (x, o) in corners.iter().zip(px) {
         // reprojection::Fit: z = 0 makes the sum infinite (the lane is then redone).
         in_front = in_front & x[2].gt(0.0);
-        sum = sum + squared_error(x, o);
+        sum = sum + error.squared_error(x, o);
     }
     ((sum * 0.25).sqrt(), in_front)
 }
@@ -517,14 +550,7 @@ fn score_lanes(
 fn score_both(p: &LanePoses, half: f64, px: &[V2; 4], camera: &Camera) -> [(F4, M4); 2] {
     if camera.distortion.is_zero() {
         let k = &camera.k;
-        let (k00, k01, k02, k11, k12) = (k[(0, 0)], k[(0, 1)], k[(0, 2)], k[(1, 1)], k[(1, 2)]);
-        let pinhole = |x: &[F4; 3], o: &V2| {
-            let iz = 1.0 / x[2];
-            let (qx, qy) = (x[0] * iz, x[1] * iz);
-            let dx = k00 * qx + k01 * qy + k02 - o.x;
-            let dy = k11 * qy + k12 - o.y;
-            dx * dx + dy * dy
-        };
+        let pinhole = Pinhole([k[(0, 0)], k[(0, 1)], k[(0, 2)], k[(1, 1)], k[(1, 2)]]);
         return [
             score_lanes(p, 0, half, px, &pinhole),
             score_lanes(p, 1, half, px, &pinhole),
@@ -540,12 +566,7 @@ fn score_both(p: &LanePoses, half: f64, px: &[V2; 4], camera: &Camera) -> [(F4, 
         type Output = [(F4, M4); 2];
         #[inline(always)]
         fn run<P: Fn(&Vector3<f64>) -> Vector2<f64>>(self, project: P) -> [(F4, M4); 2] {
-            let through = |x: &[F4; 3], o: &V2| {
-                F4(each!(4, |l| {
-                    let v = project(&Vector3::new(x[0].0[l], x[1].0[l], x[2].0[l]));
-                    (v - Vector2::new(o.x.0[l], o.y.0[l])).norm_squared()
-                }))
-            };
+            let through = Through(&project);
             [
                 score_lanes(self.p, 0, self.half, self.px, &through),
                 score_lanes(self.p, 1, self.half, self.px, &through),
