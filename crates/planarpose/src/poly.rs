@@ -241,6 +241,28 @@ mod tests {
         }
     }
 
+    /// The eigenvalues of the companion matrix are only a start: Newton's polish takes each
+    /// root to the rounding of p near it. On seven roots spread over −1.5..4 every root is
+    /// within 4e-15 relative and p at it is at its own rounding floor (unpolished, p(−1.5) is
+    /// 1.4e-12).
+    #[test]
+    fn roots_are_polished_to_the_rounding_of_the_polynomial() {
+        let want = [-1.5, -0.3, 0.25, 0.9, 1.7, 2.2, 4.0];
+        let p = from_roots(&want);
+        let got = real_roots(&p, 1e-8);
+        assert_eq!(got.len(), want.len());
+        let mut worst = 0.0f64;
+        for (g, w) in got.iter().zip(&want) {
+            worst = worst.max((g - w).abs() / (1.0 + w.abs()));
+            assert!(
+                poly_eval(&p, *g).abs() <= 8.0 * f64::EPSILON * poly_abs_eval(&p, *g),
+                "p({g}) = {:e}",
+                poly_eval(&p, *g)
+            );
+        }
+        assert!(worst <= 4e-15, "worst relative root error {worst:e}");
+    }
+
     #[test]
     fn complex_pairs_are_not_real_roots() {
         // (x² + 1)(x − 2)(x² + 2x + 5): one real root.
