@@ -263,6 +263,22 @@ mod tests {
         assert!(worst <= 4e-15, "worst relative root error {worst:e}");
     }
 
+    /// A quadratic whose discriminant is negative by rounding (a near-double root) has its
+    /// root: the tolerance is relative to the discriminant's terms, whatever the polynomial's
+    /// scale (here coefficients of 1e-2, disc = −4e-13 against terms of 4e-4).
+    #[test]
+    fn a_near_double_root_of_a_quadratic_is_a_root_at_any_scale() {
+        for scale in [1e-2, 1.0, 1e3] {
+            let p = [scale * (1.0 + 1e-9), -2.0 * scale, scale];
+            let r = real_roots(&p, 1e-8);
+            assert!(!r.is_empty(), "scale {scale}: no root");
+            assert!(
+                r.iter().all(|x| (x - 1.0).abs() < 1e-4),
+                "scale {scale}: {r:?}"
+            );
+        }
+    }
+
     #[test]
     fn complex_pairs_are_not_real_roots() {
         // (x² + 1)(x − 2)(x² + 2x + 5): one real root.

@@ -438,6 +438,24 @@ fn fisheye_fixed_values() {
     );
 }
 
+/// The fisheye map is the identity near the axis: the principal point itself (where the
+/// Newton iteration's `tan θ / |p_d|` would be 0/0) and radii below 1e-8 undistort to
+/// themselves.
+#[test]
+fn fisheye_undistortion_at_the_principal_point_is_the_identity() {
+    let d = Distortion::fisheye([0.05, -0.01, 0.003, -0.0005]).unwrap();
+    for p in [
+        Vector2::zeros(),
+        Vector2::new(1e-12, -3e-13),
+        Vector2::new(0.0, 5e-9),
+    ] {
+        assert_eq!(d.undistort(p, 0), Ok(p), "{p:?}");
+    }
+    let cam = Camera::with_distortion(k(), d).unwrap();
+    let centre = cam.normalize(Vector2::new(320.0, 240.0), 0).unwrap();
+    assert!(centre.norm() < 1e-15, "{centre:?}");
+}
+
 #[test]
 fn exact_pose_recovery_through_fisheye_projections() {
     // Wide-angle scenes (targets up to ~70° off axis) projected through the fisheye model: the
