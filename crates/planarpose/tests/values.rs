@@ -757,3 +757,69 @@ fn spatial_models_with_a_round_spread_are_exact() {
         }
     }
 }
+
+/// The symmetric-transfer refinement weighs its model-plane residuals by (image spread / model
+/// spread)², so it does not depend on the model's unit: on noisy data the same board in metres
+/// and in millimetres refines to the same rotation and the same translation (in its unit).
+#[test]
+fn symmetric_transfer_refinement_does_not_depend_on_the_model_unit() {
+    use planarpose::refine::{refine_canonical, refine_pose, RefineCost, RefineOptions};
+    let mut rng = rng("symmetric_transfer_refinement_does_not_depend_on_the_model_unit");
+    let camera = camera(false);
+    let opts = RefineOptions::default().with_cost(RefineCost::SymmetricTransfer);
+    for _ in 0..10 {
+        let (model, obs, truth) = noisy_case(&mut rng, 12, &camera, 1.0);
+        let mm: Vec<[f64; 2]> = model.iter().map(|p| [p[0] * 1e3, p[1] * 1e3]).collect();
+        let obs_px = Observations::Pixels {
+            camera: &camera,
+            points: &obs,
+        };
+        let (m, _) = refine_pose(&truth, ModelPoints::Planar(&model), obs_px, &opts).unwrap();
+        let start_mm = Pose::new(truth.r, truth.t * 1e3);
+        let (k, _) = refine_pose(&start_mm, ModelPoints::Planar(&mm), obs_px, &opts).unwrap();
+        assert!(m.rotation_distance(&k) < 1e-9, "{m:?} vs {k:?}");
+        assert!(
+            (m.t * 1e3 - k.t).norm() < 1e-9 * k.t.norm(),
+            "{m:?} vs {k:?}"
+        );
+        // The refinement moved (noise): the test is not of the start.
+        assert!(m.rotation_distance(&truth) > 1e-6);
+        // The same through the canonical entry, on normalised points.
+        let q: Vec<Vector2<f64>> = obs
+            .iter()
+            .map(|p| camera.normalize(Vector2::new(p[0], p[1]), 0).unwrap())
+            .collect();
+        let u: Vec<Vector2<f64>> = model.iter().map(|p| Vector2::new(p[0], p[1])).collect();
+        let u_mm: Vec<Vector2<f64>> = u.iter().map(|p| p * 1e3).collect();
+        let (a, _) = refine_canonical(&truth, &u, &q, &opts).unwrap();
+        let (b, _) = refine_canonical(&start_mm, &u_mm, &q, &opts).unwrap();
+        assert!(a.rotation_distance(&b) < 1e-9 && (a.t * 1e3 - b.t).norm() < 1e-9 * b.t.norm());
+    }
+}
+
+/// Points that coincide to 1e-13 of their distance from the origin are coincident, not a tiny
+/// board: planar and spatial models, at offsets 1e3..1e6 in any unit.
+#[test]
+fn points_coincident_far_from_the_origin_are_refused_as_coincident() {
+    use planarpose::{solve, SolveOptions};
+    let cam = camera(false);
+    let image = [
+        [300.0, 200.0],
+        [340.0, 200.0],
+        [340.0, 240.0],
+        [300.0, 240.0],
+    ];
+    for offset in [1e3, 1e6] {
+        let d = 1e-13 * offset;
+        let planar =
+            [[0.0, 0.0], [d, 0.0], [d, d], [0.0, d]].map(|p| [p[0] + offset, p[1] - offset]);
+        let spatial = planar.map(|p| [p[0], p[1], 0.0]);
+        for model in [ModelPoints::Planar(&planar), ModelPoints::Spatial(&spatial)] {
+            assert_eq!(
+                solve(model, &image, &cam, &SolveOptions::default()).err(),
+                Some(planarpose::Error::CoincidentPoints),
+                "offset {offset}"
+            );
+        }
+    }
+}
