@@ -823,3 +823,75 @@ fn points_coincident_far_from_the_origin_are_refused_as_coincident() {
         }
     }
 }
+
+/// Every homography estimator refuses model (or image) points that coincide to 1e-15 of their
+/// offset from the origin (their normalisation would divide by rounding), and accepts the
+/// same model board 10⁴ times larger.
+#[test]
+fn homographies_refuse_model_points_coincident_far_from_the_origin() {
+    let mut rng = rng("homographies_refuse_model_points_coincident_far_from_the_origin");
+    let q: Vec<Vector2<f64>> = (0..8)
+        .map(|_| Vector2::new(rng.range(-0.3, 0.3), rng.range(-0.3, 0.3)))
+        .collect();
+    let pattern: Vec<Vector2<f64>> = (0..8)
+        .map(|_| Vector2::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0)))
+        .collect();
+    for offset in [1e3, 1e6] {
+        let board = |size: f64| -> Vec<Vector2<f64>> {
+            pattern
+                .iter()
+                .map(|p| Vector2::new(offset, -offset) + p * (size * offset))
+                .collect()
+        };
+        for method in [
+            HomographyMethod::Dlt,
+            HomographyMethod::HarkerOLeary,
+            HomographyMethod::Taubin,
+        ] {
+            assert_eq!(
+                homography::estimate(method, &board(1e-15), &q).err(),
+                Some(planarpose::Error::DegenerateHomography),
+                "{method:?}, offset {offset}"
+            );
+            assert!(
+                homography::estimate(method, &board(1e-11), &q).is_ok(),
+                "{method:?}, offset {offset}"
+            );
+            // The same for the image points (isotropic normalisation).
+            let unit: Vec<Vector2<f64>> = pattern.iter().map(|p| p * 0.5).collect();
+            assert_eq!(
+                homography::estimate(method, &unit, &board(1e-15)).err(),
+                Some(planarpose::Error::DegenerateHomography),
+                "{method:?}, image offset {offset}"
+            );
+        }
+    }
+}
+
+/// P3P next to a symmetric view (the equilateral triangle on the axis, moved by 1e-9..1e-5):
+/// the quartic has a near-double root there, whose value carries only half the digits; the
+/// Newton polish of the three distances restores them, so the true pose is found to 1e-10.
+#[test]
+fn p3p_is_exact_next_to_a_symmetric_view() {
+    use planarpose::methods::p3p::p3p;
+    let a = std::f64::consts::TAU / 3.0;
+    let model = [
+        Vector3::new(0.0, 1.0, 0.0),
+        Vector3::new(a.sin(), a.cos(), 0.0),
+        Vector3::new(-a.sin(), a.cos(), 0.0),
+    ];
+    for offset in [1e-9, 1e-7, 1e-5] {
+        for depth in [2.0, 5.0, 20.0] {
+            let t = Vector3::new(offset, -0.5 * offset, depth);
+            let cam = model.map(|x| x + t);
+            let best = p3p(model, cam)
+                .iter()
+                .map(|p| (p.r - Matrix3::identity()).norm() + (p.t - t).norm() / depth)
+                .fold(f64::INFINITY, f64::min);
+            assert!(
+                best < 1e-10,
+                "offset {offset}, depth {depth}: best pose off by {best:e}"
+            );
+        }
+    }
+}
