@@ -133,3 +133,80 @@ impl LeastSquares<8> for Symmetric<'_> {
         add_step(h, d)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::SplitMix64;
+
+    /// The normal equations against finite differences of the cost through the same
+    /// retraction: Jᵀr is half the gradient (at a perturbed H, where the residuals are not
+    /// zero), and on noise-free data at the true H, where they are, JᵀJ is half the Hessian.
+    #[test]
+    fn normal_equations_match_finite_differences_of_the_cost() {
+        let mut rng = SplitMix64::from_name("symmetric_transfer_normal_equations");
+        for _ in 0..20 {
+            let h = Matrix3::new(
+                1.0 + 0.2 * rng.normal(),
+                0.2 * rng.normal(),
+                0.3 * rng.normal(),
+                0.2 * rng.normal(),
+                1.0 + 0.2 * rng.normal(),
+                0.3 * rng.normal(),
+                0.1 * rng.normal(),
+                0.1 * rng.normal(),
+                1.0,
+            );
+            let a: Vec<Vector2<f64>> = (0..10)
+                .map(|_| Vector2::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0)))
+                .collect();
+            let b: Vec<Vector2<f64>> = a
+                .iter()
+                .map(|u| {
+                    let x = h * Vector3::new(u.x, u.y, 1.0);
+                    Vector2::new(x.x / x.z, x.y / x.z)
+                })
+                .collect();
+            let problem = Symmetric { a: &a, b: &b };
+            let step = |x: &Matrix3<f64>, k: usize, s: f64| {
+                let mut d = SVector::<f64, 8>::zeros();
+                d[k] = s;
+                problem.retract(x, &d)
+            };
+            let cost = |x: &Matrix3<f64>| problem.cost(x).unwrap();
+            // Hessian at the true H (zero residuals): 2·JᵀJ.
+            let (c0, jtj, _) = problem.normal_equations(&h).unwrap();
+            assert!(c0 < 1e-20, "{c0}");
+            let d = 1e-4;
+            for i in 0..8 {
+                for j in 0..8 {
+                    let hij = |si: f64, sj: f64| cost(&step(&step(&h, i, si * d), j, sj * d));
+                    let fd = (hij(1.0, 1.0) - hij(1.0, -1.0) - hij(-1.0, 1.0) + hij(-1.0, -1.0))
+                        / (4.0 * d * d);
+                    assert!(
+                        (fd - 2.0 * jtj[(i, j)]).abs() <= 1e-4 * (1.0 + jtj.norm()),
+                        "JᵀJ[{i},{j}] = {} against {}",
+                        jtj[(i, j)],
+                        fd / 2.0
+                    );
+                }
+            }
+            // Gradient at a perturbed H: 2·Jᵀr.
+            let mut off = SVector::<f64, 8>::zeros();
+            for k in 0..8 {
+                off[k] = 0.01 * rng.normal();
+            }
+            let hp = problem.retract(&h, &off);
+            let (_, _, jtr) = problem.normal_equations(&hp).unwrap();
+            for k in 0..8 {
+                let fd = (cost(&step(&hp, k, 1e-6)) - cost(&step(&hp, k, -1e-6))) / 2e-6;
+                assert!(
+                    (fd - 2.0 * jtr[k]).abs() <= 1e-5 * (1.0 + jtr.norm()),
+                    "Jᵀr[{k}] = {} against {}",
+                    jtr[k],
+                    fd / 2.0
+                );
+            }
+        }
+    }
+}
