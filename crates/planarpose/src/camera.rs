@@ -1329,6 +1329,11 @@ fn intrinsics_inverse(k: &Matrix3<f64>) -> Result<Matrix3<f64>> {
 mod tests {
     use super::*;
 
+    /// All 14 coefficients of a strong lens (tests/camera.rs's `lenses()` uses the same).
+    const STRONG_FULL_MODEL: [f64; 14] = [
+        0.35, -0.12, 6e-4, -9e-4, 0.02, 0.62, -0.08, 0.04, 1e-3, -2e-4, 8e-4, 1e-4, 0.01, -0.008,
+    ];
+
     #[test]
     fn undistort_inverts_distort_for_every_coefficient_count() {
         let full = [
@@ -1350,10 +1355,7 @@ mod tests {
         #[cfg(target_arch = "x86_64")]
         if std::is_x86_feature_detected!("avx2") {
             let k = Matrix3::new(800.0, 1.5, 320.0, 0.0, 780.0, 240.0, 0.0, 0.0, 1.0);
-            let full = [
-                0.35, -0.12, 6e-4, -9e-4, 0.02, 0.62, -0.08, 0.04, 1e-3, -2e-4, 8e-4, 1e-4, 0.01,
-                -0.008,
-            ];
+            let full = STRONG_FULL_MODEL;
             let mut rng = crate::rng::SplitMix64::from_name("avx2_bit_for_bit");
             let px: Vec<[f64; 2]> = (0..203)
                 .map(|_| [rng.range(0.0, 640.0), rng.range(0.0, 480.0)])
@@ -1456,10 +1458,7 @@ mod tests {
     fn the_lockstep_pass_settles_every_point_of_an_ordinary_lens() {
         type Lockstep<'a> =
             dyn Fn(&[Vector2<f64>; LANES]) -> ([Vector2<f64>; LANES], [bool; LANES]) + 'a;
-        let full = [
-            0.35, -0.12, 6e-4, -9e-4, 0.02, 0.62, -0.08, 0.04, 1e-3, -2e-4, 8e-4, 1e-4, 0.01,
-            -0.008,
-        ];
+        let full = STRONG_FULL_MODEL;
         let mut rng = crate::rng::SplitMix64::from_name("lockstep_settles_ordinary_lenses");
         for coefficients in [
             &[-0.21, 0.05, 8e-4, -6e-4, 0.012][..],

@@ -645,6 +645,17 @@ fn algorithm_2_refuses_an_expansion_point_at_the_horizon() {
     );
 }
 
+/// A triangle symmetric about the y axis on the plane z = 0: the apex at (0, `apex`) and the
+/// other two corners of the unit equilateral triangle (equilateral for `apex` = 1).
+fn axis_triangle(apex: f64) -> [Vector3<f64>; 3] {
+    let a = std::f64::consts::TAU / 3.0;
+    [
+        Vector3::new(0.0, apex, 0.0),
+        Vector3::new(a.sin(), a.cos(), 0.0),
+        Vector3::new(-a.sin(), a.cos(), 0.0),
+    ]
+}
+
 /// P3P on symmetric views — an equilateral or isosceles triangle seen head-on from its axis,
 /// where the resultant's elimination is 0/0 at a double root — finds the true pose (it was
 /// lost there: y came from rounding) and returns each pose once.
@@ -653,12 +664,7 @@ fn p3p_returns_each_pose_once() {
     use planarpose::methods::p3p::p3p;
     let mut returned = 0;
     for (apex, depth) in [(1.0, 5.0), (1.0, 2.0), (1.3, 4.0), (0.8, 3.0), (1.0, 50.0)] {
-        let a = std::f64::consts::TAU / 3.0;
-        let model = [
-            Vector3::new(0.0, apex, 0.0),
-            Vector3::new(a.sin(), a.cos(), 0.0),
-            Vector3::new(-a.sin(), a.cos(), 0.0),
-        ];
+        let model = axis_triangle(apex);
         let cam = model.map(|x| x + Vector3::new(0.0, 0.0, depth));
         let poses = p3p(model, cam);
         assert!(
@@ -785,10 +791,8 @@ fn symmetric_transfer_refinement_does_not_depend_on_the_model_unit() {
         // The refinement moved (noise): the test is not of the start.
         assert!(m.rotation_distance(&truth) > 1e-6);
         // The same through the canonical entry, on normalised points.
-        let q: Vec<Vector2<f64>> = obs
-            .iter()
-            .map(|p| camera.normalize(Vector2::new(p[0], p[1]), 0).unwrap())
-            .collect();
+        let mut q = Vec::new();
+        camera.normalize_all(&obs, &mut q).unwrap();
         let u: Vec<Vector2<f64>> = model.iter().map(|p| Vector2::new(p[0], p[1])).collect();
         let u_mm: Vec<Vector2<f64>> = u.iter().map(|p| p * 1e3).collect();
         let (a, _) = refine_canonical(&truth, &u, &q, &opts).unwrap();
@@ -874,12 +878,7 @@ fn homographies_refuse_model_points_coincident_far_from_the_origin() {
 #[test]
 fn p3p_is_exact_next_to_a_symmetric_view() {
     use planarpose::methods::p3p::p3p;
-    let a = std::f64::consts::TAU / 3.0;
-    let model = [
-        Vector3::new(0.0, 1.0, 0.0),
-        Vector3::new(a.sin(), a.cos(), 0.0),
-        Vector3::new(-a.sin(), a.cos(), 0.0),
-    ];
+    let model = axis_triangle(1.0);
     for offset in [1e-9, 1e-7, 1e-5] {
         for depth in [2.0, 5.0, 20.0] {
             let t = Vector3::new(offset, -0.5 * offset, depth);
