@@ -203,9 +203,43 @@ def single_calls(rng, models, repeats, quick, results):
             )
 
 
+def batch_time(call, warm=5, repeats=5):
+    """(median time of `repeats` batch calls after `warm` untimed ones, time of the first call).
+
+    A program that solves batch after batch (the frames of a video, a calibration sweep) runs
+    warm: glibc's allocator adapts its mmap threshold to the output buffers' sizes within a few
+    calls, after which a call reuses mapped memory. The first calls of a process instead pay the
+    kernel's first touch of fresh pages for every output array (on this VM that costs more than
+    the solve), so that figure is reported too.
+    """
+    t0 = clock()
+    call()
+    first = clock() - t0
+    for _ in range(warm - 1):
+        call()
+    return median_time(call, 1, repeats), first
+
+
+def loop_time(call, items, blocks=3):
+    """Median time per item of `call(i)` over `blocks` blocks of the first `items` items, after
+    one untimed call (its calls allocate only small arrays, warm from the first)."""
+    call(0)
+    per = max(1, items // blocks)
+    ts = []
+    for b in range(blocks):
+        t0 = clock()
+        for i in range(b * per, (b + 1) * per):
+            call(i)
+        ts.append((clock() - t0) / per)
+    return float(np.median(ts))
+
+
 def batches(rng, models, quick, results):
     per = "CPU time per pose, summed over cores" if clock is time.process_time else "elapsed time per pose"
-    print(f"\nBatches ({per}; planarpose batch call on all cores vs a Python loop of OpenCV calls)")
+    print(
+        f"\nBatches ({per}; planarpose batch call on all cores, median of 5 calls after 5"
+        " untimed ones, vs a Python loop of OpenCV calls, median of 3 blocks after one untimed call)"
+    )
     print(f"  {'lens':<8}{'problem':<14}{'M':>8}{'planarpose':>13}{'OpenCV loop':>14}{'ratio':>9}")
     # k5-rig: the k5 scenes with one camera per item (K (M, 3, 3), dist (M, 5)), a rig's batch.
     for model in [m for m in models if m in ("none", "k5", "k8")] + (["k5-rig"] if "k5" in models else []):
@@ -217,7 +251,7 @@ def batches(rng, models, quick, results):
             ks, ds = (np.repeat(K[None], m, axis=0), np.repeat(d[None], m, axis=0)) if rig else (K, d)
             rvec_s = None
             if n == 0:
-                ours = median_time(lambda: planarpose.solve_square_batch(img, SQUARE_SIDE, ks, ds), 1, 3)
+                ours, first = batch_time(lambda: planarpose.solve_square_batch(img, SQUARE_SIDE, ks, ds))
                 # BatchSolution.rvec is computed from R on first access: its cost, per marker.
                 res = planarpose.solve_square_batch(img, SQUARE_SIDE, ks, ds)
                 t0 = clock()
@@ -225,22 +259,17 @@ def batches(rng, models, quick, results):
                 rvec_s = (clock() - t0) / m
                 sub = min(m, 20_000 // (4 if quick else 1))
                 o = obj[0]
-                t0 = clock()
-                for i in range(sub):
-                    cv2.solvePnPGeneric(o, img[i], K, d, flags=cv2.SOLVEPNP_IPPE_SQUARE)
-                theirs = (clock() - t0) / sub
+                theirs = loop_time(lambda i: cv2.solvePnPGeneric(o, img[i], K, d, flags=cv2.SOLVEPNP_IPPE_SQUARE), sub)
             else:
-                ours = median_time(lambda: planarpose.solve_batch(obj, img, ks, ds), 1, 3)
+                ours, first = batch_time(lambda: planarpose.solve_batch(obj, img, ks, ds))
                 sub = min(m, 200_000 // n // (4 if quick else 1))
-                t0 = clock()
-                for i in range(sub):
-                    cv2.solvePnPGeneric(obj[i], img[i], K, d, flags=cv2.SOLVEPNP_IPPE)
-                theirs = (clock() - t0) / sub
+                theirs = loop_time(lambda i: cv2.solvePnPGeneric(obj[i], img[i], K, d, flags=cv2.SOLVEPNP_IPPE), sub)
             ours /= m
+            first /= m
             name = "square marker" if n == 0 else f"n = {n}"
             print(
                 f"  {model:<8}{name:<14}{m:>8}{fmt(ours):>13}{fmt(theirs):>14}{theirs / ours:>8.1f}x"
-                f"   (OpenCV timed on {sub} items"
+                f"   (first call {fmt(first).strip()}; OpenCV timed on {sub} items"
                 + (f"; reading .rvec then costs {fmt(rvec_s).strip()} per item" if rvec_s is not None else "")
                 + ")"
             )
@@ -250,6 +279,7 @@ def batches(rng, models, quick, results):
                     "problem": name,
                     "m": m,
                     "planarpose_s": ours,
+                    "planarpose_first_call_s": first,
                     "opencv_loop_s": theirs,
                     "opencv_items": sub,
                     "planarpose_rvec_access_s": rvec_s,

@@ -35,6 +35,14 @@ def _assert_item_is_single_call(b, i, s):
     assert b.ok[i] and b.ambiguity[i] == s.ambiguity
 
 
+def _assert_item_failed(b, i, reason):
+    """Every output of a failed item says so: NaN values, False flags, the single call's reason
+    (the batch writes each slot of its uninitialised buffers; none may keep stale memory)."""
+    assert not b.ok[i] and b.reasons[i] == reason and not b.in_front[i].any()
+    for values in (b.R[i], b.t[i], b.rvec[i], b.rms[i], b.ambiguity[i], b.plane_deviation[i]):
+        assert np.isnan(values).all()
+
+
 @pytest.mark.parametrize("dist", [None, DIST5], ids=["pinhole", "k5"])
 @pytest.mark.parametrize("m", [40, 700], ids=["serial", "parallel"])
 def test_square_batch_is_the_single_call_bit_for_bit(rng, dist, m):
@@ -48,7 +56,7 @@ def test_square_batch_is_the_single_call_bit_for_bit(rng, dist, m):
         try:
             s = planarpose.solve_square(corners[i], SIDE, cam)
         except PlanarPoseError as e:
-            assert not b.ok[i] and b.reasons[i] == str(e) and np.isnan(b.R[i]).all() and np.isnan(b.rvec[i]).all()
+            _assert_item_failed(b, i, str(e))
             continue
         _assert_item_is_single_call(b, i, s)
 
@@ -65,7 +73,8 @@ def test_square_batch_with_one_camera_per_marker(rng):
     ks[7, 2, 2] = 2.0  # not a camera matrix: item 7 fails alone
     by_array = planarpose.solve_square_batch(corners, SIDE, ks, dists)
     by_cameras = planarpose.solve_square_batch(corners, SIDE, cams)
-    assert not by_array.ok[7] and "K[2,2]" in by_array.reasons[7] and by_array.ok.sum() == m - 1
+    assert "K[2,2]" in by_array.reasons[7] and by_array.ok.sum() == m - 1
+    _assert_item_failed(by_array, 7, by_array.reasons[7])
     for i in range(m):
         s = planarpose.solve_square(corners[i], SIDE, cams[i])
         _assert_item_is_single_call(by_cameras, i, s)

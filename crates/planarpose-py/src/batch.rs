@@ -10,6 +10,7 @@ use planarpose::reprojection::Observations;
 use planarpose::{Camera, Error, ModelPoints, Result, Solution, SolveOptions};
 use pyo3::prelude::*;
 use pyo3::types::{PyList, PyTuple};
+use std::mem::MaybeUninit;
 
 /// Batches at least this large are split over threads.
 const PARALLEL_BATCH: usize = 256;
@@ -17,22 +18,47 @@ const PARALLEL_BATCH: usize = 256;
 /// Items per task once split: large enough that rayon's hand-over is noise.
 const TASK_ITEMS: usize = 256;
 
-/// Output slots of a run of consecutive items.
+/// Output slots of a run of consecutive items, not yet initialised: [`Slots::write`] writes
+/// every slot of its item (NaN, false or None where the item has no value), so the buffers are
+/// never zero-filled first (that fill cost a fifth of a square batch).
 struct Slots<'a> {
-    r: &'a mut [f64],
-    t: &'a mut [f64],
-    rms: &'a mut [f64],
-    in_front: &'a mut [bool],
-    ok: &'a mut [bool],
-    ambiguity: &'a mut [f64],
-    plane_deviation: &'a mut [f64],
+    r: &'a mut [MaybeUninit<f64>],
+    t: &'a mut [MaybeUninit<f64>],
+    rms: &'a mut [MaybeUninit<f64>],
+    in_front: &'a mut [MaybeUninit<bool>],
+    ok: &'a mut [MaybeUninit<bool>],
+    ambiguity: &'a mut [MaybeUninit<f64>],
+    plane_deviation: &'a mut [MaybeUninit<f64>],
     /// 72 values per item when covariances are requested, else empty.
-    cov: &'a mut [f64],
-    errors: &'a mut [Option<Box<Error>>],
+    cov: &'a mut [MaybeUninit<f64>],
+    errors: &'a mut [MaybeUninit<Option<Box<Error>>>],
 }
 
 /// One item's result: both candidates and, when requested, their covariances.
 type Item = Result<(Solution, Option<[Matrix6<f64>; 2]>)>;
+
+/// `dst[k] = src[k]` (`write_copy_of_slice` is newer than the crate's minimum Rust).
+#[inline(always)]
+fn put<T: Copy>(dst: &mut [MaybeUninit<T>], src: &[T]) {
+    for (d, s) in dst.iter_mut().zip(src) {
+        d.write(*s);
+    }
+}
+
+/// The first `N` slots of `s` as an array.
+#[inline(always)]
+fn fixed<T, const N: usize>(s: &mut [MaybeUninit<T>]) -> &mut [MaybeUninit<T>; N] {
+    s.first_chunk_mut::<N>()
+        .expect("Slots::split_at keeps whole items")
+}
+
+/// `dst[k] = value` for every k.
+#[inline(always)]
+fn put_all<T: Copy>(dst: &mut [MaybeUninit<T>], value: T) {
+    for d in dst {
+        d.write(value);
+    }
+}
 
 impl Slots<'_> {
     fn len(&self) -> usize {
@@ -77,66 +103,80 @@ impl Slots<'_> {
         )
     }
 
+    /// Writes item `j`'s every slot.
     fn write(&mut self, j: usize, result: Item) {
-        match result {
-            Ok((s, cov)) => {
-                if let (Some(cov), false) = (cov, self.cov.is_empty()) {
+        if !self.cov.is_empty() {
+            let out = &mut self.cov[72 * j..72 * j + 72];
+            match &result {
+                Ok((_, Some(cov))) => {
                     for (k, m) in cov.iter().enumerate() {
-                        let out = &mut self.cov[72 * j + 36 * k..72 * j + 36 * k + 36];
-                        for a in 0..6 {
-                            for b in 0..6 {
-                                out[6 * a + b] = m[(a, b)];
-                            }
-                        }
+                        // Row-major: the transpose's column-major storage.
+                        put(&mut out[36 * k..36 * k + 36], m.transpose().as_slice());
                     }
                 }
+                _ => put_all(out, f64::NAN),
+            }
+        }
+        self.write_solution(j, result.map(|(s, _)| s));
+    }
+
+    /// Writes item `j`'s every slot but its covariance.
+    #[inline(always)]
+    fn write_solution(&mut self, j: usize, result: Result<Solution>) {
+        match result {
+            Ok(s) => {
+                // Fixed-size views: one bounds check per buffer, not one per value.
+                let r = fixed::<f64, 18>(&mut self.r[18 * j..]);
+                let t = fixed::<f64, 6>(&mut self.t[6 * j..]);
+                let rms = fixed::<f64, 2>(&mut self.rms[2 * j..]);
+                let in_front = fixed::<bool, 2>(&mut self.in_front[2 * j..]);
                 for (k, c) in s.candidates.iter().enumerate() {
-                    let r = &mut self.r[18 * j + 9 * k..18 * j + 9 * k + 9];
                     for a in 0..3 {
                         for b in 0..3 {
-                            r[3 * a + b] = c.pose.r[(a, b)];
+                            r[9 * k + 3 * a + b].write(c.pose.r[(a, b)]);
                         }
+                        t[3 * k + a].write(c.pose.t[a]);
                     }
-                    self.t[6 * j + 3 * k..6 * j + 3 * k + 3].copy_from_slice(c.pose.t.as_slice());
-                    self.rms[2 * j + k] = c.rms;
-                    self.in_front[2 * j + k] = c.in_front;
+                    rms[k].write(c.rms);
+                    in_front[k].write(c.in_front);
                 }
-                self.ok[j] = true;
-                self.ambiguity[j] = s.ambiguity();
-                self.plane_deviation[j] = s.plane_deviation;
+                self.ok[j].write(true);
+                self.ambiguity[j].write(s.ambiguity());
+                self.plane_deviation[j].write(s.plane_deviation);
+                self.errors[j].write(None);
             }
             Err(e) => {
-                self.r[18 * j..18 * j + 18].fill(f64::NAN);
-                self.t[6 * j..6 * j + 6].fill(f64::NAN);
-                self.rms[2 * j..2 * j + 2].fill(f64::NAN);
-                self.ambiguity[j] = f64::NAN;
-                self.plane_deviation[j] = f64::NAN;
-                if !self.cov.is_empty() {
-                    self.cov[72 * j..72 * j + 72].fill(f64::NAN);
-                }
+                put_all(&mut self.r[18 * j..18 * j + 18], f64::NAN);
+                put_all(&mut self.t[6 * j..6 * j + 6], f64::NAN);
+                put_all(&mut self.rms[2 * j..2 * j + 2], f64::NAN);
+                put_all(&mut self.in_front[2 * j..2 * j + 2], false);
+                self.ok[j].write(false);
+                self.ambiguity[j].write(f64::NAN);
+                self.plane_deviation[j].write(f64::NAN);
                 // Boxed: a pointer-sized slot per item (None is null) instead of a whole Error.
-                self.errors[j] = Some(Box::new(e));
+                self.errors[j].write(Some(Box::new(e)));
             }
         }
     }
 }
 
 /// Runs `leaf(slots, first)` on runs of consecutive items covering `first..first + slots.len()`,
-/// halving across threads down to `TASK_ITEMS` when `parallel`.
-fn fill<L>(mut slots: Slots<'_>, first: usize, leaf: &L, parallel: bool)
+/// halving across threads down to `TASK_ITEMS` when `parallel`. A leaf returns how many of its
+/// items it wrote, from its first on; true when every leaf wrote all of its items.
+fn fill<L>(mut slots: Slots<'_>, first: usize, leaf: &L, parallel: bool) -> bool
 where
-    L: Fn(&mut Slots<'_>, usize) + Sync,
+    L: Fn(&mut Slots<'_>, usize) -> usize + Sync,
 {
     if parallel && slots.len() > TASK_ITEMS {
         let mid = slots.len() / 2;
         let (a, b) = slots.split_at(mid);
-        rayon::join(
+        let (a, b) = rayon::join(
             || fill(a, first, leaf, true),
             || fill(b, first + mid, leaf, true),
         );
-        return;
+        return a && b;
     }
-    leaf(&mut slots, first);
+    leaf(&mut slots, first) == slots.len()
 }
 
 /// Runs `solve(i)` for each of `m` items without the GIL; a failed item does not stop the batch.
@@ -149,11 +189,17 @@ where
         for j in 0..slots.len() {
             slots.write(j, solve(first + j));
         }
+        slots.len()
     })
 }
 
-/// [`run`] with a solver of runs of consecutive items: `leaf(slots, first)` fills `slots`
-/// with items `first..first + slots.len()`.
+/// An empty buffer with room for `len` values.
+fn uninit<T>(len: usize) -> Vec<T> {
+    Vec::with_capacity(len)
+}
+
+/// [`run`] with a solver of runs of consecutive items: `leaf(slots, first)` writes items
+/// `first..first + k` into `slots[..k]` and returns k (all of them, `slots.len()`, unless a bug).
 fn run_runs<L>(
     py: Python<'_>,
     m: usize,
@@ -161,38 +207,56 @@ fn run_runs<L>(
     leaf: L,
 ) -> PyResult<PyBatchSolution>
 where
-    L: Fn(&mut Slots<'_>, usize) + Sync + Send,
+    L: Fn(&mut Slots<'_>, usize) -> usize + Sync + Send,
 {
-    let mut b = BatchBuffers {
-        r: vec![0.0; 18 * m],
-        t: vec![0.0; 6 * m],
-        rms: vec![0.0; 2 * m],
-        in_front: vec![false; 2 * m],
-        ok: vec![false; m],
-        ambiguity: vec![0.0; m],
-        plane_deviation: vec![0.0; m],
-        covariance: with_covariance.then(|| vec![0.0; 72 * m]),
-        failures: Vec::new(),
-    };
-    let mut errors: Vec<Option<Box<Error>>> = Vec::new();
-    errors.resize_with(m, || None);
+    let n_cov = if with_covariance { 72 * m } else { 0 };
+    let (mut r, mut t, mut rms) = (uninit(18 * m), uninit(6 * m), uninit(2 * m));
+    let (mut in_front, mut ok) = (uninit(2 * m), uninit(m));
+    let (mut ambiguity, mut plane_deviation, mut cov) = (uninit(m), uninit(m), uninit(n_cov));
+    let mut errors: Vec<Option<Box<Error>>> = uninit(m);
     let slots = Slots {
-        r: &mut b.r,
-        t: &mut b.t,
-        rms: &mut b.rms,
-        in_front: &mut b.in_front,
-        ok: &mut b.ok,
-        ambiguity: &mut b.ambiguity,
-        plane_deviation: &mut b.plane_deviation,
-        cov: b.covariance.as_deref_mut().unwrap_or(&mut []),
-        errors: &mut errors,
+        r: &mut r.spare_capacity_mut()[..18 * m],
+        t: &mut t.spare_capacity_mut()[..6 * m],
+        rms: &mut rms.spare_capacity_mut()[..2 * m],
+        in_front: &mut in_front.spare_capacity_mut()[..2 * m],
+        ok: &mut ok.spare_capacity_mut()[..m],
+        ambiguity: &mut ambiguity.spare_capacity_mut()[..m],
+        plane_deviation: &mut plane_deviation.spare_capacity_mut()[..m],
+        cov: &mut cov.spare_capacity_mut()[..n_cov],
+        errors: &mut errors.spare_capacity_mut()[..m],
     };
-    py.detach(|| fill(slots, 0, &leaf, m >= PARALLEL_BATCH));
-    b.failures = errors
-        .iter()
-        .enumerate()
-        .filter_map(|(i, e)| e.as_ref().map(|e| (i, e.to_string())))
-        .collect();
+    if !py.detach(|| fill(slots, 0, &leaf, m >= PARALLEL_BATCH)) {
+        // Unreachable by the leaves' contracts; the buffers are dropped unread.
+        return Err(bad("internal: a batch item was not written"));
+    }
+    // SAFETY: every leaf wrote every slot of each of its items (`Slots::write*` write them all),
+    // and the leaves cover items 0..m, so the first len values of each buffer are initialised.
+    unsafe {
+        r.set_len(18 * m);
+        t.set_len(6 * m);
+        rms.set_len(2 * m);
+        in_front.set_len(2 * m);
+        ok.set_len(m);
+        ambiguity.set_len(m);
+        plane_deviation.set_len(m);
+        cov.set_len(n_cov);
+        errors.set_len(m);
+    }
+    let b = BatchBuffers {
+        r,
+        t,
+        rms,
+        in_front,
+        ok,
+        ambiguity,
+        plane_deviation,
+        covariance: with_covariance.then_some(cov),
+        failures: errors
+            .iter()
+            .enumerate()
+            .filter_map(|(i, e)| e.as_ref().map(|e| (i, e.to_string())))
+            .collect(),
+    };
     PyBatchSolution::new(py, m, b)
 }
 
@@ -418,9 +482,16 @@ pub fn solve_square_batch(
         // The four-lane kernel over each run of markers, each result written once.
         return run_runs(py, quads.m, false, |slots: &mut Slots<'_>, first| {
             let corners = &q[first..first + slots.len()];
+            // Each result written once, in order (the kernel's contract, checked: a marker
+            // out of order would leave the run incomplete).
+            let mut next = 0;
             planarpose::square_batch::solve_square_batch_with(corners, side, cam, |j, r| {
-                slots.write(j, r.map(|s| (s, None)))
+                if j == next {
+                    slots.write_solution(j, r);
+                    next += 1;
+                }
             });
+            next
         });
     }
     let object = planarpose::square_object_points(side);
