@@ -88,6 +88,34 @@ def test_square_batch_with_one_camera_per_marker(rng):
     _assert_item_is_single_call(pinhole, 1, planarpose.solve_square(corners[1], SIDE, ks[1]))
 
 
+def test_a_rig_batch_shares_each_camera_over_its_runs_of_markers(rng):
+    """A rig's markers come in runs per camera: each run goes through the shared-camera kernel
+    with that camera, still each marker's single call bit for bit; a bad camera fails its run
+    only; K entries that differ only in the sign of a zero are compared as different inputs."""
+    m = 260
+    rig = [planarpose.Camera(K * [[s, 1, 1], [1, s, 1], [1, 1, 1]], DIST5 * s) for s in (0.8, 1.0, 1.3)]
+    which = np.repeat([0, 1, 2, 1, 0, 2], [70, 5, 90, 1, 60, 34])  # runs of 1 to 90 markers
+    cams = [rig[w] for w in which]
+    corners = np.stack([_corners(rng, 1, c)[0] for c in cams])
+    ks = np.stack([c.K for c in cams])
+    dists = np.stack([c.dist for c in cams])
+    ks[100:110] = K
+    ks[100:105, 0, 1] = -0.0  # the same K but for a signed zero: its own run, its own camera
+    ks[200:203, 2, 2] = 2.0  # not a camera matrix: these three fail alone
+    by_cameras = planarpose.solve_square_batch(corners, SIDE, cams)
+    by_array = planarpose.solve_square_batch(corners, SIDE, ks, dists)
+    assert by_cameras.ok.all() and by_array.ok.sum() == m - 3
+    for i in range(m):
+        _assert_item_is_single_call(by_cameras, i, planarpose.solve_square(corners[i], SIDE, cams[i]))
+        try:
+            s = planarpose.solve_square(corners[i], SIDE, ks[i], dists[i])
+        except PlanarPoseError as e:
+            assert i in (200, 201, 202)
+            _assert_item_failed(by_array, i, str(e))
+            continue
+        _assert_item_is_single_call(by_array, i, s)
+
+
 def test_solve_batch_with_one_camera_per_problem(rng):
     m, n = 50, 12
     ks = np.repeat(K[None], m, axis=0)

@@ -261,23 +261,67 @@ where
 }
 
 /// The cameras of a batch: one for every item, or one per item (a multi-camera rig), each
-/// validated on its own so that a bad camera fails only its item.
-// One per batch call: the inline camera's size costs nothing, a box would cost a load per item.
-#[allow(clippy::large_enum_variant)]
-enum BatchCameras {
-    Shared(Camera),
-    PerItem(Vec<Result<Camera>>),
+/// validated on its own so that a bad camera fails only its items. A rig's consecutive items
+/// with the same camera (the same `Camera` object, or bit-identical K and coefficients) share
+/// one: a rig has few cameras, and the markers of one camera's frame usually come together, so
+/// each is built once and its run of items goes through the shared-camera kernel.
+struct BatchCameras {
+    /// Every distinct camera of consecutive runs, or the error that refused it.
+    cameras: Vec<Result<Camera>>,
+    /// `cameras[of_item[i]]` is item i's; empty when `cameras[0]` serves every item.
+    of_item: Vec<usize>,
 }
 
 impl BatchCameras {
+    fn shared(camera: Camera) -> Self {
+        BatchCameras {
+            cameras: vec![Ok(camera)],
+            of_item: Vec::new(),
+        }
+    }
+
+    /// The index of item `i`'s camera.
+    #[inline]
+    fn index(&self, i: usize) -> usize {
+        self.of_item.get(i).copied().unwrap_or(0)
+    }
+
     /// Item `i`'s camera, or the error that refused it.
     #[inline]
     fn get(&self, i: usize) -> Result<&Camera> {
-        match self {
-            BatchCameras::Shared(c) => Ok(c),
-            BatchCameras::PerItem(v) => v[i].as_ref().map_err(|e| e.clone()),
-        }
+        self.cameras[self.index(i)].as_ref().map_err(|e| e.clone())
     }
+
+    /// The end of the run of items from `i` (below `end`) that share item `i`'s camera.
+    fn run_end(&self, i: usize, end: usize) -> usize {
+        if self.of_item.is_empty() {
+            return end;
+        }
+        let k = self.of_item[i];
+        i + 1
+            + self.of_item[i + 1..end]
+                .iter()
+                .take_while(|&&j| j == k)
+                .count()
+    }
+}
+
+/// Builds one camera per run of consecutive items given the same camera (`same(i - 1, i)`):
+/// `make(i)` builds item i's camera, called for the first item of each run only.
+fn camera_runs(
+    m: usize,
+    same: impl Fn(usize, usize) -> bool,
+    mut make: impl FnMut(usize) -> Result<Camera>,
+) -> BatchCameras {
+    let mut cameras = Vec::new();
+    let mut of_item = Vec::with_capacity(m);
+    for i in 0..m {
+        if i == 0 || !same(i - 1, i) {
+            cameras.push(make(i));
+        }
+        of_item.push(cameras.len() - 1);
+    }
+    BatchCameras { cameras, of_item }
 }
 
 /// `camera_matrix` and `dist_coeffs` of a batch of `m` items: a (3, 3) K or a Camera shared by
@@ -312,12 +356,17 @@ fn batch_cameras(
                     "camera_matrix[{i}] must be a planarpose.Camera like camera_matrix[0]"
                 ))
             })?;
-            cams.push(Ok(c.get().camera));
+            cams.push(c.clone().unbind());
         }
-        return Ok(BatchCameras::PerItem(cams));
+        // The same Camera object (frozen, so the same camera) for consecutive items: one run.
+        return Ok(camera_runs(
+            m,
+            |a, b| cams[a].is(&cams[b]),
+            |i| Ok(cams[i].get().camera),
+        ));
     }
     if camera_matrix.downcast::<PyCamera>().is_ok() || camera_matrix.is_none() {
-        return camera_arg(camera_matrix, dist_coeffs).map(BatchCameras::Shared);
+        return camera_arg(camera_matrix, dist_coeffs).map(BatchCameras::shared);
     }
     let ks = with_f64(camera_matrix, "camera_matrix", |shape, v| match shape {
         [3, 3] => Ok(None),
@@ -328,7 +377,7 @@ fn batch_cameras(
         ))),
     })?;
     let Some(ks) = ks else {
-        return camera_arg(camera_matrix, dist_coeffs).map(BatchCameras::Shared);
+        return camera_arg(camera_matrix, dist_coeffs).map(BatchCameras::shared);
     };
     // Coefficients: none, one vector for every camera, or one row per camera.
     let (coeffs, stride) = match dist {
@@ -344,21 +393,21 @@ fn batch_cameras(
         }
         })?,
     };
-    let cams = ks
-        .as_chunks::<9>()
-        .0
-        .iter()
-        .enumerate()
-        .map(|(i, k)| {
-            let d = if stride == 0 {
-                &coeffs[..]
-            } else {
-                &coeffs[i * stride..(i + 1) * stride]
-            };
-            Camera::new(nalgebra::Matrix3::from_row_slice(k), d)
-        })
-        .collect();
-    Ok(BatchCameras::PerItem(cams))
+    let k_of = |i: usize| &ks[9 * i..9 * i + 9];
+    let d_of = |i: usize| {
+        if stride == 0 {
+            &coeffs[..]
+        } else {
+            &coeffs[i * stride..(i + 1) * stride]
+        }
+    };
+    // Bit patterns, not values: -0.0 and NaN must not share another input's camera.
+    let same_bits = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits());
+    Ok(camera_runs(
+        m,
+        |a, b| same_bits(k_of(a), k_of(b)) && same_bits(d_of(a), d_of(b)),
+        |i| Camera::new(nalgebra::Matrix3::from_row_slice(k_of(i)), d_of(i)),
+    ))
 }
 
 /// IPPE over M problems at once, on every core for large M.
@@ -478,19 +527,40 @@ pub fn solve_square_batch(
         cov::check_dof(c, 4)?;
     }
     let q = quads.data.as_chunks::<2>().0.as_chunks::<4>().0;
-    if let (false, None, BatchCameras::Shared(cam)) = (refine, &cov_opts, &cams) {
-        // The four-lane kernel over each run of markers, each result written once.
+    if let (false, None) = (refine, &cov_opts) {
+        // The four-lane kernel over each run of markers that share a camera, each result
+        // written once, in order (the kernel's contract, checked: a marker out of order would
+        // leave the run incomplete).
         return run_runs(py, quads.m, false, |slots: &mut Slots<'_>, first| {
-            let corners = &q[first..first + slots.len()];
-            // Each result written once, in order (the kernel's contract, checked: a marker
-            // out of order would leave the run incomplete).
+            let end = first + slots.len();
             let mut next = 0;
-            planarpose::square_batch::solve_square_batch_with(corners, side, cam, |j, r| {
-                if j == next {
-                    slots.write_solution(j, r);
-                    next += 1;
+            let mut i = first;
+            while i < end {
+                let run = i..cams.run_end(i, end);
+                match &cams.cameras[cams.index(i)] {
+                    Ok(cam) => planarpose::square_batch::solve_square_batch_with(
+                        &q[run.clone()],
+                        side,
+                        cam,
+                        |j, r| {
+                            if i - first + j == next {
+                                slots.write_solution(next, r);
+                                next += 1;
+                            }
+                        },
+                    ),
+                    Err(e) => {
+                        for _ in run.clone() {
+                            slots.write_solution(next, Err(e.clone()));
+                            next += 1;
+                        }
+                    }
                 }
-            });
+                if next != run.end - first {
+                    break;
+                }
+                i = run.end;
+            }
             next
         });
     }
