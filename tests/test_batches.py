@@ -147,3 +147,11 @@ def test_per_item_camera_shapes_are_checked(rng, camera, dist, match):
     corners = _corners(rng, 4, planarpose.Camera(K))
     with pytest.raises(PlanarPoseError, match=match):
         planarpose.solve_square_batch(corners, SIDE, camera, dist)
+
+
+def test_empty_batches_with_one_camera_per_item():
+    """M = 0 with per-item shapes (K (0, 3, 3), dist (0, k)) is an empty batch, not an error."""
+    empty_k, empty_d = np.zeros((0, 3, 3)), np.zeros((0, 5))
+    assert len(planarpose.solve_square_batch(np.zeros((0, 4, 2)), SIDE, empty_k, empty_d)) == 0
+    b = planarpose.solve_batch(np.zeros((0, 6, 3)), np.zeros((0, 6, 2)), empty_k, empty_d)
+    assert len(b) == 0 and b.R.shape == (0, 2, 3, 3)

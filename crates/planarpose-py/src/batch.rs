@@ -384,7 +384,8 @@ fn batch_cameras(
         None => (Vec::new(), 0),
         Some(d) => with_f64(d, "dist_coeffs", |shape, v| {
             match shape {
-            [mm, k] if *mm == m && m > 1 => Ok((v.to_vec(), *k)),
+            // (1, k) is read as one shared vector below: the same thing for one item.
+            [mm, k] if *mm == m && m != 1 => Ok((v.to_vec(), *k)),
             _ if shape.iter().filter(|&&s| s != 1).count() <= 1 => Ok((v.to_vec(), 0)),
             _ => Err(bad(format!(
                 "dist_coeffs must have shape (k,) (shared) or ({m}, k) (one row per camera), got {}",

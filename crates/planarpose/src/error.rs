@@ -23,7 +23,8 @@ pub enum Error {
     NonFinite {
         /// The input array (`"object_points"`, `"image_points"`, `"u0"`, ...).
         what: &'static str,
-        /// Row (point) index of the first non-finite value.
+        /// Index of the first non-finite value: its point in a point list, its row in `K`, its
+        /// entry in any other input.
         index: usize,
     },
     /// All model points coincide (or are within rounding of each other).
@@ -114,7 +115,13 @@ impl fmt::Display for Error {
                 "object_points has {object} points but image_points has {image}: they must correspond one to one"
             ),
             Error::NonFinite { what, index } => {
-                write!(f, "{what} contains a non-finite value (NaN or inf) at point {index}")
+                // The index counts points in point lists, rows in K, entries elsewhere.
+                let unit = match *what {
+                    "image_points" | "object_points" => "point",
+                    "camera_matrix" => "row",
+                    _ => "entry",
+                };
+                write!(f, "{what} contains a non-finite value (NaN or inf) at {unit} {index}")
             }
             Error::CoincidentPoints => write!(f, "object_points are all coincident"),
             Error::CollinearPoints => write!(

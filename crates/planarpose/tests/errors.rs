@@ -196,6 +196,27 @@ fn non_finite_camera_and_distortion() {
             }
         }
     }
+    // The message names what the index counts.
+    let mut kb = k;
+    kb[(1, 2)] = f64::NAN;
+    assert_eq!(
+        Camera::new(kb, &[]).unwrap_err().to_string(),
+        "camera_matrix contains a non-finite value (NaN or inf) at row 1"
+    );
+    assert_eq!(
+        Camera::new(k, &[0.0, 0.0, f64::INFINITY, 0.0])
+            .unwrap_err()
+            .to_string(),
+        "dist_coeffs contains a non-finite value (NaN or inf) at entry 2"
+    );
+    let image = Error::NonFinite {
+        what: "image_points",
+        index: 3,
+    };
+    assert_eq!(
+        image.to_string(),
+        "image_points contains a non-finite value (NaN or inf) at point 3"
+    );
 }
 
 #[test]
