@@ -500,7 +500,9 @@ pub fn solve_batch(
 ///
 /// ``corners``: (M, 4, 2) pixels, or the tuple of M (1, 4, 2) arrays that
 /// ``ArucoDetector.detectMarkers`` returns (an empty tuple is M = 0). ``camera_matrix`` and
-/// ``dist_coeffs``: as in :func:`solve_batch` (shared, or one camera per marker). ``refine``,
+/// ``dist_coeffs``: as in :func:`solve_batch` (shared, or one camera per marker; consecutive
+/// markers of the same camera, as a rig's frames give them, are solved together as fast as a
+/// shared camera's). ``refine``,
 /// ``covariance``, ``sigma_px`` (required with ``covariance``): as in :func:`solve_square`
 /// (covariances in ``covariance``, (M, 2, 6, 6)).
 #[pyfunction]
