@@ -15,7 +15,8 @@ through a planarpose.Camera built once.
 Batches: planarpose's solve_square_batch / solve_batch on 10^5 problems (fewer for n >= 500,
 stated in the output) against a Python loop of OpenCV calls over the same problems, without
 distortion, with the 5 and the 8 coefficients, and with the 5 coefficients given per item
-(k5-rig: K of shape (M, 3, 3), dist (M, 5), one camera per item). BatchSolution.rvec is
+(K of shape (M, 3, 3), dist (M, 5): k5-rig, four cameras whose markers come in runs of 25;
+k5-each, a distinct camera for every item). BatchSolution.rvec is
 computed from R on first access: the square rows time the batch call and state that access's
 cost apart.
 
@@ -234,6 +235,16 @@ def loop_time(call, items, blocks=3):
     return float(np.median(ts))
 
 
+def per_item_cameras(model, m, d):
+    """K and coefficients of a batch's m items for `model`: shared, or one camera per item."""
+    if not model.endswith(("-rig", "-each")):
+        return K, d
+    camera = (np.arange(m) // 25) % 4 if model.endswith("-rig") else np.arange(m)
+    ks = np.repeat(K[None], m, axis=0)
+    ks[:, 0, 0] *= 1 + 1e-12 * camera
+    return ks, np.repeat(d[None], m, axis=0)
+
+
 def batches(rng, models, quick, results):
     per = "CPU time per pose, summed over cores" if clock is time.process_time else "elapsed time per pose"
     print(
@@ -241,14 +252,18 @@ def batches(rng, models, quick, results):
         " untimed ones, vs a Python loop of OpenCV calls, median of 3 blocks after one untimed call)"
     )
     print(f"  {'lens':<8}{'problem':<14}{'M':>8}{'planarpose':>13}{'OpenCV loop':>14}{'ratio':>9}")
-    # k5-rig: the k5 scenes with one camera per item (K (M, 3, 3), dist (M, 5)), a rig's batch.
-    for model in [m for m in models if m in ("none", "k5", "k8")] + (["k5-rig"] if "k5" in models else []):
-        rig = model.endswith("-rig")
-        d = MODELS[model.removesuffix("-rig")]
+    # One camera per item (K (M, 3, 3), dist (M, 5)), the k5 scenes: k5-rig, a rig's batch whose
+    # markers come in runs of 25 per camera (four cameras, cycling); k5-each, every item its own
+    # camera. The cameras differ in the focal length by 1e-12 relative, which the scenes (and
+    # OpenCV's loop, given the shared K) do not feel.
+    rigs = ["k5-rig", "k5-each"] if "k5" in models else []
+    for model in [m for m in models if m in ("none", "k5", "k8")] + rigs:
+        base = model.split("-")[0]
+        d = MODELS[base]
         for n in (0, 10, 50, 500, 1000):
             m = (100_000 if n <= 50 else 10_000) // (10 if quick else 1)
-            obj, img = scenes(rng, n, m, model.removesuffix("-rig"))
-            ks, ds = (np.repeat(K[None], m, axis=0), np.repeat(d[None], m, axis=0)) if rig else (K, d)
+            obj, img = scenes(rng, n, m, base)
+            ks, ds = per_item_cameras(model, m, d)
             rvec_s = None
             if n == 0:
                 ours, first = batch_time(lambda: planarpose.solve_square_batch(img, SQUARE_SIDE, ks, ds))
