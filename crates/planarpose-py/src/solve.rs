@@ -173,9 +173,9 @@ pub fn solve_square(
     }
     // The AR hot path: a Camera object is borrowed, not copied.
     let solve = |cam: &Camera| {
-        // ~0.25 µs of work without distortion: the GIL stays; with distortion, refinement or a
-        // covariance the work is long enough to release it.
-        let long = refine || !cam.distortion.is_zero() || cov_opts.is_some();
+        // 0.2–0.5 µs of work with any lens model (4 corners): the GIL stays, its hand-over
+        // would cost a sixth of the call; refinement or a covariance is long enough to release it.
+        let long = refine || cov_opts.is_some();
         maybe_detach(py, long, || {
             let s = if refine {
                 planarpose::solve::solve_square_refined(&c, side, cam)
