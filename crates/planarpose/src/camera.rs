@@ -337,11 +337,15 @@ const LANES: usize = 8;
 /// From this many leftover points on, a padded lockstep pass costs less than the one-point
 /// path for each (about 800 AVX2 instructions for the pass against 300–400 a point).
 const LANES_WORTH_PADDING: usize = 3;
+/// A remainder of at most this many points takes a pass half as wide (a marker's four corners:
+/// half the instructions of an 8-lane pass with four lanes of padding).
+const SMALL_LANES: usize = 4;
 /// Newton steps of the lockstep pass: from the series start ordinary lenses reach rounding in
 /// two, so the pass takes them without a test in between (no branch to mispredict).
 const LANE_STEPS: usize = 2;
 
-/// [`invert`] for [`LANES`] targets at once, without branches: [`LANE_STEPS`] Newton steps
+/// [`invert`] for `N` targets at once ([`LANES`], or [`SMALL_LANES`] for a few points), without
+/// branches; each lane's arithmetic is the same whatever `N`, so are its bits: [`LANE_STEPS`] Newton steps
 /// from the series start, then the residual test. A lane is settled only if every iterate
 /// stayed inside the fold-over radius with a positive Jacobian determinant and the forward
 /// model reproduces its target to [`invert`]'s tolerance — exactly what [`invert`] accepts;
@@ -349,23 +353,23 @@ const LANE_STEPS: usize = 2;
 // Structure of arrays (one array per coordinate, lane-indexed loops over straight-line code)
 // so that the optimiser vectorises across the lanes rather than shuffling within a point.
 #[inline(always)]
-fn invert_lanes<M: PlaneMap>(
+fn invert_lanes<M: PlaneMap, const N: usize>(
     m: &M,
-    t: &[Vector2<f64>; LANES],
-) -> ([Vector2<f64>; LANES], [bool; LANES]) {
+    t: &[Vector2<f64>; N],
+) -> ([Vector2<f64>; N], [bool; N]) {
     const EPS2: f64 = f64::EPSILON * f64::EPSILON;
     let limit = m.s_limit();
     let tx = t.map(|v| v.x);
     let ty = t.map(|v| v.y);
-    let (mut x, mut y) = ([0.0; LANES], [0.0; LANES]);
-    let mut settled = [true; LANES];
-    for l in 0..LANES {
+    let (mut x, mut y) = ([0.0; N], [0.0; N]);
+    let mut settled = [true; N];
+    for l in 0..N {
         let p = m.start(Vector2::new(tx[l], ty[l]));
         (x[l], y[l]) = (p.x, p.y);
         settled[l] = x[l] * x[l] + y[l] * y[l] < limit;
     }
     for _ in 0..LANE_STEPS {
-        for l in 0..LANES {
+        for l in 0..N {
             let p = Vector2::new(x[l], y[l]);
             let f = m.map(p);
             let j = m.jacobian(p);
@@ -378,7 +382,7 @@ fn invert_lanes<M: PlaneMap>(
             (x[l], y[l]) = (nx, ny);
         }
     }
-    for l in 0..LANES {
+    for l in 0..N {
         let f = m.map(Vector2::new(x[l], y[l]));
         let (ex, ey) = (f.x - tx[l], f.y - ty[l]);
         let tol2 = 16.0 * EPS2 * (1.0 + tx[l] * tx[l] + ty[l] * ty[l]);
@@ -1212,9 +1216,10 @@ impl Camera {
     /// Normalises `pixels` through an OpenCV map `m`, [`LANES`] points at a time in lockstep
     /// ([`invert_lanes`]); `untilt` takes a distorted normalised point to the target of `m`
     /// (`None`: no preimage). A remainder of [`LANES_WORTH_PADDING`] points or more is padded
-    /// to a full pass (cheaper than one point at a time). A lane the lockstep pass does not
-    /// settle, and any chunk with a non-finite pixel, goes through the one-point path, so
-    /// results and errors (the first failing index) are those of that path.
+    /// to a pass, [`SMALL_LANES`] wide when it fits (cheaper than one point at a time). A lane
+    /// the lockstep pass does not settle, and any chunk with a non-finite pixel, goes through
+    /// the one-point path, so results and errors (the first failing index) are those of that
+    /// path.
     #[inline(always)]
     fn normalize_lanes<M: PlaneMap>(
         &self,
@@ -1228,7 +1233,11 @@ impl Camera {
             self.lockstep_chunk(chunk, LANES, c * LANES, emit, m, &untilt)?;
         }
         let first = chunks.len() * LANES;
-        if rest.len() >= LANES_WORTH_PADDING {
+        if rest.len() >= LANES_WORTH_PADDING && rest.len() <= SMALL_LANES {
+            let mut padded = [rest[rest.len() - 1]; SMALL_LANES];
+            padded[..rest.len()].copy_from_slice(rest);
+            self.lockstep_chunk(&padded, rest.len(), first, emit, m, &untilt)
+        } else if rest.len() >= LANES_WORTH_PADDING {
             let mut padded = [rest[rest.len() - 1]; LANES];
             padded[..rest.len()].copy_from_slice(rest);
             self.lockstep_chunk(&padded, rest.len(), first, emit, m, &untilt)
@@ -1241,9 +1250,9 @@ impl Camera {
     /// padding), the first being point `first`. A method, not a closure: a closure called
     /// twice is compiled out of line, and out of line it would lose the caller's AVX2.
     #[inline(always)]
-    fn lockstep_chunk<M: PlaneMap>(
+    fn lockstep_chunk<M: PlaneMap, const N: usize>(
         &self,
-        chunk: &[[f64; 2]; LANES],
+        chunk: &[[f64; 2]; N],
         count: usize,
         first: usize,
         emit: &mut impl FnMut(Vector2<f64>),
@@ -1495,6 +1504,50 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// A lane's result does not depend on the width of its pass: the four-lane pass a marker's
+    /// corners take gives the bits of the eight-lane pass of a batch (which the square batch's
+    /// bit-for-bit equality with the single call rests on), settled or not.
+    #[test]
+    fn a_lane_gives_the_same_bits_in_a_pass_of_four_and_of_eight() {
+        type Narrow<'a> = dyn Fn(&[Vector2<f64>; SMALL_LANES]) -> ([Vector2<f64>; SMALL_LANES], [bool; SMALL_LANES])
+            + 'a;
+        let mut rng = crate::rng::SplitMix64::from_name("lane_bits_independent_of_width");
+        let full = STRONG_FULL_MODEL;
+        let mut unsettled = 0;
+        for coefficients in [&[-0.21, 0.05, 8e-4, -6e-4, 0.012][..], &full[..8]] {
+            let d = Distortion::from_slice(coefficients).unwrap();
+            for _ in 0..200 {
+                // Out to 0.6: some lanes stay unsettled after the pass's two steps.
+                let t: [Vector2<f64>; LANES] = std::array::from_fn(|_| {
+                    let a = rng.range(0.0, std::f64::consts::TAU);
+                    d.distort(Vector2::new(a.cos(), a.sin()) * 0.6 * rng.uniform().sqrt())
+                });
+                let halves = |f: &Narrow| {
+                    let (a, b) = (f(t[..4].try_into().unwrap()), f(t[4..].try_into().unwrap()));
+                    ([a.0, b.0].concat(), [a.1, b.1].concat())
+                };
+                let (wide, narrow) = match &d.kernel {
+                    Kernel::Polynomial(m) => (invert_lanes(m, &t), halves(&|h| invert_lanes(m, h))),
+                    Kernel::Full(m, None) => (invert_lanes(m, &t), halves(&|h| invert_lanes(m, h))),
+                    _ => unreachable!("{coefficients:?}"),
+                };
+                assert_eq!(wide.1[..], narrow.1[..], "{coefficients:?}: settled flags");
+                unsettled += wide.1.iter().filter(|&&s| !s).count();
+                for l in 0..LANES {
+                    assert_eq!(
+                        (wide.0[l].x.to_bits(), wide.0[l].y.to_bits()),
+                        (narrow.0[l].x.to_bits(), narrow.0[l].y.to_bits()),
+                        "{coefficients:?}: lane {l}"
+                    );
+                }
+            }
+        }
+        assert!(
+            unsettled > 0 && unsettled < 2 * 200 * LANES,
+            "{unsettled} unsettled lanes"
+        );
     }
 
     /// The fisheye's Newton start is the third-order series inverse of θ_d: its error falls
