@@ -39,7 +39,10 @@ pub struct IppeRotations {
 /// `b` of Eq. 24 is `ρ·v₂`, where v₂ is A's right singular vector of σ₂ and
 /// `ρ = √(1 − (σ₂/σ₁)²) = 2√(pq)/(p+q)`: no square root of a rounding-negative number, and the
 /// completed columns are orthonormal to rounding even where one diagonal entry of `I − R̃₂₂ᵀR̃₂₂`
-/// vanishes.
+/// vanishes. Inputs of ordinary scale (‖v‖₁ ≤ 1e10, 1e-30 ≤ Σ|J_ij| ≤ 1e30: every real view)
+/// take an unscaled form of the same steps with two divisions instead of seven and R2 composed
+/// from R1's parts (`ippe_in_range`); others are first scaled so that no square over- or
+/// underflows.
 ///
 /// ```
 /// use planarpose::ippe;
@@ -52,6 +55,133 @@ pub struct IppeRotations {
 /// # Ok::<(), planarpose::Error>(())
 /// ```
 pub fn ippe(v: &Vector2<f64>, j: &Matrix2<f64>) -> Result<IppeRotations> {
+    match ippe_in_range(v, j) {
+        Some(r) => Ok(r),
+        None => ippe_any_scale(v, j),
+    }
+}
+
+/// Bounds of [`ippe_in_range`]'s inputs: `|v_x| + |v_y| ≤ IN_RANGE_V` (a line of sight within
+/// 1e-10 rad of the image plane) and `IN_RANGE_J.0 ≤ Σ|J_ij| ≤ IN_RANGE_J.1` (a model unit
+/// between 1e-30 and 1e30 of the view's scale). Inside them no intermediate of the unscaled
+/// formulas over- or underflows (see `ippe_in_range`).
+pub(crate) const IN_RANGE_V: f64 = 1e10;
+/// See [`IN_RANGE_V`].
+pub(crate) const IN_RANGE_J: (f64, f64) = (1e-30, 1e30);
+
+/// [`ippe`] for inputs within [`IN_RANGE_V`] and [`IN_RANGE_J`] (`None` outside them, for
+/// NaN, or for `J = 0` to rounding): the same rotations to rounding, with two divisions and five
+/// square roots where [`ippe_any_scale`] takes seven of each, and inline so that an AVX2
+/// caller keeps its instruction set (the square kernel's hot path; `square_batch::poses`
+/// mirrors it operation for operation).
+///
+/// Why it is cheaper, each step an identity of the general path:
+/// - No rescaling: within the bounds, `A' = s(s + 1)·B⁻¹·J` has entries in (1e-31, 1e51), so
+///   no square or fourth power below leaves the normal range. R depends on A only up to scale
+///   and γ = σ₁(A') / (s(s + 1)).
+/// - `s(s + 1)·B⁻¹ = [[1 + s + v_y², −v_x v_y], [−v_x v_y, 1 + s + v_x²]]` (from s² = 1 + ‖v‖²):
+///   no cancellation, where `1 − v_x²/(s(s + 1))` cancels for large ‖v‖. One reciprocal
+///   `r = 1/(s(s + 1))` gives `1/s = (s + 1)·r`, the third column of R_v.
+/// - `|z| = |F + iG|·|E − iH| = P·Q` (P, Q = p/2, q/2): a product, not a square root.
+/// - `b = ρ·(−sin θ, cos θ) = (−s_w, c_w)·ρ/‖w‖` and `R̃₂₂ = A'/(P + Q)` share one reciprocal
+///   `1/((P + Q)·‖w‖)`.
+/// - R1 and R2 share all but their signs: with R_v = [P_v | n] (P_v its first two columns),
+///   R_v·R̃₁,₂ = [P_v·R̃₂₂ ± n·bᵀ | n·c₃ ± P_v·(c₁, c₂)] — one product for both, where two
+///   3 × 3 products built R2 from scratch.
+#[inline(always)]
+pub(crate) fn ippe_in_range(v: &Vector2<f64>, j: &Matrix2<f64>) -> Option<IppeRotations> {
+    let (vx, vy) = (v.x, v.y);
+    let (j00, j01, j10, j11) = (j[(0, 0)], j[(0, 1)], j[(1, 0)], j[(1, 1)]);
+    let j_l1 = j00.abs() + j01.abs() + j10.abs() + j11.abs();
+    // NaN and ±inf fail these tests too.
+    if !(vx.abs() + vy.abs() <= IN_RANGE_V && j_l1 >= IN_RANGE_J.0 && j_l1 <= IN_RANGE_J.1) {
+        return None;
+    }
+    let s = (1.0 + (vx * vx + vy * vy)).sqrt();
+    let s1 = 1.0 + s;
+    let r = 1.0 / (s * s1);
+    // M = s(s + 1)·B⁻¹ and A' = M·J.
+    let (m00, m01, m11) = (s1 + vy * vy, -(vx * vy), s1 + vx * vx);
+    let a00 = m00 * j00 + m01 * j10;
+    let a01 = m00 * j01 + m01 * j11;
+    let a10 = m01 * j00 + m11 * j10;
+    let a11 = m01 * j01 + m11 * j11;
+    // The conformal and anticonformal parts (ippe_any_scale's E..H), P = |E + iH| and
+    // Q = |F + iG|: σ₁(A') = P + Q, σ₂(A') = |P − Q|.
+    let (e, f) = (0.5 * (a00 + a11), 0.5 * (a00 - a11));
+    let (g, h) = (0.5 * (a10 + a01), 0.5 * (a10 - a01));
+    let big_p = (e * e + h * h).sqrt();
+    let big_q = (f * f + g * g).sqrt();
+    let sigma1 = big_p + big_q;
+    let gamma = sigma1 * r;
+    if !(gamma > 0.0) {
+        return None;
+    }
+    // θ of the right singular vectors: e^{2iθ} ∝ z = (F + iG)·(E − iH), e^{iθ} ∝ w = z + |z|
+    // (or −i·(z − |z|) near the negative real axis); w = 0 only where b = 0.
+    let (zr, zi) = (f * e + g * h, g * e - f * h);
+    let zn = big_p * big_q;
+    let (cw, sw) = if zr >= 0.0 {
+        (zr + zn, zi)
+    } else {
+        (zi, zn - zr)
+    };
+    let w2 = cw * cw + sw * sw;
+    let (cw, sw, wn) = if w2 > 0.0 {
+        (cw, sw, w2.sqrt())
+    } else {
+        (1.0, 0.0, 1.0)
+    };
+    let root_pq = zn.sqrt();
+    let inv = 1.0 / (sigma1 * wn);
+    let ig = wn * inv;
+    // ρ = 2√(PQ)/(P + Q) = √(1 − (σ₂/σ₁)²).
+    let rho = 2.0 * root_pq * ig;
+    let k = 2.0 * root_pq * inv;
+    let (mut bx, mut by) = (-sw * k, cw * k);
+    // The paper's sign convention: first component of b non-negative.
+    if bx < 0.0 || (bx == 0.0 && by < 0.0) {
+        (bx, by) = (-bx, -by);
+    }
+    let (r00, r01, r10, r11) = (a00 * ig, a01 * ig, a10 * ig, a11 * ig);
+    // c₃ = c₁ × c₂ of R̃₁'s columns (R̃₂'s is (−c₃ₓ, −c₃ᵧ, c₃_z)).
+    let c3 = [
+        r10 * by - bx * r11,
+        bx * r01 - r00 * by,
+        r00 * r11 - r10 * r01,
+    ];
+    // R_v = [[b00, b01, nx], [b01, b11, ny], [−nx, −ny, nz]] (plane::rotation_z_to at
+    // n = [v; 1]/s, with B⁻¹ = M·r).
+    let inv_s = s1 * r;
+    let (b00, b01, b11) = (m00 * r, m01 * r, m11 * r);
+    let n = [vx * inv_s, vy * inv_s, inv_s];
+    let pv = [[b00, b01], [b01, b11], [-n[0], -n[1]]];
+    let mut r1 = Matrix3::zeros();
+    let mut r2 = Matrix3::zeros();
+    for i in 0..3 {
+        let x0 = pv[i][0] * r00 + pv[i][1] * r10;
+        let x1 = pv[i][0] * r01 + pv[i][1] * r11;
+        let (y0, y1) = (n[i] * bx, n[i] * by);
+        let z = pv[i][0] * c3[0] + pv[i][1] * c3[1];
+        let nz = n[i] * c3[2];
+        r1[(i, 0)] = x0 + y0;
+        r1[(i, 1)] = x1 + y1;
+        r1[(i, 2)] = nz + z;
+        r2[(i, 0)] = x0 - y0;
+        r2[(i, 1)] = x1 - y1;
+        r2[(i, 2)] = nz - z;
+    }
+    Some(IppeRotations {
+        gamma,
+        r1,
+        r2,
+        tilt_sine: rho,
+    })
+}
+
+/// [`ippe`] for any finite input: scaled so that no square over- or underflows, R2 built from
+/// scratch (the reference [`ippe_in_range`] is tested against).
+pub(crate) fn ippe_any_scale(v: &Vector2<f64>, j: &Matrix2<f64>) -> Result<IppeRotations> {
     if !(v.x.is_finite() && v.y.is_finite()) || j.iter().any(|x| !x.is_finite()) {
         return Err(Error::NonFinite {
             what: "ippe input (v, J)",
@@ -310,6 +440,7 @@ pub const FRONTO_PARALLEL_TILT: f64 = 1e-3;
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::rng::SplitMix64;
 
     fn check_proper(r: &Matrix3<f64>) {
         assert!((r.transpose() * r - Matrix3::identity()).abs().max() < 1e-12);
@@ -333,6 +464,144 @@ mod tests {
             ippe(&Vector2::new(0.1, 0.2), &Matrix2::zeros()),
             Err(Error::DegenerateHomography)
         );
+    }
+
+    /// `J` of a plane seen at `v` with inverse depth `gamma`, tilted by `tilt` (rad) from the
+    /// line of sight about a random in-plane axis and spun about its normal, and its rotation
+    /// `R_v·R̃` (the input and one answer of Problem 16; ρ = sin(tilt)).
+    fn view(
+        rng: &mut SplitMix64,
+        v: Vector2<f64>,
+        tilt: f64,
+        gamma: f64,
+    ) -> (Matrix2<f64>, Matrix3<f64>) {
+        let s = (1.0 + v.norm_squared()).sqrt();
+        let rv = rotation_z_to(&Vector3::new(v.x / s, v.y / s, 1.0 / s));
+        let a = rng.range(0.0, std::f64::consts::TAU);
+        let axis = nalgebra::Unit::new_normalize(Vector3::new(a.cos(), a.sin(), 0.0));
+        let spin = rng.range(0.0, std::f64::consts::TAU);
+        let r = rv
+            * nalgebra::Rotation3::from_axis_angle(&axis, tilt).matrix()
+            * nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), spin).matrix();
+        let proj = nalgebra::Matrix2x3::new(1.0, 0.0, -v.x, 0.0, 1.0, -v.y);
+        (proj * r.fixed_view::<3, 2>(0, 0) * gamma, r)
+    }
+
+    /// The unscaled form with R2 composed from R1's parts, on seeded views from exactly
+    /// fronto-parallel to edge-on (rank-1 J), on and far off the axis, at scales across its
+    /// range: γ, ρ and one of the rotations equal the truth to rounding (the other its mirror
+    /// of Theorem 4), both proper and solving Problem 16; and the scaled form that builds both
+    /// from scratch agrees within its own rounding (its B⁻¹ = I − vvᵀ/(s(s + 1)) cancels by
+    /// ε·‖v‖², the unscaled form's does not).
+    #[test]
+    fn in_range_form_equals_the_truth_and_the_scaled_form() {
+        let mut rng = SplitMix64::from_name("in_range_form_equals_the_truth_and_the_scaled_form");
+        let half_pi = std::f64::consts::FRAC_PI_2;
+        let tilts = [
+            0.0,
+            1e-12,
+            1e-9,
+            1e-6,
+            1e-3,
+            0.01,
+            0.3,
+            1.0,
+            1.4,
+            half_pi - 1e-6,
+            half_pi,
+        ];
+        for round in 0..500 {
+            let v = match round % 5 {
+                0 => Vector2::zeros(),
+                1 => Vector2::new(rng.range(-0.5, 0.5), rng.range(-0.5, 0.5)),
+                2 => Vector2::new(rng.range(-3.0, 3.0), rng.range(-3.0, 3.0)),
+                3 => Vector2::new(rng.range(-1e3, 1e3), rng.range(-1e3, 1e3)),
+                _ => Vector2::new(rng.range(-1e8, 1e8), 0.0),
+            };
+            let tilt = tilts[rng.below(tilts.len())];
+            let gamma = 10f64.powf(rng.range(-20.0, 20.0));
+            let (j, truth) = view(&mut rng, v, tilt, gamma);
+            let ctx = format!("v {v:?}, tilt {tilt:e}, gamma {gamma:e}");
+            let Some(fast) = ippe_in_range(&v, &j) else {
+                panic!("{ctx}: out of range");
+            };
+            // J's own rounding (ε·‖v‖ relative to its smaller singular value, from the
+            // cancelling [I | −v] of its construction) reaches the tilt as ε/ρ
+            // (ippe_any_scale's doc), at most √ε.
+            let rho = tilt.sin();
+            let tol = (1e-14 + (1e-15 / rho).min(1e-7)) * (1.0 + v.norm());
+            let tol_gamma = 1e-14 * (1.0 + v.norm());
+            assert!(
+                (fast.gamma / gamma - 1.0).abs() < tol_gamma,
+                "{ctx}: γ {}",
+                fast.gamma
+            );
+            assert!(
+                (fast.tilt_sine - rho).abs() < tol,
+                "{ctx}: ρ {}",
+                fast.tilt_sine
+            );
+            let err = |r: &Matrix3<f64>| (r - truth).abs().max();
+            assert!(err(&fast.r1).min(err(&fast.r2)) < tol, "{ctx}: {fast:?}");
+            let proj = nalgebra::Matrix2x3::new(1.0, 0.0, -v.x, 0.0, 1.0, -v.y);
+            for r in [&fast.r1, &fast.r2] {
+                check_proper(r);
+                let back = proj * r.fixed_view::<3, 2>(0, 0) * fast.gamma;
+                // [I | −v]·R₃₂ cancels terms of size ‖v‖ (as J's construction did).
+                let bound = tol_gamma * j.abs().max();
+                assert!((back - j).abs().max() < bound, "{ctx}: {back} vs {j}");
+            }
+            // Theorem 4: R2 = (I − 2nnᵀ)·R1·diag(1, 1, −1), n the line of sight; b₁ ≥ 0.
+            let n = Vector3::new(v.x, v.y, 1.0).normalize();
+            let mirror = (Matrix3::identity() - n * n.transpose() * 2.0)
+                * fast.r1
+                * Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, -1.0));
+            let e = (mirror - fast.r2).abs().max();
+            assert!(e < 1e-14, "{ctx}: mirror {e:e}");
+            let b = fast.r1.transpose() * n;
+            assert!(b.x >= 0.0 || b.x.abs() < 1e-15, "{ctx}: b {b:?}");
+            let reference = ippe_any_scale(&v, &j).unwrap();
+            let tol = tol + 1e-15 * v.norm_squared();
+            assert!((reference.gamma / fast.gamma - 1.0).abs() < tol, "{ctx}");
+            assert!((reference.tilt_sine - fast.tilt_sine).abs() < tol, "{ctx}");
+            assert!((reference.r1 - fast.r1).abs().max() < tol, "{ctx}");
+            assert!((reference.r2 - fast.r2).abs().max() < tol, "{ctx}");
+        }
+    }
+
+    /// Outside the unscaled form's bounds (and for NaN) `ippe` takes the scaled form: the same
+    /// rotations at any scale of J, and the same refusals.
+    #[test]
+    fn out_of_range_inputs_take_the_scaled_form() {
+        let mut rng = SplitMix64::from_name("out_of_range_inputs_take_the_scaled_form");
+        let v = Vector2::new(0.2, -0.1);
+        let (j, _) = view(&mut rng, v, 0.4, 1.0);
+        let unit = ippe(&v, &j).unwrap();
+        for scale in [1e-200, 1e-31, 1e31, 1e200] {
+            let js = j * scale;
+            assert_eq!(ippe_in_range(&v, &js), None, "{scale:e}");
+            let r = ippe(&v, &js).unwrap();
+            assert!((r.r1 - unit.r1).abs().max() < 1e-14, "{scale:e}");
+            assert!((r.r2 - unit.r2).abs().max() < 1e-14, "{scale:e}");
+            assert!(
+                (r.gamma / (unit.gamma * scale) - 1.0).abs() < 1e-14,
+                "{scale:e}"
+            );
+        }
+        let far = Vector2::new(2e10, 0.0);
+        assert_eq!(ippe_in_range(&far, &j), None);
+        check_proper(&ippe(&far, &j).unwrap().r1);
+        // Inside the bounds, near their edges.
+        assert!(ippe_in_range(&v, &(j * (1e-30 / j.abs().sum()))).is_some());
+        assert!(ippe_in_range(&v, &(j * (1e30 / j.abs().sum()))).is_some());
+        assert!(ippe_in_range(&Vector2::new(1e10, 0.0), &j).is_some());
+        for bad in [f64::NAN, f64::INFINITY] {
+            let mut jb = j;
+            jb[(1, 0)] = bad;
+            assert_eq!(ippe_in_range(&v, &jb), None);
+            assert!(matches!(ippe(&v, &jb), Err(Error::NonFinite { .. })));
+            assert_eq!(ippe_in_range(&Vector2::new(bad, 0.0), &j), None);
+        }
     }
 
     #[test]

@@ -91,7 +91,11 @@ fn poses(q: &[Vector2<f64>; 4], side: f64) -> Result<[Pose; 2]> {
     if !(j.norm() > 1e-12 * data_scale) || !(q_spread2 > 0.0) {
         return Err(Error::DegenerateHomography);
     }
-    let rot = ippe::ippe(&v, &j)?;
+    // Algorithm 1 inline (this function's AVX2 reaches it); out of range, the scaled form.
+    let rot = match ippe::ippe_in_range(&v, &j) {
+        Some(rot) => rot,
+        None => ippe::ippe_any_scale(&v, &j)?,
+    };
     if !(rot.tilt_sine >= FRONTO_PARALLEL_TILT) {
         return fronto_parallel(q, side);
     }

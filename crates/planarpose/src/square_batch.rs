@@ -27,7 +27,7 @@
 
 use crate::camera::{Camera, WithProjection};
 use crate::error::Result;
-use crate::ippe::FRONTO_PARALLEL_TILT;
+use crate::ippe::{FRONTO_PARALLEL_TILT, IN_RANGE_J, IN_RANGE_V};
 use crate::pose::{Candidate, Pose, Solution};
 use crate::square;
 use nalgebra::{Matrix3, Vector2, Vector3};
@@ -189,6 +189,7 @@ impl F4 {
     compare!(lt, <);
     compare!(gt, >);
     compare!(ge, >=);
+    compare!(le, <=);
     compare!(eq, ==);
     /// `|x| < bound` (false for NaN).
     #[inline(always)]
@@ -285,16 +286,9 @@ struct LanePoses {
     nan: M4,
 }
 
-/// nalgebra's 3 × 3 product: each entry `(a₀b₀ + a₁b₁) + a₂b₂`.
-#[inline(always)]
-fn mul3(a: &[[F4; 3]; 3], b: &[[F4; 3]; 3]) -> [[F4; 3]; 3] {
-    each!(3, |i| each!(3, |j| a[i][0] * b[0][j]
-        + a[i][1] * b[1][j]
-        + a[i][2] * b[2][j]))
-}
-
 /// `square::poses` for four markers whose corners are seen at the normalised points `q`
-/// (`q[k]`: corner k of each lane), and `ippe::ippe` inside it, operation for operation.
+/// (`q[k]`: corner k of each lane), and `ippe::ippe_in_range` inside it, operation for
+/// operation.
 #[inline(always)]
 fn poses(q: &[V2; 4], side: f64) -> LanePoses {
     let [q0, q1, q2, q3] = *q;
@@ -352,71 +346,77 @@ fn poses(q: &[V2; 4], side: f64) -> LanePoses {
         (j[0][0] * j[0][0] + j[1][0] * j[1][0] + (j[0][1] * j[0][1] + j[1][1] * j[1][1])).sqrt();
     redo = redo | !j_norm.gt(1e-12 * data_scale) | !q_spread2.gt(0.0);
 
-    // ippe::ippe.
-    let jscale = j[0][0]
-        .abs()
-        .max(j[1][0].abs())
-        .max(j[0][1].abs().max(j[1][1].abs()));
-    redo = redo | !jscale.gt(0.0);
-    let ij = 1.0 / jscale;
-    let j = each!(2, |r| each!(2, |c| j[r][c] * ij));
-    // ippe's other branch (‖v‖ ≥ 1e150) is the scalar kernel's.
-    redo = redo | !v.x.abs().max(v.y.abs()).lt(1e150);
+    // ippe::ippe_in_range; lanes outside its bounds take the scalar kernel's scaled form.
+    let j_l1 = j[0][0].abs() + j[0][1].abs() + j[1][0].abs() + j[1][1].abs();
+    redo = redo
+        | !(v.x.abs() + v.y.abs()).le(IN_RANGE_V)
+        | !j_l1.ge(IN_RANGE_J.0)
+        | !j_l1.le(IN_RANGE_J.1);
     let s = (1.0 + v.dot(v)).sqrt();
-    let inv_s = 1.0 / s;
-    // plane::rotation_z_to at n = (v/s, 1/s), whose n_z > 0.
-    let (nx, ny, nz) = (v.x * inv_s, v.y * inv_s, inv_s);
-    let d = 1.0 / (1.0 + nz);
-    let (xd, yd) = (nx * d, ny * d);
-    let rv = [
-        [1.0 - nx * xd, -ny * xd, nx],
-        [-ny * xd, 1.0 - ny * yd, ny],
-        [-nx, -ny, nz],
-    ];
-    let am = each!(2, |i| each!(2, |k| rv[i][0] * j[0][k] + rv[i][1] * j[1][k]));
-    let ascale = am[0][0]
-        .abs()
-        .max(am[1][0].abs())
-        .max(am[0][1].abs().max(am[1][1].abs()));
-    redo = redo | !ascale.gt(0.0) | !ascale.bounded(f64::INFINITY);
-    let ia = 1.0 / ascale;
-    let jscale = jscale * ascale;
-    let (a00, a01, a10, a11) = (am[0][0] * ia, am[0][1] * ia, am[1][0] * ia, am[1][1] * ia);
-    let p = ((a00 + a11) * (a00 + a11) + (a01 - a10) * (a01 - a10)).sqrt();
-    let qn = ((a00 - a11) * (a00 - a11) + (a01 + a10) * (a01 + a10)).sqrt();
-    let gamma_unit = 0.5 * (p + qn);
-    let gamma = gamma_unit * jscale;
-    redo = redo | !gamma.gt(0.0) | !gamma.bounded(f64::INFINITY);
-    let ig = 1.0 / gamma_unit;
-    let (r00, r01, r10, r11) = (a00 * ig, a01 * ig, a10 * ig, a11 * ig);
+    let s1 = 1.0 + s;
+    let r = 1.0 / (s * s1);
+    let (m00, m01, m11) = (s1 + v.y * v.y, -(v.x * v.y), s1 + v.x * v.x);
+    let a00 = m00 * j[0][0] + m01 * j[1][0];
+    let a01 = m00 * j[0][1] + m01 * j[1][1];
+    let a10 = m01 * j[0][0] + m11 * j[1][0];
+    let a11 = m01 * j[0][1] + m11 * j[1][1];
     let (e, f) = (0.5 * (a00 + a11), 0.5 * (a00 - a11));
     let (gg, h) = (0.5 * (a10 + a01), 0.5 * (a10 - a01));
+    let big_p = (e * e + h * h).sqrt();
+    let big_q = (f * f + gg * gg).sqrt();
+    let sigma1 = big_p + big_q;
+    let gamma = sigma1 * r;
+    redo = redo | !gamma.gt(0.0);
     let (zr, zi) = (f * e + gg * h, gg * e - f * h);
-    let zn = (zr * zr + zi * zi).sqrt();
+    let zn = big_p * big_q;
     let upper = zr.ge(0.0);
     let (cw, sw) = (upper.select(zr + zn, zi), upper.select(zi, zn - zr));
-    let wn = (cw * cw + sw * sw).sqrt();
-    let iwn = 1.0 / wn;
-    let turned = wn.gt(0.0);
-    let (cos_t, sin_t) = (
-        turned.select(cw * iwn, F4::splat(1.0)),
-        turned.select(sw * iwn, F4::splat(0.0)),
+    let w2 = cw * cw + sw * sw;
+    let turned = w2.gt(0.0);
+    let (cw, sw, wn) = (
+        turned.select(cw, F4::splat(1.0)),
+        turned.select(sw, F4::splat(0.0)),
+        turned.select(w2.sqrt(), F4::splat(1.0)),
     );
-    let rho = 2.0 * (p * qn).sqrt() / (p + qn);
+    let root_pq = zn.sqrt();
+    let inv = 1.0 / (sigma1 * wn);
+    let ig = wn * inv;
+    let rho = 2.0 * root_pq * ig;
     redo = redo | !rho.ge(FRONTO_PARALLEL_TILT);
-    let (bx, by) = (-sin_t * rho, cos_t * rho);
+    let k = 2.0 * root_pq * inv;
+    let (bx, by) = (-sw * k, cw * k);
     // The paper's sign convention: first component of b non-negative.
     let flip = bx.lt(0.0) | (bx.eq(0.0) & by.lt(0.0));
     let (bx, by) = (flip.select(-bx, bx), flip.select(-by, by));
+    let (r00, r01, r10, r11) = (a00 * ig, a01 * ig, a10 * ig, a11 * ig);
     // c3 = c1 × c2 (nalgebra's cross).
     let c3 = [
         r10 * by - bx * r11,
         bx * r01 - r00 * by,
         r00 * r11 - r10 * r01,
     ];
-    let rt1 = [[r00, r01, c3[0]], [r10, r11, c3[1]], [bx, by, c3[2]]];
-    let rt2 = [[r00, r01, -c3[0]], [r10, r11, -c3[1]], [-bx, -by, c3[2]]];
-    let rot = [mul3(&rv, &rt1), mul3(&rv, &rt2)];
+    // R1, R2 = R_v·R̃₁,₂ from their shared parts.
+    let inv_s = s1 * r;
+    let (b00, b01, b11) = (m00 * r, m01 * r, m11 * r);
+    let n = [v.x * inv_s, v.y * inv_s, inv_s];
+    let pv = [[b00, b01], [b01, b11], [-n[0], -n[1]]];
+    let parts = each!(3, |i| {
+        let x0 = pv[i][0] * r00 + pv[i][1] * r10;
+        let x1 = pv[i][0] * r01 + pv[i][1] * r11;
+        let (y0, y1) = (n[i] * bx, n[i] * by);
+        let z = pv[i][0] * c3[0] + pv[i][1] * c3[1];
+        (x0, x1, y0, y1, n[i] * c3[2], z)
+    });
+    let rot = [
+        each!(3, |i| {
+            let (x0, x1, y0, y1, nz, z) = parts[i];
+            [x0 + y0, x1 + y1, nz + z]
+        }),
+        each!(3, |i| {
+            let (x0, x1, y0, y1, nz, z) = parts[i];
+            [x0 - y0, x1 - y1, nz - z]
+        }),
+    ];
 
     // Eq. 36 on the diagonals (square::DiagonalMoments).
     let s0 = q0.dot(q0.sub(q_mean)) - q2.dot(q2.sub(q_mean));
