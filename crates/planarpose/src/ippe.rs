@@ -69,6 +69,13 @@ pub(crate) const IN_RANGE_V: f64 = 1e10;
 /// See [`IN_RANGE_V`].
 pub(crate) const IN_RANGE_J: (f64, f64) = (1e-30, 1e30);
 
+/// `v` and `J` within [`IN_RANGE_V`] and [`IN_RANGE_J`] (false for NaN and ±inf).
+#[inline(always)]
+pub(crate) fn in_range(v: &Vector2<f64>, j: &Matrix2<f64>) -> bool {
+    let j_l1 = j[(0, 0)].abs() + j[(0, 1)].abs() + j[(1, 0)].abs() + j[(1, 1)].abs();
+    v.x.abs() + v.y.abs() <= IN_RANGE_V && j_l1 >= IN_RANGE_J.0 && j_l1 <= IN_RANGE_J.1
+}
+
 /// [`ippe`] for inputs within [`IN_RANGE_V`] and [`IN_RANGE_J`] (`None` outside them, for
 /// NaN, or for `J = 0` to rounding): the same rotations to rounding, with two divisions and five
 /// square roots where [`ippe_any_scale`] takes seven of each, and inline so that an AVX2
@@ -90,13 +97,11 @@ pub(crate) const IN_RANGE_J: (f64, f64) = (1e-30, 1e30);
 ///   3 × 3 products built R2 from scratch.
 #[inline(always)]
 pub(crate) fn ippe_in_range(v: &Vector2<f64>, j: &Matrix2<f64>) -> Option<IppeRotations> {
-    let (vx, vy) = (v.x, v.y);
-    let (j00, j01, j10, j11) = (j[(0, 0)], j[(0, 1)], j[(1, 0)], j[(1, 1)]);
-    let j_l1 = j00.abs() + j01.abs() + j10.abs() + j11.abs();
-    // NaN and ±inf fail these tests too.
-    if !(vx.abs() + vy.abs() <= IN_RANGE_V && j_l1 >= IN_RANGE_J.0 && j_l1 <= IN_RANGE_J.1) {
+    if !in_range(v, j) {
         return None;
     }
+    let (vx, vy) = (v.x, v.y);
+    let (j00, j01, j10, j11) = (j[(0, 0)], j[(0, 1)], j[(1, 0)], j[(1, 1)]);
     let s = (1.0 + (vx * vx + vy * vy)).sqrt();
     let s1 = 1.0 + s;
     let r = 1.0 / (s * s1);

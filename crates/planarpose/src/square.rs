@@ -22,13 +22,20 @@ use crate::pose::{Candidate, Pose, Solution};
 use crate::reprojection::Fit;
 use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
 
+/// Sides for which the kernel's fast forms hold (within them no square of a model
+/// dimension leaves the normal range); others take the general forms, with the same results
+/// to rounding.
+pub(crate) const SIDE_RANGE: (f64, f64) = (1e-100, 1e100);
+
 /// The two poses (Algorithm 2's order: R1's first) of the square of side `side` whose corners
 /// are seen at the normalised points `q`.
 #[inline(always)]
 fn poses(q: &[Vector2<f64>; 4], side: f64) -> Result<[Pose; 2]> {
     // A subnormal side (1e-320) has no finite reciprocal: refuse it as a side, not as a
     // degenerate image (homography::square's rule).
-    if !(side > 0.0 && side.is_finite() && (1.0 / side).is_finite()) {
+    // (Float comparisons with f64::MAX: `is_finite` compiles to integer operations.)
+    let inv_s = 1.0 / side;
+    if !(side > 0.0 && side <= f64::MAX && inv_s <= f64::MAX) {
         return Err(Error::InvalidSideLength(side));
     }
     let [q0, q1, q2, q3] = *q;
@@ -58,7 +65,6 @@ fn poses(q: &[Vector2<f64>; 4], side: f64) -> Result<[Pose; 2]> {
         return Err(Error::DegenerateHomography);
     }
     let iw = 1.0 / w;
-    let inv_s = 1.0 / side;
     let sw = inv_s * iw;
     // H/H₃₃: v is its third column (Eq. 13 with w = 1), the perspective row (g, −k)/(s·w).
     let v = centre * iw;
@@ -87,8 +93,19 @@ fn poses(q: &[Vector2<f64>; 4], side: f64) -> Result<[Pose; 2]> {
     let (q_mean, q_spread2) = centred_moments(q);
     let half = 0.5 * side;
     let u_spread2 = 8.0 * half * half;
-    let data_scale = (q_spread2 / u_spread2.max(f64::MIN_POSITIVE)).sqrt();
-    if !(j.norm() > 1e-12 * data_scale) || !(q_spread2 > 0.0) {
+    let in_range = ippe::in_range(&v, &j) && side >= SIDE_RANGE.0 && side <= SIDE_RANGE.1;
+    let refused = if in_range {
+        // The same test squared, without its square roots and division: within the ranges
+        // no product here over- or underflows (‖J‖² ≤ 1e60, u_spread2 ≥ 2e-200).
+        let j_norm2 = j[(0, 0)] * j[(0, 0)]
+            + j[(1, 0)] * j[(1, 0)]
+            + (j[(0, 1)] * j[(0, 1)] + j[(1, 1)] * j[(1, 1)]);
+        !(j_norm2 * u_spread2 > 1e-24 * q_spread2)
+    } else {
+        let data_scale = (q_spread2 / u_spread2.max(f64::MIN_POSITIVE)).sqrt();
+        !(j.norm() > 1e-12 * data_scale)
+    };
+    if refused || !(q_spread2 > 0.0) {
         return Err(Error::DegenerateHomography);
     }
     // Algorithm 1 inline (this function's AVX2 reaches it); out of range, the scaled form.
@@ -191,10 +208,55 @@ fn score(
 ) -> Result<Solution> {
     let half = 0.5 * side;
     // Not `poses.map`: an out-of-line helper would lose the caller's AVX2.
-    let candidates = [
+    ordered([
         score_one(poses[0], half, &squared_error),
         score_one(poses[1], half, &squared_error),
-    ];
+    ])
+}
+
+/// [`score`] through the pinhole `k = (f_x, skew, c_x, f_y, c_y)` against the pixel corners:
+/// the eight corners of both candidates in plain arrays, which LLVM turns into 4-wide
+/// operations (two vector divisions for the eight `1/z`). Per corner the operations are the
+/// closure's of [`score`], in the same order, so the bits are the same (and
+/// `square_batch`'s).
+#[inline(always)]
+fn score_pinhole(
+    poses: [Pose; 2],
+    side: f64,
+    corners: &[[f64; 2]; 4],
+    k: [f64; 5],
+) -> Result<Solution> {
+    let [k00, k01, k02, k11, k12] = k;
+    let half = 0.5 * side;
+    let (mut x, mut y, mut z) = ([0.0; 8], [0.0; 8], [0.0; 8]);
+    for (c, pose) in poses.iter().enumerate() {
+        let (e, f) = corner_images(&pose.r, half);
+        let t = pose.t;
+        for (i, p) in [t + e, t + f, t - e, t - f].iter().enumerate() {
+            (x[4 * c + i], y[4 * c + i], z[4 * c + i]) = (p.x, p.y, p.z);
+        }
+    }
+    let mut err = [0.0; 8];
+    for l in 0..8 {
+        let iz = 1.0 / z[l];
+        let (px, py) = (x[l] * iz, y[l] * iz);
+        let dx = k00 * px + k01 * py + k02 - corners[l % 4][0];
+        let dy = k11 * py + k12 - corners[l % 4][1];
+        err[l] = dx * dx + dy * dy;
+    }
+    let candidate = |c: usize| {
+        let mut fit = Fit::EMPTY;
+        for l in 4 * c..4 * c + 4 {
+            fit.add_computed(&Vector3::new(x[l], y[l], z[l]), err[l]);
+        }
+        finish(poses[c], &fit)
+    };
+    ordered([candidate(0), candidate(1)])
+}
+
+/// The two scored candidates, checked finite and sorted, best first.
+#[inline(always)]
+fn ordered(candidates: [Candidate; 2]) -> Result<Solution> {
     // validate::check_finite's test inline (NaN and ±inf propagate through a sum); the call
     // only to name the error.
     for c in &candidates {
@@ -228,6 +290,12 @@ fn score_one(
         let e = squared_error(i, x);
         fit.add(x, || e);
     }
+    finish(pose, &fit)
+}
+
+/// The candidate of `pose` whose four corners' squared errors `fit` holds.
+#[inline(always)]
+fn finish(pose: Pose, fit: &Fit) -> Candidate {
     let rms = (fit.sse() * 0.25).sqrt();
     Candidate {
         pose,
@@ -262,7 +330,15 @@ unsafe fn solve_pixels_avx2(
 
 #[inline(always)]
 fn solve_pixels_portable(corners: &[[f64; 2]; 4], side: f64, camera: &Camera) -> Result<Solution> {
-    crate::validate::check_finite_rows("corners", corners)?;
+    // One branch for the eight coordinates (`&`, not `&&`: vector compares), and
+    // validate::check_finite_rows only to name the error.
+    let finite = corners
+        .iter()
+        .flatten()
+        .fold(true, |all, x| all & (x.abs() <= f64::MAX));
+    if !finite {
+        crate::validate::check_finite_rows("corners", corners)?;
+    }
     if camera.distortion.is_zero() {
         let mut q = [Vector2::zeros(); 4];
         for (i, p) in corners.iter().enumerate() {
@@ -270,13 +346,7 @@ fn solve_pixels_portable(corners: &[[f64; 2]; 4], side: f64, camera: &Camera) ->
         }
         let k = &camera.k;
         let (k00, k01, k02, k11, k12) = (k[(0, 0)], k[(0, 1)], k[(0, 2)], k[(1, 1)], k[(1, 2)]);
-        return score(poses(&q, side)?, side, |i, x| {
-            let iz = 1.0 / x.z;
-            let (px, py) = (x.x * iz, x.y * iz);
-            let dx = k00 * px + k01 * py + k02 - corners[i][0];
-            let dy = k11 * py + k12 - corners[i][1];
-            dx * dx + dy * dy
-        });
+        return score_pinhole(poses(&q, side)?, side, corners, [k00, k01, k02, k11, k12]);
     }
     let q = camera.normalize_array(corners)?;
     let poses = poses(&q, side)?;

@@ -340,18 +340,20 @@ fn poses(q: &[V2; 4], side: f64) -> LanePoses {
     };
     let half = 0.5 * side;
     let u_spread2 = 8.0 * half * half;
-    let data_scale = (q_spread2 / u_spread2.max(f64::MIN_POSITIVE)).sqrt();
-    // Matrix2::norm: column sums of squares, then their sum.
-    let j_norm =
-        (j[0][0] * j[0][0] + j[1][0] * j[1][0] + (j[0][1] * j[0][1] + j[1][1] * j[1][1])).sqrt();
-    redo = redo | !j_norm.gt(1e-12 * data_scale) | !q_spread2.gt(0.0);
-
-    // ippe::ippe_in_range; lanes outside its bounds take the scalar kernel's scaled form.
+    // ippe::in_range and square::SIDE_RANGE; lanes outside them take the scalar kernel's
+    // general forms.
     let j_l1 = j[0][0].abs() + j[0][1].abs() + j[1][0].abs() + j[1][1].abs();
     redo = redo
         | !(v.x.abs() + v.y.abs()).le(IN_RANGE_V)
         | !j_l1.ge(IN_RANGE_J.0)
         | !j_l1.le(IN_RANGE_J.1);
+    if !(side >= square::SIDE_RANGE.0 && side <= square::SIDE_RANGE.1) {
+        redo = !M4::none();
+    }
+    // The scalar kernel's squared test of J = 0 relative to the data.
+    let j_norm2 = j[0][0] * j[0][0] + j[1][0] * j[1][0] + (j[0][1] * j[0][1] + j[1][1] * j[1][1]);
+    redo = redo | !(j_norm2 * u_spread2).gt(1e-24 * q_spread2) | !q_spread2.gt(0.0);
+
     let s = (1.0 + v.dot(v)).sqrt();
     let s1 = 1.0 + s;
     let r = 1.0 / (s * s1);
