@@ -143,3 +143,59 @@ fn degenerate_quads_are_refused_with_typed_errors() {
         );
     }
 }
+
+/// The result does not depend on the model unit: sides from 1e-120 to 1e120 (outside
+/// `SIDE_RANGE` and Algorithm 1's unscaled range the kernel takes its general forms, inside
+/// them its fast ones: the squared test of J = 0 and `ippe_in_range`) give the rotations and
+/// RMS of side 1 to rounding and its translations times the side, and the same refusals, on
+/// ordinary, near-fronto-parallel, nearly degenerate and degenerate quads.
+#[test]
+fn results_do_not_depend_on_the_model_unit() {
+    let mut rng = rng("results_do_not_depend_on_the_model_unit");
+    let cam = camera(false);
+    let sides = [1e-120, 1e-40, 1e-3, 1e3, 1e40, 1e120];
+    let obj = square_object_points(1.0);
+    let mut refused = 0;
+    for case in 0..600 {
+        let pose = match case % 3 {
+            0 => facing_pose_tilt(&mut rng, 3.0, 0.0, 0.05, 0.3),
+            _ => facing_pose_tilt(&mut rng, 3.0, 1.0, 85.0, 0.35),
+        };
+        let mut c: [[f64; 2]; 4] = {
+            let px = project_pixels(&pose, &obj, &cam);
+            [px[0], px[1], px[2], px[3]]
+        };
+        // Corner 3 moved onto (k = 0), or next to (1e-6 px), the line of corners 0 and 2.
+        if case % 10 >= 8 {
+            let (a, b) = (c[0], c[2]);
+            let s = rng.range(0.2, 0.8);
+            let off = if case % 10 == 8 { 0.0 } else { 1e-6 };
+            c[3] = [a[0] + s * (b[0] - a[0]) + off, a[1] + s * (b[1] - a[1])];
+            c[1] = [a[0] + 0.3 * (b[0] - a[0]), a[1] + 0.3 * (b[1] - a[1])];
+        }
+        let unit = solve_square(&c, 1.0, &cam);
+        for side in sides {
+            let ctx = format!("case {case} side {side:e}");
+            match (&unit, solve_square(&c, side, &cam)) {
+                (Ok(a), Ok(b)) => {
+                    // Near fronto-parallel only the best candidate is determined to rounding
+                    // (the other is polished from a start whose tilt carries ε/ρ).
+                    let compared = if case % 3 == 0 { 1 } else { 2 };
+                    for (x, y) in a.candidates.iter().zip(&b.candidates).take(compared) {
+                        let dr = (x.pose.r - y.pose.r).abs().max();
+                        let dt = (x.pose.t * side - y.pose.t).norm() / y.pose.t.norm();
+                        assert!(dr < 1e-12, "{ctx}: rotation differs by {dr:e}");
+                        assert!(dt < 1e-12, "{ctx}: translation differs by {dt:e}");
+                        let drms = (x.rms - y.rms).abs();
+                        assert!(drms <= 1e-9 * (1.0 + x.rms), "{ctx}: rms {drms:e}");
+                    }
+                }
+                (Err(a), Err(b)) => assert_eq!(a, &b, "{ctx}"),
+                (a, b) => panic!("{ctx}: side 1 {a:?}, side {side:e} {b:?}"),
+            }
+        }
+        refused += unit.is_err() as usize;
+    }
+    // The exactly collinear quads (one in ten) are refused, the others solved.
+    assert_eq!(refused, 60);
+}
