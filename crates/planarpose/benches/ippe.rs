@@ -111,11 +111,14 @@ fn bench_square_batch(c: &mut Criterion<ThreadCpuTime>) {
                 }
             })
         });
+        // Whether the batch ran (a filter may skip it, and `--list` runs nothing).
+        let mut ran = false;
         g.bench_function("batch", |b| {
+            ran = true;
             b.iter(|| solve_square_batch(black_box(&corners), black_box(side), &cam, &mut out))
         });
         g.finish();
-        assert!(out.iter().all(|r| r.is_ok()));
+        assert!(!ran || out.iter().all(|r| r.is_ok()));
     }
 }
 
