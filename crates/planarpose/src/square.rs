@@ -7,6 +7,12 @@
 //! where `w = 1`), Algorithm 1 ([`ippe::ippe`], Eqs. 22–24), both translations of Eq. 36 and
 //! both RMS.
 //!
+//! Inputs of ordinary scale (`v`, `J` within `ippe::in_range`, the side within [`SIDE_RANGE`]:
+//! every real view) take the fast forms — Algorithm 1 unscaled and inline
+//! (`ippe::ippe_in_range`: this function's AVX2 build reaches it), the test of J = 0 relative to
+//! the data squared — and the others the general forms, with the same results to rounding
+//! (tests/square_kernel.rs: the result does not depend on the model unit).
+//!
 //! Written out rather than composed from the general pipeline (`homography::square`,
 //! `ippe::solve_canonical`, `reprojection::score_pair`) because every generic step there costs
 //! here: a 3 × 3 product with a constant matrix, loops over model points whose sums are known
