@@ -127,8 +127,9 @@ fn poses(q: &[Vector2<f64>; 4], side: f64) -> Result<[Pose; 2]> {
     // diagonals g₀ = q0 − q2, g₁ = q1 − q3 and s_k = qₖ·dₖ − qₖ₊₂·dₖ₊₂ (dᵢ = qᵢ − q̄):
     // t₃ = (e₁₂·g₀ + f₁₂·g₁ − e₃·s₀ − f₃·s₁)/Σ‖dᵢ‖², t₁₂ = (e₃·g₀ + f₃·g₁)/4 + q̄·t₃.
     let (g0, g1) = (q0 - q2, q1 - q3);
-    let s0 = q0.dot(&(q0 - q_mean)) - q2.dot(&(q2 - q_mean));
-    let s1 = q1.dot(&(q1 - q_mean)) - q3.dot(&(q3 - q_mean));
+    // s_k = qₖ·(qₖ − q̄) − qₖ₊₂·(qₖ₊₂ − q̄) = gₖ·(qₖ − q̄ + qₖ₊₂).
+    let s0 = g0.dot(&(q0 - q_mean + q2));
+    let s1 = g1.dot(&(q1 - q_mean + q3));
     let moments = DiagonalMoments {
         g0,
         g1,

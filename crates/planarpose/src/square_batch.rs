@@ -421,8 +421,8 @@ fn poses(q: &[V2; 4], side: f64) -> LanePoses {
     ];
 
     // Eq. 36 on the diagonals (square::DiagonalMoments).
-    let s0 = q0.dot(q0.sub(q_mean)) - q2.dot(q2.sub(q_mean));
-    let s1 = q1.dot(q1.sub(q_mean)) - q3.dot(q3.sub(q_mean));
+    let s0 = g02.dot(q0.sub(q_mean).add(q2));
+    let s1 = g13.dot(q1.sub(q_mean).add(q3));
     let inv_spread2 = 1.0 / q_spread2;
     let t = each!(2, |c| {
         let r = rot[c];
