@@ -51,7 +51,10 @@ fn poses(q: &[Vector2<f64>; 4], side: f64) -> Result<[Pose; 2]> {
     let d2 = q3 - q2;
     let d3 = q0 - q1 + q2 - q3;
     let den = d1.x * d2.y - d2.x * d1.y;
-    let extent = (q0 - q2).norm_squared().max((q1 - q3).norm_squared());
+    // The diagonals g₀, g₁ (Eq. 36 below needs them too).
+    let (g0, g1) = (q0 - q2, q1 - q3);
+    let (g0_norm2, g1_norm2) = (g0.norm_squared(), g1.norm_squared());
+    let extent = g0_norm2.max(g1_norm2);
     if !(den.abs() > 1e-14 * extent) || !den.is_finite() {
         return Err(Error::DegenerateHomography);
     }
@@ -96,7 +99,10 @@ fn poses(q: &[Vector2<f64>; 4], side: f64) -> Result<[Pose; 2]> {
     );
     // solve_canonical's test of J = 0 relative to the data: image spread per model spread
     // (Σ‖uᵢ‖² = 8·(s/2)²).
-    let (q_mean, q_spread2) = centred_moments(q);
+    // Σ‖qᵢ − q̄‖² from the diagonals and d₃ = q0 − q1 + q2 − q3 (each qᵢ − q̄ is ±gₖ/2 ± d₃/4):
+    // differences only, so far from the origin as stable as a centred pass, and not negative.
+    let q_spread2 = 0.5 * (g0_norm2 + g1_norm2) + 0.25 * d3.norm_squared();
+    let q_mean = (q0 + q1 + q2 + q3) * 0.25;
     let half = 0.5 * side;
     let u_spread2 = 8.0 * half * half;
     let in_range = ippe::in_range(&v, &j) && side >= SIDE_RANGE.0 && side <= SIDE_RANGE.1;
@@ -126,7 +132,6 @@ fn poses(q: &[Vector2<f64>; 4], side: f64) -> Result<[Pose; 2]> {
     // and 3 map to −e and −f, so the model sums vanish and the normal equations reduce to the
     // diagonals g₀ = q0 − q2, g₁ = q1 − q3 and s_k = qₖ·dₖ − qₖ₊₂·dₖ₊₂ (dᵢ = qᵢ − q̄):
     // t₃ = (e₁₂·g₀ + f₁₂·g₁ − e₃·s₀ − f₃·s₁)/Σ‖dᵢ‖², t₁₂ = (e₃·g₀ + f₃·g₁)/4 + q̄·t₃.
-    let (g0, g1) = (q0 - q2, q1 - q3);
     // s_k = qₖ·(qₖ − q̄) − qₖ₊₂·(qₖ₊₂ − q̄) = gₖ·(qₖ − q̄ + qₖ₊₂).
     let s0 = g0.dot(&(q0 - q_mean + q2));
     let s1 = g1.dot(&(q1 - q_mean + q3));
@@ -167,24 +172,6 @@ impl DiagonalMoments {
         let t12 = (g0 * e.z + g1 * f.z) * 0.25 + self.q_mean * t3;
         Vector3::new(t12.x, t12.y, t3)
     }
-}
-
-/// `homography::normalization::centred_moments` of the four corners, inline: the centroid and
-/// `Σ‖qᵢ − q̄‖²`, accumulated about the first corner.
-#[inline(always)]
-fn centred_moments(q: &[Vector2<f64>; 4]) -> (Vector2<f64>, f64) {
-    let (mut sx, mut sy, mut ss) = (0.0, 0.0, 0.0);
-    for p in q {
-        let (dx, dy) = (p.x - q[0].x, p.y - q[0].y);
-        sx += dx;
-        sy += dy;
-        ss += dx * dx + dy * dy;
-    }
-    let spread2 = (ss - (sx * sx + sy * sy) * 0.25).max(0.0);
-    (
-        Vector2::new(q[0].x + sx * 0.25, q[0].y + sy * 0.25),
-        spread2,
-    )
 }
 
 /// `R·(−h, h, 0)` and `R·(h, h, 0)`: the rotated corners 0 and 1 (2 and 3 are their negatives).

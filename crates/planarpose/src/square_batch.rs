@@ -325,19 +325,9 @@ fn poses(q: &[V2; 4], side: f64) -> LanePoses {
     for x in [v.x, v.y, j[0][0], j[0][1], j[1][0], j[1][1]] {
         redo = redo | !x.bounded(f64::INFINITY);
     }
-    // centred_moments.
-    let (mut sx, mut sy, mut ss) = (F4::splat(0.0), F4::splat(0.0), F4::splat(0.0));
-    for p in q {
-        let (dx, dy) = (p.x - q0.x, p.y - q0.y);
-        sx = sx + dx;
-        sy = sy + dy;
-        ss = ss + (dx * dx + dy * dy);
-    }
-    let q_spread2 = (ss - (sx * sx + sy * sy) * 0.25).max(F4::splat(0.0));
-    let q_mean = V2 {
-        x: q0.x + sx * 0.25,
-        y: q0.y + sy * 0.25,
-    };
+    // The image's spread and mean from the diagonals (square::poses).
+    let q_spread2 = 0.5 * (g02.dot(g02) + g13.dot(g13)) + 0.25 * d3.dot(d3);
+    let q_mean = q0.add(q1).add(q2).add(q3).scale(F4::splat(0.25));
     let half = 0.5 * side;
     let u_spread2 = 8.0 * half * half;
     // ippe::in_range and square::SIDE_RANGE; lanes outside them take the scalar kernel's
