@@ -78,7 +78,7 @@ pub(crate) fn in_range(v: &Vector2<f64>, j: &Matrix2<f64>) -> bool {
 
 /// [`ippe`] for inputs within [`IN_RANGE_V`] and [`IN_RANGE_J`] (`None` outside them, for
 /// NaN, or for `J = 0` to rounding): the same rotations to rounding, with two divisions and five
-/// square roots where [`ippe_any_scale`] takes seven of each, and inline so that an AVX2
+/// square roots where [`ippe_any_scale`] takes seven and six, and inline so that an AVX2
 /// caller keeps its instruction set (the square kernel's hot path; `square_batch::poses`
 /// mirrors it operation for operation).
 ///
