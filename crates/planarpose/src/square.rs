@@ -7,6 +7,12 @@
 //! where `w = 1`), Algorithm 1 ([`ippe::ippe`], Eqs. 22–24), both translations of Eq. 36 and
 //! both RMS.
 //!
+//! Inputs of ordinary scale (`v`, `J` within `ippe::in_range`, the side within [`SIDE_RANGE`]:
+//! every real view) take the fast forms — Algorithm 1 unscaled and inline
+//! (`ippe::ippe_in_range`: this function's AVX2 build reaches it), the test of J = 0 relative to
+//! the data squared — and the others the general forms, with the same results to rounding
+//! (tests/square_kernel.rs: the result does not depend on the model unit).
+//!
 //! Written out rather than composed from the general pipeline (`homography::square`,
 //! `ippe::solve_canonical`, `reprojection::score_pair`) because every generic step there costs
 //! here: a 3 × 3 product with a constant matrix, loops over model points whose sums are known
@@ -22,13 +28,20 @@ use crate::pose::{Candidate, Pose, Solution};
 use crate::reprojection::Fit;
 use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
 
+/// Sides for which the kernel's fast forms hold (within them no square of a model
+/// dimension leaves the normal range); others take the general forms, with the same results
+/// to rounding.
+pub(crate) const SIDE_RANGE: (f64, f64) = (1e-100, 1e100);
+
 /// The two poses (Algorithm 2's order: R1's first) of the square of side `side` whose corners
 /// are seen at the normalised points `q`.
 #[inline(always)]
 fn poses(q: &[Vector2<f64>; 4], side: f64) -> Result<[Pose; 2]> {
     // A subnormal side (1e-320) has no finite reciprocal: refuse it as a side, not as a
     // degenerate image (homography::square's rule).
-    if !(side > 0.0 && side.is_finite() && (1.0 / side).is_finite()) {
+    // (Float comparisons with f64::MAX: `is_finite` compiles to integer operations.)
+    let inv_s = 1.0 / side;
+    if !(side > 0.0 && side <= f64::MAX && inv_s <= f64::MAX) {
         return Err(Error::InvalidSideLength(side));
     }
     let [q0, q1, q2, q3] = *q;
@@ -38,7 +51,10 @@ fn poses(q: &[Vector2<f64>; 4], side: f64) -> Result<[Pose; 2]> {
     let d2 = q3 - q2;
     let d3 = q0 - q1 + q2 - q3;
     let den = d1.x * d2.y - d2.x * d1.y;
-    let extent = (q0 - q2).norm_squared().max((q1 - q3).norm_squared());
+    // The diagonals g₀, g₁ (Eq. 36 below needs them too).
+    let (g0, g1) = (q0 - q2, q1 - q3);
+    let (g0_norm2, g1_norm2) = (g0.norm_squared(), g1.norm_squared());
+    let extent = g0_norm2.max(g1_norm2);
     if !(den.abs() > 1e-14 * extent) || !den.is_finite() {
         return Err(Error::DegenerateHomography);
     }
@@ -58,7 +74,6 @@ fn poses(q: &[Vector2<f64>; 4], side: f64) -> Result<[Pose; 2]> {
         return Err(Error::DegenerateHomography);
     }
     let iw = 1.0 / w;
-    let inv_s = 1.0 / side;
     let sw = inv_s * iw;
     // H/H₃₃: v is its third column (Eq. 13 with w = 1), the perspective row (g, −k)/(s·w).
     let v = centre * iw;
@@ -84,14 +99,32 @@ fn poses(q: &[Vector2<f64>; 4], side: f64) -> Result<[Pose; 2]> {
     );
     // solve_canonical's test of J = 0 relative to the data: image spread per model spread
     // (Σ‖uᵢ‖² = 8·(s/2)²).
-    let (q_mean, q_spread2) = centred_moments(q);
+    // Σ‖qᵢ − q̄‖² from the diagonals and d₃ = q0 − q1 + q2 − q3 (each qᵢ − q̄ is ±gₖ/2 ± d₃/4):
+    // differences only, so far from the origin as stable as a centred pass, and not negative.
+    let q_spread2 = 0.5 * (g0_norm2 + g1_norm2) + 0.25 * d3.norm_squared();
+    let q_mean = (q0 + q1 + q2 + q3) * 0.25;
     let half = 0.5 * side;
     let u_spread2 = 8.0 * half * half;
-    let data_scale = (q_spread2 / u_spread2.max(f64::MIN_POSITIVE)).sqrt();
-    if !(j.norm() > 1e-12 * data_scale) || !(q_spread2 > 0.0) {
+    let in_range = ippe::in_range(&v, &j) && side >= SIDE_RANGE.0 && side <= SIDE_RANGE.1;
+    let refused = if in_range {
+        // The same test squared, without its square roots and division: within the ranges
+        // no product here over- or underflows (‖J‖² ≤ 1e60, u_spread2 ≥ 2e-200).
+        let j_norm2 = j[(0, 0)] * j[(0, 0)]
+            + j[(1, 0)] * j[(1, 0)]
+            + (j[(0, 1)] * j[(0, 1)] + j[(1, 1)] * j[(1, 1)]);
+        !(j_norm2 * u_spread2 > 1e-24 * q_spread2)
+    } else {
+        let data_scale = (q_spread2 / u_spread2.max(f64::MIN_POSITIVE)).sqrt();
+        !(j.norm() > 1e-12 * data_scale)
+    };
+    if refused || !(q_spread2 > 0.0) {
         return Err(Error::DegenerateHomography);
     }
-    let rot = ippe::ippe(&v, &j)?;
+    // Algorithm 1 inline (this function's AVX2 reaches it); out of range, the scaled form.
+    let rot = match ippe::ippe_in_range(&v, &j) {
+        Some(rot) => rot,
+        None => ippe::ippe_any_scale(&v, &j)?,
+    };
     if !(rot.tilt_sine >= FRONTO_PARALLEL_TILT) {
         return fronto_parallel(q, side);
     }
@@ -99,9 +132,9 @@ fn poses(q: &[Vector2<f64>; 4], side: f64) -> Result<[Pose; 2]> {
     // and 3 map to −e and −f, so the model sums vanish and the normal equations reduce to the
     // diagonals g₀ = q0 − q2, g₁ = q1 − q3 and s_k = qₖ·dₖ − qₖ₊₂·dₖ₊₂ (dᵢ = qᵢ − q̄):
     // t₃ = (e₁₂·g₀ + f₁₂·g₁ − e₃·s₀ − f₃·s₁)/Σ‖dᵢ‖², t₁₂ = (e₃·g₀ + f₃·g₁)/4 + q̄·t₃.
-    let (g0, g1) = (q0 - q2, q1 - q3);
-    let s0 = q0.dot(&(q0 - q_mean)) - q2.dot(&(q2 - q_mean));
-    let s1 = q1.dot(&(q1 - q_mean)) - q3.dot(&(q3 - q_mean));
+    // s_k = qₖ·(qₖ − q̄) − qₖ₊₂·(qₖ₊₂ − q̄) = gₖ·(qₖ − q̄ + qₖ₊₂).
+    let s0 = g0.dot(&(q0 - q_mean + q2));
+    let s1 = g1.dot(&(q1 - q_mean + q3));
     let moments = DiagonalMoments {
         g0,
         g1,
@@ -141,24 +174,6 @@ impl DiagonalMoments {
     }
 }
 
-/// `homography::normalization::centred_moments` of the four corners, inline: the centroid and
-/// `Σ‖qᵢ − q̄‖²`, accumulated about the first corner.
-#[inline(always)]
-fn centred_moments(q: &[Vector2<f64>; 4]) -> (Vector2<f64>, f64) {
-    let (mut sx, mut sy, mut ss) = (0.0, 0.0, 0.0);
-    for p in q {
-        let (dx, dy) = (p.x - q[0].x, p.y - q[0].y);
-        sx += dx;
-        sy += dy;
-        ss += dx * dx + dy * dy;
-    }
-    let spread2 = (ss - (sx * sx + sy * sy) * 0.25).max(0.0);
-    (
-        Vector2::new(q[0].x + sx * 0.25, q[0].y + sy * 0.25),
-        spread2,
-    )
-}
-
 /// `R·(−h, h, 0)` and `R·(h, h, 0)`: the rotated corners 0 and 1 (2 and 3 are their negatives).
 #[inline(always)]
 fn corner_images(r: &Matrix3<f64>, half: f64) -> (Vector3<f64>, Vector3<f64>) {
@@ -187,10 +202,55 @@ fn score(
 ) -> Result<Solution> {
     let half = 0.5 * side;
     // Not `poses.map`: an out-of-line helper would lose the caller's AVX2.
-    let candidates = [
+    ordered([
         score_one(poses[0], half, &squared_error),
         score_one(poses[1], half, &squared_error),
-    ];
+    ])
+}
+
+/// [`score`] through the pinhole `k = (f_x, skew, c_x, f_y, c_y)` against the pixel corners:
+/// the eight corners of both candidates in plain arrays, which LLVM turns into 4-wide
+/// operations (two vector divisions for the eight `1/z`). Per corner the operations are the
+/// closure's of [`score`], in the same order, so the bits are the same (and
+/// `square_batch`'s).
+#[inline(always)]
+fn score_pinhole(
+    poses: [Pose; 2],
+    side: f64,
+    corners: &[[f64; 2]; 4],
+    k: [f64; 5],
+) -> Result<Solution> {
+    let [k00, k01, k02, k11, k12] = k;
+    let half = 0.5 * side;
+    let (mut x, mut y, mut z) = ([0.0; 8], [0.0; 8], [0.0; 8]);
+    for (c, pose) in poses.iter().enumerate() {
+        let (e, f) = corner_images(&pose.r, half);
+        let t = pose.t;
+        for (i, p) in [t + e, t + f, t - e, t - f].iter().enumerate() {
+            (x[4 * c + i], y[4 * c + i], z[4 * c + i]) = (p.x, p.y, p.z);
+        }
+    }
+    let mut err = [0.0; 8];
+    for l in 0..8 {
+        let iz = 1.0 / z[l];
+        let (px, py) = (x[l] * iz, y[l] * iz);
+        let dx = k00 * px + k01 * py + k02 - corners[l % 4][0];
+        let dy = k11 * py + k12 - corners[l % 4][1];
+        err[l] = dx * dx + dy * dy;
+    }
+    let candidate = |c: usize| {
+        let mut fit = Fit::EMPTY;
+        for l in 4 * c..4 * c + 4 {
+            fit.add_computed(&Vector3::new(x[l], y[l], z[l]), err[l]);
+        }
+        finish(poses[c], &fit)
+    };
+    ordered([candidate(0), candidate(1)])
+}
+
+/// The two scored candidates, checked finite and sorted, best first.
+#[inline(always)]
+fn ordered(candidates: [Candidate; 2]) -> Result<Solution> {
     // validate::check_finite's test inline (NaN and ±inf propagate through a sum); the call
     // only to name the error.
     for c in &candidates {
@@ -224,6 +284,12 @@ fn score_one(
         let e = squared_error(i, x);
         fit.add(x, || e);
     }
+    finish(pose, &fit)
+}
+
+/// The candidate of `pose` whose four corners' squared errors `fit` holds.
+#[inline(always)]
+fn finish(pose: Pose, fit: &Fit) -> Candidate {
     let rms = (fit.sse() * 0.25).sqrt();
     Candidate {
         pose,
@@ -258,7 +324,15 @@ unsafe fn solve_pixels_avx2(
 
 #[inline(always)]
 fn solve_pixels_portable(corners: &[[f64; 2]; 4], side: f64, camera: &Camera) -> Result<Solution> {
-    crate::validate::check_finite_rows("corners", corners)?;
+    // One branch for the eight coordinates (`&`, not `&&`: vector compares), and
+    // validate::check_finite_rows only to name the error.
+    let finite = corners
+        .iter()
+        .flatten()
+        .fold(true, |all, x| all & (x.abs() <= f64::MAX));
+    if !finite {
+        crate::validate::check_finite_rows("corners", corners)?;
+    }
     if camera.distortion.is_zero() {
         let mut q = [Vector2::zeros(); 4];
         for (i, p) in corners.iter().enumerate() {
@@ -266,13 +340,7 @@ fn solve_pixels_portable(corners: &[[f64; 2]; 4], side: f64, camera: &Camera) ->
         }
         let k = &camera.k;
         let (k00, k01, k02, k11, k12) = (k[(0, 0)], k[(0, 1)], k[(0, 2)], k[(1, 1)], k[(1, 2)]);
-        return score(poses(&q, side)?, side, |i, x| {
-            let iz = 1.0 / x.z;
-            let (px, py) = (x.x * iz, x.y * iz);
-            let dx = k00 * px + k01 * py + k02 - corners[i][0];
-            let dy = k11 * py + k12 - corners[i][1];
-            dx * dx + dy * dy
-        });
+        return score_pinhole(poses(&q, side)?, side, corners, [k00, k01, k02, k11, k12]);
     }
     let q = camera.normalize_array(corners)?;
     let poses = poses(&q, side)?;
