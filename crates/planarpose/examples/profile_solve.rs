@@ -5,8 +5,10 @@
 //!     valgrind --tool=callgrind target/release/examples/profile_solve 4 none 1000
 //!     valgrind --tool=callgrind target/release/examples/profile_solve 500 k5 20
 //!
-//! Arguments: N (points), lens model (`none` or `k5`), repetitions, pixel noise (default 0.5 px),
-//! number of scenes cycled through (default 1). Instructions per call = (total − total at 0
+//! Arguments: N (points), lens model (`none`, `k5`, `k8` or `fisheye`: the coefficients of
+//! `benchmarks/bench_vs_opencv.py`), repetitions, pixel noise (default 0.5 px), number of scenes
+//! cycled through (default 1), model layout (`2d`, default, or `3d`: (N, 3) points with z = 0,
+//! as the Python binding passes them). Instructions per call = (total − total at 0
 //! repetitions) / repetitions. The scenes: random points on a 0.2 × 0.2 plane at 0.7 from the
 //! camera under random small rotations, the default options (Harker–O'Leary; the four-point
 //! closed form at N = 4).
@@ -26,11 +28,14 @@ fn main() {
     let reps: usize = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(100);
     let sigma: f64 = args.get(4).and_then(|s| s.parse().ok()).unwrap_or(0.5);
     let scenes: usize = args.get(5).and_then(|s| s.parse().ok()).unwrap_or(1);
+    let spatial = args.get(6).map(String::as_str) == Some("3d");
     let k = Matrix3::new(800.0, 0.0, 320.0, 0.0, 780.0, 240.0, 0.0, 0.0, 1.0);
     let cam = match model {
         "none" => Camera::new(k, &[]),
         "k5" => Camera::new(k, &[-0.21, 0.05, 8e-4, -6e-4, 0.012]),
-        other => panic!("unknown model {other}: none, k5"),
+        "k8" => Camera::new(k, &[0.35, -0.12, 6e-4, -9e-4, 0.02, 0.62, -0.08, 0.04]),
+        "fisheye" => Camera::fisheye(k, [0.05, -0.01, 0.003, -0.0005]),
+        other => panic!("unknown model {other}: none, k5, k8, fisheye"),
     }
     .unwrap();
     let mut rng = SplitMix64::new(11);
@@ -62,9 +67,18 @@ fn main() {
             (points, image)
         })
         .collect();
+    let spatial_points: Vec<Vec<[f64; 3]>> = data
+        .iter()
+        .map(|(p, _)| p.iter().map(|m| [m[0], m[1], 0.0]).collect())
+        .collect();
     let opts = SolveOptions::default();
     for r in 0..reps {
         let (points, image) = &data[r % scenes];
-        black_box(solve(ModelPoints::Planar(black_box(points)), image, &cam, &opts).ok());
+        let model = if spatial {
+            ModelPoints::Spatial(black_box(&spatial_points[r % scenes]))
+        } else {
+            ModelPoints::Planar(black_box(points))
+        };
+        black_box(solve(model, image, &cam, &opts).ok());
     }
 }

@@ -93,32 +93,62 @@ fn score_poses<const K: usize>(
     model: ModelPoints<'_>,
     obs: Observations<'_>,
 ) -> [Candidate; K] {
-    // Fast path: pixels through a camera without distortion (the test hoisted out of the loop).
-    if let Observations::Pixels { camera, points } = obs {
-        if camera.distortion.is_zero() {
-            let k = &camera.k;
-            let (k00, k01, k02, k11, k12) = (k[(0, 0)], k[(0, 1)], k[(0, 2)], k[(1, 1)], k[(1, 2)]);
-            return score_with(poses, model, |i, x| {
-                let iz = 1.0 / x.z;
-                let (px, py) = (x.x * iz, x.y * iz);
-                let dx = k00 * px + k01 * py + k02 - points[i][0];
-                let dy = k11 * py + k12 - points[i][1];
-                dx * dx + dy * dy
-            });
-        }
+    match obs {
+        Observations::Pixels { camera, points } => score_pixels(poses, model, camera, points),
+        Observations::Normalized(_) => score_with(poses, model, |i, x| obs.squared_error(i, x)),
     }
-    if let Observations::Pixels { camera, points } = obs {
-        // The lens model dispatched once, its projection inlined into the loop.
-        return camera.with_projection(ScoreThrough {
-            poses,
-            model,
-            points,
-        });
-    }
-    score_with(poses, model, |i, x| obs.squared_error(i, x))
 }
 
-/// [`score_with`] through a camera's projection specialised to its lens model.
+/// Lanes of [`score_lanes`]: two 256-bit registers of `f64`, for K poses × 8 / K points.
+const SCORE_LANES: usize = 8;
+
+/// [`score_poses`] of pixels: [`score_lanes`], the AVX2 build where the CPU has it (its
+/// results bit for bit the portable build's: Rust never contracts to FMA, and the lane sums
+/// are combined in one fixed order).
+fn score_pixels<const K: usize>(
+    poses: &[Pose; K],
+    model: ModelPoints<'_>,
+    camera: &Camera,
+    points: &[[f64; 2]],
+) -> [Candidate; K] {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2 (detected just above, cached by std).
+        return unsafe { score_pixels_avx2(poses, model, camera, points) };
+    }
+    score_pixels_portable(poses, model, camera, points)
+}
+
+/// [`score_pixels`] compiled for AVX2: the lane loops of [`score_lanes`] become 256-bit
+/// instructions.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn score_pixels_avx2<const K: usize>(
+    poses: &[Pose; K],
+    model: ModelPoints<'_>,
+    camera: &Camera,
+    points: &[[f64; 2]],
+) -> [Candidate; K] {
+    score_pixels_portable(poses, model, camera, points)
+}
+
+/// The body of [`score_pixels`]: the lens model and the model's layout dispatched once, outside
+/// the loop.
+#[inline(always)]
+fn score_pixels_portable<const K: usize>(
+    poses: &[Pose; K],
+    model: ModelPoints<'_>,
+    camera: &Camera,
+    points: &[[f64; 2]],
+) -> [Candidate; K] {
+    camera.with_projection(ScoreThrough {
+        poses,
+        model,
+        points,
+    })
+}
+
+/// [`score_lanes`] through a camera's projection specialised to its lens model.
 struct ScoreThrough<'a, const K: usize> {
     poses: &'a [Pose; K],
     model: ModelPoints<'a>,
@@ -130,10 +160,162 @@ impl<const K: usize> crate::camera::WithProjection for ScoreThrough<'_, K> {
 
     #[inline(always)]
     fn run<P: Fn(&Vector3<f64>) -> Vector2<f64>>(self, project: P) -> [Candidate; K] {
-        let points = self.points;
-        score_with(self.poses, self.model, |i, x| {
-            (project(x) - Vector2::new(points[i][0], points[i][1])).norm_squared()
-        })
+        match self.model {
+            ModelPoints::Planar(m) => score_lanes(self.poses, m, self.points, &project),
+            ModelPoints::Spatial(m) => score_lanes(self.poses, m, self.points, &project),
+        }
+    }
+}
+
+/// A model point's row, `(x, y)` on z = 0 or `(x, y, z)`, and its camera-frame position under
+/// the pose of lane `j` (the planar form skips the third column: IEEE forbids the compiler to
+/// drop `r·0`).
+trait ModelRow: Copy {
+    fn transform(&self, p: &LanePoses, j: usize) -> Vector3<f64>;
+}
+
+impl ModelRow for [f64; 2] {
+    #[inline(always)]
+    fn transform(&self, p: &LanePoses, j: usize) -> Vector3<f64> {
+        let (r, t) = (&p.r, &p.t);
+        let (x, y) = (self[0], self[1]);
+        Vector3::new(
+            r[0][j] * x + r[1][j] * y + t[0][j],
+            r[3][j] * x + r[4][j] * y + t[1][j],
+            r[6][j] * x + r[7][j] * y + t[2][j],
+        )
+    }
+}
+
+impl ModelRow for [f64; 3] {
+    #[inline(always)]
+    fn transform(&self, p: &LanePoses, j: usize) -> Vector3<f64> {
+        let (r, t) = (&p.r, &p.t);
+        let (x, y, z) = (self[0], self[1], self[2]);
+        Vector3::new(
+            r[0][j] * x + r[1][j] * y + r[2][j] * z + t[0][j],
+            r[3][j] * x + r[4][j] * y + r[5][j] * z + t[1][j],
+            r[6][j] * x + r[7][j] * y + r[8][j] * z + t[2][j],
+        )
+    }
+}
+
+/// The poses of [`score_lanes`]' lanes: lane `j` holds pose `j / (SCORE_LANES / K)`; `r` row
+/// major.
+struct LanePoses {
+    r: [[f64; SCORE_LANES]; 9],
+    t: [[f64; SCORE_LANES]; 3],
+}
+
+/// The [`Fit`] of every pose to `model` seen at `pixels` through `project`. The K poses share
+/// [`SCORE_LANES`] lanes, `P = SCORE_LANES / K` each: point `i` goes to lane `i % P` of every
+/// pose, a padded last step adds nothing in its padding lanes, and each pose's `P` partial sums
+/// are combined pairwise in one fixed order, so the bits are the same on every CPU. Plain
+/// per-lane arrays in straight-line loops, so that the optimiser keeps the lanes in vector
+/// registers; the projection is called per lane (a lens model whose map has a branch or a
+/// library call, the fisheye's, stays scalar there).
+#[inline(always)]
+fn score_lanes<const K: usize, M: ModelRow>(
+    poses: &[Pose; K],
+    model: &[M],
+    pixels: &[[f64; 2]],
+    project: &impl Fn(&Vector3<f64>) -> Vector2<f64>,
+) -> [Candidate; K] {
+    const W: usize = SCORE_LANES;
+    let per_pose = W / K;
+    let n = model.len().min(pixels.len());
+    let mut lanes = LanePoses {
+        r: [[0.0; W]; 9],
+        t: [[0.0; W]; 3],
+    };
+    for j in 0..W {
+        let pose = &poses[(j / per_pose).min(K - 1)];
+        for (e, row) in lanes.r.iter_mut().enumerate() {
+            row[j] = pose.r[(e / 3, e % 3)];
+        }
+        for (e, row) in lanes.t.iter_mut().enumerate() {
+            row[j] = pose.t[e];
+        }
+    }
+    let mut sum = [0.0f64; W];
+    let mut in_front = [true; W];
+    // Full steps without a test per lane, then the padded rest.
+    let full = n - n % per_pose;
+    let mut start = 0;
+    while start < full {
+        let (m, o) = (
+            &model[start..start + per_pose],
+            &pixels[start..start + per_pose],
+        );
+        let rows: [M; W] = std::array::from_fn(|j| m[j % per_pose]);
+        let px: [[f64; 2]; W] = std::array::from_fn(|j| o[j % per_pose]);
+        score_step(
+            &lanes,
+            &rows,
+            &px,
+            [true; W],
+            project,
+            &mut sum,
+            &mut in_front,
+        );
+        start += per_pose;
+    }
+    if full < n {
+        let (m, o) = (&model[full..n], &pixels[full..n]);
+        let last = n - full - 1;
+        let rows: [M; W] = std::array::from_fn(|j| m[(j % per_pose).min(last)]);
+        let px: [[f64; 2]; W] = std::array::from_fn(|j| o[(j % per_pose).min(last)]);
+        let real: [bool; W] = std::array::from_fn(|j| j % per_pose <= last);
+        score_step(&lanes, &rows, &px, real, project, &mut sum, &mut in_front);
+    }
+    let inv_n = 1.0 / n as f64;
+    std::array::from_fn(|k| {
+        let lanes = k * per_pose..(k + 1) * per_pose;
+        let fit = Fit {
+            sum: pairwise_sum(&sum[lanes.clone()]),
+            in_front: in_front[lanes].iter().all(|&f| f),
+        };
+        let rms = (fit.sse() * inv_n).sqrt();
+        Candidate {
+            pose: poses[k],
+            rms: if rms.is_nan() { f64::INFINITY } else { rms },
+            in_front: fit.in_front,
+        }
+    })
+}
+
+/// `(s₀ + s₁) + (s₂ + s₃)`, and so on for any power-of-two length: one fixed order.
+fn pairwise_sum(s: &[f64]) -> f64 {
+    match s {
+        [] => 0.0,
+        [x] => *x,
+        _ => {
+            let (a, b) = s.split_at(s.len() / 2);
+            pairwise_sum(a) + pairwise_sum(b)
+        }
+    }
+}
+
+/// One step of [`score_lanes`]: model points `m` seen at pixels `o`, lane by lane; the lanes
+/// not `is_real` are padding and add nothing. A function, not a closure: a closure called from
+/// two places is compiled out of line, and out of line it would lose the caller's AVX2.
+#[inline(always)]
+fn score_step<M: ModelRow>(
+    lanes: &LanePoses,
+    m: &[M; SCORE_LANES],
+    o: &[[f64; 2]; SCORE_LANES],
+    is_real: [bool; SCORE_LANES],
+    project: &impl Fn(&Vector3<f64>) -> Vector2<f64>,
+    sum: &mut [f64; SCORE_LANES],
+    in_front: &mut [bool; SCORE_LANES],
+) {
+    for j in 0..SCORE_LANES {
+        let x = m[j].transform(lanes, j);
+        let e = (project(&x) - Vector2::new(o[j][0], o[j][1])).norm_squared();
+        // Fit::add_computed, lane by lane; padding lanes add nothing.
+        let e = if x.z == 0.0 { f64::INFINITY } else { e };
+        in_front[j] &= (x.z > 0.0) | !is_real[j];
+        sum[j] += if is_real[j] { e } else { 0.0 };
     }
 }
 
@@ -372,5 +554,162 @@ mod tests {
         let fit = canonical_fit(&pose, &u, &q);
         assert!(c.in_front && fit.in_front);
         assert_eq!(c.rms, (fit.sse() / 7.0).sqrt());
+    }
+
+    /// The cameras of the lane tests: every lens kernel.
+    fn lane_test_cameras() -> Vec<Camera> {
+        let k = Matrix3::new(800.0, 1.5, 320.0, 0.0, 780.0, 240.0, 0.0, 0.0, 1.0);
+        let full = [
+            0.35, -0.12, 6e-4, -9e-4, 0.02, 0.62, -0.08, 0.04, 1e-3, -2e-4, 8e-4, 1e-4, 0.01,
+            -0.008,
+        ];
+        let mut cams: Vec<Camera> = [
+            &[][..],
+            &[-0.21, 0.05, 8e-4, -6e-4, 0.012],
+            &full[..8],
+            &full,
+        ]
+        .iter()
+        .map(|d| Camera::new(k, d).unwrap())
+        .collect();
+        cams.push(Camera::fisheye(k, [0.05, -0.01, 0.003, -0.0005]).unwrap());
+        cams
+    }
+
+    /// Two poses, the model points on z = 0 and slightly off it, and the pixels of the latter.
+    type LaneScene = ([Pose; 2], Vec<[f64; 2]>, Vec<[f64; 3]>, Vec<[f64; 2]>);
+
+    /// Seeded poses of a 0.2-wide target about 0.7 in front, and its points and noisy pixels.
+    fn lane_test_scene(rng: &mut crate::rng::SplitMix64, cam: &Camera, n: usize) -> LaneScene {
+        let pose = |rng: &mut crate::rng::SplitMix64| {
+            let r = nalgebra::Rotation3::from_euler_angles(
+                rng.range(-0.5, 0.5),
+                rng.range(-0.5, 0.5),
+                rng.range(-3.0, 3.0),
+            );
+            Pose::new(
+                *r.matrix(),
+                Vector3::new(
+                    rng.range(-0.1, 0.1),
+                    rng.range(-0.1, 0.1),
+                    rng.range(0.5, 1.0),
+                ),
+            )
+        };
+        let poses = [pose(rng), pose(rng)];
+        let planar: Vec<[f64; 2]> = (0..n)
+            .map(|_| [rng.range(-0.1, 0.1), rng.range(-0.1, 0.1)])
+            .collect();
+        let spatial: Vec<[f64; 3]> = planar
+            .iter()
+            .map(|p| [p[0], p[1], rng.range(-0.01, 0.01)])
+            .collect();
+        let pixels = spatial
+            .iter()
+            .map(|p| {
+                let x = cam.project(&poses[0].transform(&Vector3::new(p[0], p[1], p[2])));
+                [x.x + rng.range(-1.0, 1.0), x.y + rng.range(-1.0, 1.0)]
+            })
+            .collect();
+        (poses, planar, spatial, pixels)
+    }
+
+    #[test]
+    fn lane_scores_are_the_sequential_sums_to_rounding() {
+        let mut rng = crate::rng::SplitMix64::from_name("lane_scores_sequential");
+        for cam in lane_test_cameras() {
+            for n in [4usize, 5, 7, 8, 9, 13, 100, 203] {
+                let (poses, planar, spatial, pixels) = lane_test_scene(&mut rng, &cam, n);
+                for model in [ModelPoints::Planar(&planar), ModelPoints::Spatial(&spatial)] {
+                    let obs = Observations::Pixels {
+                        camera: &cam,
+                        points: &pixels,
+                    };
+                    let lanes = score_pair(&poses, model, obs);
+                    let one = score(&poses[1], model, obs);
+                    let sequential = score_with(&poses, model, |i, x| obs.squared_error(i, x));
+                    for (k, (a, b)) in lanes.iter().zip(&sequential).enumerate() {
+                        assert!(
+                            (a.rms - b.rms).abs() <= 1e-14 * b.rms,
+                            "n {n} pose {k}: {} vs {}",
+                            a.rms,
+                            b.rms
+                        );
+                        assert_eq!(a.in_front, b.in_front);
+                        assert_eq!(a.pose, b.pose);
+                    }
+                    assert!((one.rms - sequential[1].rms).abs() <= 1e-14 * sequential[1].rms);
+                    assert!(
+                        lanes[0].rms > 0.1 && lanes[0].rms < 100.0,
+                        "{}",
+                        lanes[0].rms
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn lane_scores_follow_the_rule_for_points_not_in_front() {
+        let k = Matrix3::new(800.0, 0.0, 320.0, 0.0, 780.0, 240.0, 0.0, 0.0, 1.0);
+        for cam in [
+            Camera::new(k, &[]).unwrap(),
+            Camera::new(k, &[-0.21, 0.05, 8e-4, -6e-4, 0.012]).unwrap(),
+        ] {
+            let pose = tilted(1.0);
+            let s = 0.5f64.sin();
+            // In front, behind, in front, then (last, in the padded step) on the camera plane.
+            let model = [
+                [0.1, 0.2],
+                [3.0, 0.2],
+                [-0.3, 0.1],
+                [0.2, -0.1],
+                [1.0 / s, 0.2],
+            ];
+            let pixels = [[320.0, 240.0]; 5];
+            let obs = Observations::Pixels {
+                camera: &cam,
+                points: &pixels,
+            };
+            let sequential = |m: &[[f64; 2]]| {
+                score_with(&[pose], ModelPoints::Planar(m), |i, x| {
+                    obs.squared_error(i, x)
+                })[0]
+            };
+            let front = score(&pose, ModelPoints::Planar(&[model[0], model[2]]), obs);
+            assert!(front.in_front && front.rms.is_finite());
+            for m in [&model[..2], &model[..4]] {
+                let (a, b) = (score(&pose, ModelPoints::Planar(m), obs), sequential(m));
+                assert!(!a.in_front, "a point behind the camera");
+                assert!((a.rms - b.rms).abs() <= 1e-14 * b.rms && a.rms.is_finite());
+            }
+            let on_plane = score(&pose, ModelPoints::Planar(&model), obs);
+            assert!(!on_plane.in_front);
+            assert_eq!(on_plane.rms, f64::INFINITY);
+            assert_eq!(sequential(&model).rms, f64::INFINITY);
+        }
+    }
+
+    #[test]
+    fn the_avx2_scores_are_the_portable_ones_bit_for_bit() {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") {
+            let mut rng = crate::rng::SplitMix64::from_name("avx2_scores_bit_for_bit");
+            for cam in lane_test_cameras() {
+                for n in [4usize, 5, 6, 7, 8, 11, 64, 203] {
+                    let (poses, planar, spatial, pixels) = lane_test_scene(&mut rng, &cam, n);
+                    for model in [ModelPoints::Planar(&planar), ModelPoints::Spatial(&spatial)] {
+                        let portable = score_pixels_portable(&poses, model, &cam, &pixels);
+                        // SAFETY: AVX2 was detected above.
+                        let avx2 = unsafe { score_pixels_avx2(&poses, model, &cam, &pixels) };
+                        assert_eq!(portable, avx2, "n {n}");
+                        let portable = score_pixels_portable(&[poses[0]], model, &cam, &pixels);
+                        // SAFETY: as above.
+                        let avx2 = unsafe { score_pixels_avx2(&[poses[0]], model, &cam, &pixels) };
+                        assert_eq!(portable, avx2, "n {n}, one pose");
+                    }
+                }
+            }
+        }
     }
 }
