@@ -129,41 +129,152 @@ pub fn rotation_z_to(n: &Vector3<f64>) -> Matrix3<f64> {
 }
 
 /// The common case in two passes: 2D input, or 3D points all at the same z. Returns `None` for
-/// any other plane (handled by the general path) after the first pass.
+/// any other plane (handled by the general path) after the first pass. The AVX2 build where
+/// the CPU has it (its results bit for bit the portable build's).
 fn canonicalize_level(
     model: ModelPoints<'_>,
     out: &mut Vec<Vector2<f64>>,
 ) -> Result<Option<CanonicalFrame>> {
-    let n = model.len();
-    if n == 0 {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2 (detected just above, cached by std).
+        return unsafe { canonicalize_level_avx2(model, out) };
+    }
+    canonicalize_level_portable(model, out)
+}
+
+/// [`canonicalize_level`] compiled for AVX2: the lanes of the first pass become 256-bit
+/// instructions.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn canonicalize_level_avx2(
+    model: ModelPoints<'_>,
+    out: &mut Vec<Vector2<f64>>,
+) -> Result<Option<CanonicalFrame>> {
+    canonicalize_level_portable(model, out)
+}
+
+/// The body of [`canonicalize_level`]: the layout dispatched once, outside the loops.
+#[inline(always)]
+fn canonicalize_level_portable(
+    model: ModelPoints<'_>,
+    out: &mut Vec<Vector2<f64>>,
+) -> Result<Option<CanonicalFrame>> {
+    match model {
+        ModelPoints::Planar(p) => level_rows(p, out),
+        ModelPoints::Spatial(p) => level_rows(p, out),
+    }
+}
+
+/// A row of the model points: `(x, y)` on z = 0 or `(x, y, z)`.
+trait Row: Copy {
+    fn xyz(&self) -> [f64; 3];
+}
+
+impl Row for [f64; 2] {
+    #[inline(always)]
+    fn xyz(&self) -> [f64; 3] {
+        [self[0], self[1], 0.0]
+    }
+}
+
+impl Row for [f64; 3] {
+    #[inline(always)]
+    fn xyz(&self) -> [f64; 3] {
+        *self
+    }
+}
+
+/// Points per step of [`level_rows`]' first pass: point `i` adds into lane `i % LEVEL_LANES`
+/// of every sum, and the lanes are combined as `(l₀ + l₁) + (l₂ + l₃)`.
+const LEVEL_LANES: usize = 4;
+
+/// The moments of one lane of [`level_rows`]' first pass, about the first point.
+#[derive(Clone, Copy)]
+struct LevelMoments {
+    sx: [f64; LEVEL_LANES],
+    sy: [f64; LEVEL_LANES],
+    sxx: [f64; LEVEL_LANES],
+    sxy: [f64; LEVEL_LANES],
+    syy: [f64; LEVEL_LANES],
+    /// Σ(x·0 + y·0) + z·0: zero while every coordinate is finite, NaN after (as
+    /// numbers rather than flags, which the optimiser would keep out of the vector registers).
+    non_finite: [f64; LEVEL_LANES],
+    /// Σ|z − z₀|: zero exactly while every z is the first point's (a difference of distinct
+    /// doubles is never zero, and a sum of non-negative terms never returns to zero).
+    off_level: [f64; LEVEL_LANES],
+}
+
+/// One step of [`level_rows`]' first pass.
+// Indexed loops over the lanes, the form the vectoriser keeps in registers.
+#[allow(clippy::needless_range_loop)]
+#[inline(always)]
+fn level_step<R: Row>(rows: &[R; LEVEL_LANES], p0: &[f64; 3], m: &mut LevelMoments) {
+    for l in 0..LEVEL_LANES {
+        let [x, y, z] = rows[l].xyz();
+        m.non_finite[l] += (x * 0.0 + y * 0.0) + z * 0.0;
+        m.off_level[l] += (z - p0[2]).abs();
+        let (dx, dy) = (x - p0[0], y - p0[1]);
+        m.sx[l] += dx;
+        m.sy[l] += dy;
+        m.sxx[l] += dx * dx;
+        m.sxy[l] += dx * dy;
+        m.syy[l] += dy * dy;
+    }
+}
+
+/// `(l₀ + l₁) + (l₂ + l₃)`.
+#[inline(always)]
+fn lane_sum(x: &[f64; LEVEL_LANES]) -> f64 {
+    (x[0] + x[1]) + (x[2] + x[3])
+}
+
+/// [`canonicalize_level`] of the rows of one layout.
+#[inline(always)]
+fn level_rows<R: Row>(rows: &[R], out: &mut Vec<Vector2<f64>>) -> Result<Option<CanonicalFrame>> {
+    let n = rows.len();
+    let Some(first) = rows.first() else {
         return Err(Error::CoincidentPoints);
-    }
+    };
     // Pass 1: finiteness, whether z is constant, and the moments about the first point (which
-    // keeps the centred scatter stable however far the target lies from the origin).
-    let p0 = model.point(0);
-    let (mut sx, mut sy, mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0, 0.0, 0.0);
-    let mut level = true;
-    for i in 0..n {
-        let p = model.point(i);
-        if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
-            return Err(Error::NonFinite {
-                what: "object_points",
-                index: i,
-            });
-        }
-        level &= p.z == p0.z;
-        let (dx, dy) = (p.x - p0.x, p.y - p0.y);
-        sx += dx;
-        sy += dy;
-        sxx += dx * dx;
-        sxy += dx * dy;
-        syy += dy * dy;
+    // keeps the centred scatter stable however far the target lies from the origin), in
+    // lanes; the last step is padded with the first point, which adds exact zeros.
+    let p0 = first.xyz();
+    let mut m = LevelMoments {
+        sx: [0.0; LEVEL_LANES],
+        sy: [0.0; LEVEL_LANES],
+        sxx: [0.0; LEVEL_LANES],
+        sxy: [0.0; LEVEL_LANES],
+        syy: [0.0; LEVEL_LANES],
+        non_finite: [0.0; LEVEL_LANES],
+        off_level: [0.0; LEVEL_LANES],
+    };
+    let (steps, rest) = rows.as_chunks::<LEVEL_LANES>();
+    for step in steps {
+        level_step(step, &p0, &mut m);
     }
-    if !level {
+    if !rest.is_empty() {
+        let mut padded = [*first; LEVEL_LANES];
+        padded[..rest.len()].copy_from_slice(rest);
+        level_step(&padded, &p0, &mut m);
+    }
+    if lane_sum(&m.non_finite) != 0.0 {
+        let index = rows
+            .iter()
+            .position(|r| !r.xyz().iter().all(|c| c.is_finite()))
+            .unwrap_or(0);
+        return Err(Error::NonFinite {
+            what: "object_points",
+            index,
+        });
+    }
+    if lane_sum(&m.off_level) != 0.0 {
         return Ok(None);
     }
+    let (sx, sy) = (lane_sum(&m.sx), lane_sum(&m.sy));
+    let (sxx, sxy, syy) = (lane_sum(&m.sxx), lane_sum(&m.sxy), lane_sum(&m.syy));
     let nf = n as f64;
-    let origin = Vector3::new(p0.x + sx / nf, p0.y + sy / nf, p0.z);
+    let origin = Vector3::new(p0[0] + sx / nf, p0[1] + sy / nf, p0[2]);
     let (a, b, c) = (
         (sxx - sx * sx / nf).max(0.0),
         sxy - sx * sy / nf,
@@ -177,11 +288,10 @@ fn canonicalize_level(
     check_not_collinear(a, b, c)?;
     // Pass 2: the canonical points.
     out.clear();
-    out.reserve(n);
-    for i in 0..n {
-        let p = model.point(i);
-        out.push(Vector2::new(p.x - origin.x, p.y - origin.y));
-    }
+    out.extend(rows.iter().map(|r| {
+        let [x, y, _] = r.xyz();
+        Vector2::new(x - origin.x, y - origin.y)
+    }));
     Ok(Some(CanonicalFrame {
         origin,
         rotation: Matrix3::identity(),
@@ -382,5 +492,107 @@ mod tests {
             canonicalize(ModelPoints::Spatial(&cube), 1e-6, &mut out),
             Err(Error::NotPlanar { .. })
         ));
+    }
+
+    /// Seeded points of a 0.3-wide target off the origin, on z = 0.7.
+    fn level_points(n: usize, name: &str) -> Vec<[f64; 3]> {
+        let mut rng = crate::rng::SplitMix64::from_name(name);
+        (0..n)
+            .map(|_| [rng.range(2.0, 2.3), rng.range(-1.0, -0.7), 0.7])
+            .collect()
+    }
+
+    #[test]
+    fn the_level_lanes_are_the_sequential_moments_to_rounding() {
+        for n in [4usize, 5, 6, 7, 8, 9, 13, 203] {
+            let p = level_points(n, "level_lanes_sequential");
+            let mut out = Vec::new();
+            let f = canonicalize(ModelPoints::Spatial(&p), 1e-3, &mut out).unwrap();
+            let mean = p
+                .iter()
+                .fold(Vector3::zeros(), |s, x| s + Vector3::from(*x))
+                / n as f64;
+            assert!((f.origin - mean).norm() < 1e-15 * mean.norm(), "n {n}");
+            assert_eq!(f.origin.z, 0.7);
+            assert_eq!(f.rotation, Matrix3::identity());
+            let spread2: f64 = p
+                .iter()
+                .map(|x| (x[0] - mean.x).powi(2) + (x[1] - mean.y).powi(2))
+                .sum::<f64>()
+                / n as f64;
+            assert!(
+                (f.spread - spread2.sqrt()).abs() < 1e-12 * f.spread,
+                "n {n}"
+            );
+            assert_eq!(out.len(), n);
+            for (u, x) in out.iter().zip(&p) {
+                assert_eq!(*u, Vector2::new(x[0] - f.origin.x, x[1] - f.origin.y));
+            }
+            // The same frame from the 2D layout.
+            let planar: Vec<[f64; 2]> = p.iter().map(|x| [x[0], x[1]]).collect();
+            let mut out2 = Vec::new();
+            let f2 = canonicalize(ModelPoints::Planar(&planar), 1e-3, &mut out2).unwrap();
+            assert_eq!(
+                (f2.origin.x, f2.origin.y, f2.spread),
+                (f.origin.x, f.origin.y, f.spread)
+            );
+            assert_eq!(out, out2);
+        }
+    }
+
+    #[test]
+    fn the_level_lanes_find_every_non_finite_and_off_level_point() {
+        for n in [4usize, 5, 7, 8, 11] {
+            for bad in [0, 1, n / 2, n - 1] {
+                for value in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                    for coordinate in 0..3 {
+                        let mut p = level_points(n, "level_lanes_non_finite");
+                        p[bad][coordinate] = value;
+                        // A later off-level point too: the first non-finite index is named.
+                        p[n - 1][2] += 1e-9;
+                        assert_eq!(
+                            canonicalize(ModelPoints::Spatial(&p), 1e-3, &mut Vec::new()),
+                            Err(Error::NonFinite {
+                                what: "object_points",
+                                index: bad
+                            }),
+                            "n {n}, point {bad}, coordinate {coordinate}"
+                        );
+                    }
+                }
+                // One z off by one ulp leaves the level path (to the general one, which finds
+                // the plane tilted by a rounding-level angle and still accepts it).
+                let mut p = level_points(n, "level_lanes_off_level");
+                p[bad][2] = f64::from_bits(p[bad][2].to_bits() + 1);
+                assert_eq!(
+                    canonicalize_level(ModelPoints::Spatial(&p), &mut Vec::new()),
+                    Ok(None)
+                );
+                let f = canonicalize(ModelPoints::Spatial(&p), 1e-3, &mut Vec::new()).unwrap();
+                assert!(
+                    f.plane_deviation < 1e-12 && f.plane_deviation > 0.0,
+                    "n {n}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn the_avx2_level_frame_is_the_portable_one_bit_for_bit() {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") {
+            for n in [4usize, 5, 6, 7, 8, 203] {
+                let p = level_points(n, "level_avx2_bit_for_bit");
+                let planar: Vec<[f64; 2]> = p.iter().map(|x| [x[0], x[1]]).collect();
+                for model in [ModelPoints::Spatial(&p), ModelPoints::Planar(&planar)] {
+                    let (mut a, mut b) = (Vec::new(), Vec::new());
+                    let portable = canonicalize_level_portable(model, &mut a).unwrap();
+                    // SAFETY: AVX2 was detected above.
+                    let avx2 = unsafe { canonicalize_level_avx2(model, &mut b) }.unwrap();
+                    assert_eq!(portable, avx2, "n {n}");
+                    assert_eq!(a, b, "n {n}");
+                }
+            }
+        }
     }
 }
