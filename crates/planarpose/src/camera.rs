@@ -362,11 +362,14 @@ fn invert_lanes<M: PlaneMap, const N: usize>(
     let tx = t.map(|v| v.x);
     let ty = t.map(|v| v.y);
     let (mut x, mut y) = ([0.0; N], [0.0; N]);
-    let mut settled = [true; N];
+    // The tests a lane failed, counted as a number rather than a flag (flags kept the loops
+    // out of the vector registers); a NaN fails every test.
+    let mut misses = [0.0f64; N];
+    let miss = |ok: bool| if ok { 0.0 } else { 1.0 };
     for l in 0..N {
         let p = m.start(Vector2::new(tx[l], ty[l]));
         (x[l], y[l]) = (p.x, p.y);
-        settled[l] = x[l] * x[l] + y[l] * y[l] < limit;
+        misses[l] = miss(x[l] * x[l] + y[l] * y[l] < limit);
     }
     for _ in 0..LANE_STEPS {
         for l in 0..N {
@@ -378,7 +381,7 @@ fn invert_lanes<M: PlaneMap, const N: usize>(
             let inv = 1.0 / det;
             let nx = x[l] - (j.m22 * ex - j.m12 * ey) * inv;
             let ny = y[l] - (j.m11 * ey - j.m21 * ex) * inv;
-            settled[l] &= (det > 0.0) & (nx * nx + ny * ny < limit);
+            misses[l] += miss(det > 0.0) + miss(nx * nx + ny * ny < limit);
             (x[l], y[l]) = (nx, ny);
         }
     }
@@ -386,9 +389,12 @@ fn invert_lanes<M: PlaneMap, const N: usize>(
         let f = m.map(Vector2::new(x[l], y[l]));
         let (ex, ey) = (f.x - tx[l], f.y - ty[l]);
         let tol2 = 16.0 * EPS2 * (1.0 + tx[l] * tx[l] + ty[l] * ty[l]);
-        settled[l] &= ex * ex + ey * ey <= tol2;
+        misses[l] += miss(ex * ex + ey * ey <= tol2);
     }
-    (std::array::from_fn(|l| Vector2::new(x[l], y[l])), settled)
+    (
+        std::array::from_fn(|l| Vector2::new(x[l], y[l])),
+        std::array::from_fn(|l| misses[l] == 0.0),
+    )
 }
 
 /// OpenCV's 4- and 5-coefficient model: `R = 1 + k1·s + k2·s² + k3·s³` with `s = x² + y²`,
@@ -1128,7 +1134,7 @@ impl Camera {
     pub fn normalize_all(&self, pixels: &[[f64; 2]], out: &mut Vec<Vector2<f64>>) -> Result<()> {
         out.clear();
         out.reserve(pixels.len());
-        self.normalize_to(pixels, &mut |q| out.push(q))
+        self.normalize_to(pixels, &mut |q| out.extend_from_slice(q))
     }
 
     /// [`Camera::normalize_all`] for a fixed number of points, on the stack (a marker's
@@ -1140,16 +1146,21 @@ impl Camera {
         let mut out = [Vector2::zeros(); N];
         let mut written = 0;
         self.normalize_to(pixels, &mut |q| {
-            out[written] = q;
-            written += 1;
+            out[written..written + q.len()].copy_from_slice(q);
+            written += q.len();
         })?;
         Ok(out)
     }
 
-    /// Normalises `pixels` in order, handing each result to `emit`; the AVX2 build where the CPU
+    /// Normalises `pixels` in order, handing the results to `emit` (a lockstep chunk's at once,
+    /// so that a caller's copy is one slice copy rather than one push per point); the AVX2 build where the CPU
     /// has it and the lens model is OpenCV's.
     #[inline(always)]
-    fn normalize_to(&self, pixels: &[[f64; 2]], emit: &mut impl FnMut(Vector2<f64>)) -> Result<()> {
+    fn normalize_to(
+        &self,
+        pixels: &[[f64; 2]],
+        emit: &mut impl FnMut(&[Vector2<f64>]),
+    ) -> Result<()> {
         #[cfg(target_arch = "x86_64")]
         if matches!(
             self.distortion.kernel,
@@ -1171,7 +1182,7 @@ impl Camera {
     unsafe fn normalize_avx2(
         &self,
         pixels: &[[f64; 2]],
-        emit: &mut impl FnMut(Vector2<f64>),
+        emit: &mut impl FnMut(&[Vector2<f64>]),
     ) -> Result<()> {
         self.normalize_with(pixels, emit)
     }
@@ -1181,7 +1192,7 @@ impl Camera {
     fn normalize_with(
         &self,
         pixels: &[[f64; 2]],
-        emit: &mut impl FnMut(Vector2<f64>),
+        emit: &mut impl FnMut(&[Vector2<f64>]),
     ) -> Result<()> {
         match &self.distortion.kernel {
             Kernel::None => self.normalize_each(pixels, 0, emit, |d, _| Ok(d)),
@@ -1198,7 +1209,7 @@ impl Camera {
         &self,
         pixels: &[[f64; 2]],
         first: usize,
-        emit: &mut impl FnMut(Vector2<f64>),
+        emit: &mut impl FnMut(&[Vector2<f64>]),
         undistort: impl Fn(Vector2<f64>, usize) -> Result<Vector2<f64>>,
     ) -> Result<()> {
         for (i, p) in pixels.iter().enumerate() {
@@ -1208,7 +1219,7 @@ impl Camera {
                     index: first + i,
                 });
             }
-            emit(undistort(self.unproject_intrinsics(*p), first + i)?);
+            emit(&[undistort(self.unproject_intrinsics(*p), first + i)?]);
         }
         Ok(())
     }
@@ -1224,7 +1235,7 @@ impl Camera {
     fn normalize_lanes<M: PlaneMap>(
         &self,
         pixels: &[[f64; 2]],
-        emit: &mut impl FnMut(Vector2<f64>),
+        emit: &mut impl FnMut(&[Vector2<f64>]),
         m: &M,
         untilt: impl Fn(Vector2<f64>) -> Option<Vector2<f64>>,
     ) -> Result<()> {
@@ -1255,24 +1266,33 @@ impl Camera {
         chunk: &[[f64; 2]; N],
         count: usize,
         first: usize,
-        emit: &mut impl FnMut(Vector2<f64>),
+        emit: &mut impl FnMut(&[Vector2<f64>]),
         m: &M,
         untilt: &impl Fn(Vector2<f64>) -> Option<Vector2<f64>>,
     ) -> Result<()> {
         let one = |d: Vector2<f64>, i: usize| invert_untilted(m, untilt, d, i);
-        if !chunk.iter().all(|p| p[0].is_finite() && p[1].is_finite()) {
+        // Finiteness as a number: x·0 is NaN exactly for a non-finite x (one test, no branch
+        // per coordinate).
+        let mut probe = 0.0;
+        for p in chunk {
+            probe += p[0] * 0.0 + p[1] * 0.0;
+        }
+        if probe != 0.0 {
             return self.normalize_each(&chunk[..count], first, emit, one);
         }
-        let d = chunk.map(|p| self.unproject_intrinsics(p));
+        let mut d = [Vector2::zeros(); N];
+        for (d, p) in d.iter_mut().zip(chunk) {
+            *d = self.unproject_intrinsics(*p);
+        }
         let t = d.map(untilt);
         let (p, settled) = invert_lanes(m, &t.map(|x| x.unwrap_or(d[0])));
+        let mut out = p;
         for l in 0..count {
-            emit(if settled[l] && t[l].is_some() {
-                p[l]
-            } else {
-                one(d[l], first + l)?
-            });
+            if !(settled[l] && t[l].is_some()) {
+                out[l] = one(d[l], first + l)?;
+            }
         }
+        emit(&out[..count]);
         Ok(())
     }
 }
@@ -1372,9 +1392,10 @@ mod tests {
             for d in [&[-0.21, 0.05, 8e-4, -6e-4, 0.012][..], &full[..8], &full] {
                 let cam = Camera::new(k, d).unwrap();
                 let (mut portable, mut avx2) = (Vec::new(), Vec::new());
-                cam.normalize_with(&px, &mut |q| portable.push(q)).unwrap();
+                cam.normalize_with(&px, &mut |q| portable.extend_from_slice(q))
+                    .unwrap();
                 // SAFETY: AVX2 was detected above.
-                unsafe { cam.normalize_avx2(&px, &mut |q| avx2.push(q)) }.unwrap();
+                unsafe { cam.normalize_avx2(&px, &mut |q| avx2.extend_from_slice(q)) }.unwrap();
                 assert_eq!(portable, avx2, "{d:?}");
             }
         }
