@@ -992,6 +992,44 @@ impl Fisheye {
     }
 }
 
+/// The fisheye camera's projection of many points at once ([`Camera::fisheye_lanes`]).
+#[derive(Clone, Copy)]
+pub(crate) struct FisheyeLanes<'a> {
+    camera: &'a Camera,
+    model: &'a Fisheye,
+}
+
+impl FisheyeLanes<'_> {
+    /// [`Camera::project`] of `N` camera-frame points, bit for bit: the arctangents one lane at
+    /// a time in a loop of their own (a library call amid the lane arithmetic would spill every
+    /// lane around it), the rest lane by lane and without a branch (the identity below
+    /// [`FISHEYE_TINY_RADIUS`] as a factor of exactly 1).
+    #[inline(always)]
+    pub(crate) fn project<const N: usize>(&self, x: &[Vector3<f64>; N]) -> [Vector2<f64>; N] {
+        let mut p = [Vector2::zeros(); N];
+        let mut r = [0.0; N];
+        for l in 0..N {
+            let iz = 1.0 / x[l].z;
+            p[l] = Vector2::new(x[l].x * iz, x[l].y * iz);
+            r[l] = p[l].norm();
+        }
+        let mut theta = [0.0; N];
+        for l in 0..N {
+            theta[l] = r[l].atan();
+        }
+        let mut out = [Vector2::zeros(); N];
+        for l in 0..N {
+            let ratio = if r[l] < FISHEYE_TINY_RADIUS {
+                1.0
+            } else {
+                self.model.theta_d(theta[l]) / r[l]
+            };
+            out[l] = self.camera.apply_intrinsics(p[l] * ratio);
+        }
+        out
+    }
+}
+
 /// A computation over the points of a camera that wants its projection specialised to the lens
 /// model (see [`Camera::with_projection`]).
 pub trait WithProjection {
@@ -1115,6 +1153,18 @@ impl Camera {
                 w.run(|x| self.apply_intrinsics(t.apply(m.map(dehomogenise(x)))))
             }
             Kernel::Fisheye(f) => w.run(|x| self.apply_intrinsics(f.map(dehomogenise(x)))),
+        }
+    }
+
+    /// The fisheye model's projection of many points at once, `None` for the other models.
+    #[inline(always)]
+    pub(crate) fn fisheye_lanes(&self) -> Option<FisheyeLanes<'_>> {
+        match &self.distortion.kernel {
+            Kernel::Fisheye(model) => Some(FisheyeLanes {
+                camera: self,
+                model,
+            }),
+            _ => None,
         }
     }
 
@@ -1523,6 +1573,43 @@ mod tests {
                     Kernel::Full(m, None) => check(&|t| invert_lanes(m, t), &|t| invert(m, t, 0)),
                     _ => unreachable!("{coefficients:?}"),
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn the_fisheye_lanes_project_as_the_camera_does_bit_for_bit() {
+        let k = Matrix3::new(800.0, 1.5, 320.0, 0.0, 780.0, 240.0, 0.0, 0.0, 1.0);
+        let cam = Camera::fisheye(k, [0.05, -0.01, 0.003, -0.0005]).unwrap();
+        let lanes = cam.fisheye_lanes().unwrap();
+        assert!(Camera::new(k, &[-0.21, 0.05, 0.0, 0.0])
+            .unwrap()
+            .fisheye_lanes()
+            .is_none());
+        let mut rng = crate::rng::SplitMix64::from_name("fisheye_lanes_bit_for_bit");
+        for step in 0..50 {
+            let mut x: [Vector3<f64>; 8] = std::array::from_fn(|_| {
+                Vector3::new(
+                    rng.range(-1.5, 1.5),
+                    rng.range(-1.5, 1.5),
+                    rng.range(-0.2, 1.0),
+                )
+            });
+            // On the axis and within the identity radius, behind the camera, NaN.
+            x[0] = Vector3::new(0.0, 0.0, 1.0);
+            x[1] = Vector3::new(3e-9, -2e-9, 0.7);
+            x[2].z = -x[2].z.abs() - 0.1;
+            if step == 0 {
+                x[3] = Vector3::new(f64::NAN, 0.1, 1.0);
+            }
+            let got = lanes.project(&x);
+            for (p, g) in x.iter().zip(&got) {
+                let want = cam.project(p);
+                assert_eq!(
+                    (want.x.to_bits(), want.y.to_bits()),
+                    (g.x.to_bits(), g.y.to_bits()),
+                    "{p:?}"
+                );
             }
         }
     }

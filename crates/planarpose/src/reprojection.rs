@@ -141,11 +141,73 @@ fn score_pixels_portable<const K: usize>(
     camera: &Camera,
     points: &[[f64; 2]],
 ) -> [Candidate; K] {
+    if let Some(fisheye) = camera.fisheye_lanes() {
+        return match model {
+            ModelPoints::Planar(m) => score_lanes(poses, m, points, &fisheye),
+            ModelPoints::Spatial(m) => score_lanes(poses, m, points, &fisheye),
+        };
+    }
     camera.with_projection(ScoreThrough {
         poses,
         model,
         points,
     })
+}
+
+/// The squared pixel errors of [`SCORE_LANES`] model points under their lanes' poses, and the
+/// points' depths (camera-frame z): a camera's projection applied lane by lane.
+trait LaneProjection {
+    fn squared_errors<M: ModelRow>(
+        &self,
+        lanes: &LanePoses,
+        m: &[M; SCORE_LANES],
+        o: &[[f64; 2]; SCORE_LANES],
+    ) -> ([f64; SCORE_LANES], [f64; SCORE_LANES]);
+}
+
+/// A camera's per-point projection (`Camera::with_projection`'s), lane by lane, in one loop
+/// with the transform and the error.
+struct PerPoint<'a, P>(&'a P);
+
+impl<P: Fn(&Vector3<f64>) -> Vector2<f64>> LaneProjection for PerPoint<'_, P> {
+    #[inline(always)]
+    fn squared_errors<M: ModelRow>(
+        &self,
+        lanes: &LanePoses,
+        m: &[M; SCORE_LANES],
+        o: &[[f64; 2]; SCORE_LANES],
+    ) -> ([f64; SCORE_LANES], [f64; SCORE_LANES]) {
+        let (mut e, mut z) = ([0.0; SCORE_LANES], [0.0; SCORE_LANES]);
+        for j in 0..SCORE_LANES {
+            let x = m[j].transform(lanes, j);
+            e[j] = ((self.0)(&x) - Vector2::new(o[j][0], o[j][1])).norm_squared();
+            z[j] = x.z;
+        }
+        (e, z)
+    }
+}
+
+/// The fisheye model: the transforms first, then `FisheyeLanes::project`'s staged loops.
+impl LaneProjection for crate::camera::FisheyeLanes<'_> {
+    #[inline(always)]
+    fn squared_errors<M: ModelRow>(
+        &self,
+        lanes: &LanePoses,
+        m: &[M; SCORE_LANES],
+        o: &[[f64; 2]; SCORE_LANES],
+    ) -> ([f64; SCORE_LANES], [f64; SCORE_LANES]) {
+        let mut x = [Vector3::zeros(); SCORE_LANES];
+        for j in 0..SCORE_LANES {
+            x[j] = m[j].transform(lanes, j);
+        }
+        let px = self.project(&x);
+        let (mut e, mut z) = ([0.0; SCORE_LANES], [0.0; SCORE_LANES]);
+        for j in 0..SCORE_LANES {
+            e[j] = (px[j] - Vector2::new(o[j][0], o[j][1])).norm_squared();
+            z[j] = x[j].z;
+        }
+        (e, z)
+    }
 }
 
 /// [`score_lanes`] through a camera's projection specialised to its lens model.
@@ -160,6 +222,7 @@ impl<const K: usize> crate::camera::WithProjection for ScoreThrough<'_, K> {
 
     #[inline(always)]
     fn run<P: Fn(&Vector3<f64>) -> Vector2<f64>>(self, project: P) -> [Candidate; K] {
+        let project = PerPoint(&project);
         match self.model {
             ModelPoints::Planar(m) => score_lanes(self.poses, m, self.points, &project),
             ModelPoints::Spatial(m) => score_lanes(self.poses, m, self.points, &project),
@@ -219,7 +282,7 @@ fn score_lanes<const K: usize, M: ModelRow>(
     poses: &[Pose; K],
     model: &[M],
     pixels: &[[f64; 2]],
-    project: &impl Fn(&Vector3<f64>) -> Vector2<f64>,
+    project: &impl LaneProjection,
 ) -> [Candidate; K] {
     const W: usize = SCORE_LANES;
     let per_pose = W / K;
@@ -305,16 +368,15 @@ fn score_step<M: ModelRow>(
     m: &[M; SCORE_LANES],
     o: &[[f64; 2]; SCORE_LANES],
     is_real: [bool; SCORE_LANES],
-    project: &impl Fn(&Vector3<f64>) -> Vector2<f64>,
+    project: &impl LaneProjection,
     sum: &mut [f64; SCORE_LANES],
     in_front: &mut [bool; SCORE_LANES],
 ) {
+    let (e, z) = project.squared_errors(lanes, m, o);
     for j in 0..SCORE_LANES {
-        let x = m[j].transform(lanes, j);
-        let e = (project(&x) - Vector2::new(o[j][0], o[j][1])).norm_squared();
         // Fit::add_computed, lane by lane; padding lanes add nothing.
-        let e = if x.z == 0.0 { f64::INFINITY } else { e };
-        in_front[j] &= (x.z > 0.0) | !is_real[j];
+        let e = if z[j] == 0.0 { f64::INFINITY } else { e[j] };
+        in_front[j] &= (z[j] > 0.0) | !is_real[j];
         sum[j] += if is_real[j] { e } else { 0.0 };
     }
 }

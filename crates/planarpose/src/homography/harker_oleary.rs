@@ -56,10 +56,12 @@ unsafe fn homography_avx2(u: &[Vector2<f64>], q: &[Vector2<f64>]) -> Result<Matr
 const HO_LANES: usize = 4;
 
 /// The sums of pass 1, lane by lane: `sm[c][e]` = Σm, `am[r][c][e]` = Σaᵣ·m for the
-/// equation column `c` of lane `e` (x' or y'), `sa[r]` = Σaᵣ, `aat` = Σaₓ², Σaₓa_y, Σa_y².
+/// equation column `c` of equation `e` (x' or y'), `sa[r]` = Σaᵣ, `aat` = Σaₓ², Σaₓa_y, Σa_y².
+/// `am` holds columns 0 and 1 only: column 2's terms aᵣ·(−b·1) are those of `sm[r]`, −b·aᵣ,
+/// the same products in the same order, so its sums are `sm[r]`'s bit for bit.
 struct FirstPass {
     sm: [[[f64; HO_LANES]; 2]; 3],
-    am: [[[[f64; HO_LANES]; 2]; 3]; 2],
+    am: [[[[f64; HO_LANES]; 2]; 2]; 2],
     sa: [[f64; HO_LANES]; 2],
     aat: [[f64; HO_LANES]; 3],
 }
@@ -95,8 +97,10 @@ fn first_pass_step(a: &[[f64; HO_LANES]; 2], b: &[[f64; HO_LANES]; 2], acc: &mut
             for e in 0..2 {
                 let m = -b[e][l] * av[c];
                 acc.sm[c][e][l] += m;
-                acc.am[0][c][e][l] += a[0][l] * m;
-                acc.am[1][c][e][l] += a[1][l] * m;
+                if c < 2 {
+                    acc.am[0][c][e][l] += a[0][l] * m;
+                    acc.am[1][c][e][l] += a[1][l] * m;
+                }
             }
         }
         acc.sa[0][l] += a[0][l];
@@ -194,7 +198,7 @@ fn homography_portable(u: &[Vector2<f64>], q: &[Vector2<f64>]) -> Result<Matrix3
     // of the per-equation form.
     let mut acc = FirstPass {
         sm: [[[0.0; HO_LANES]; 2]; 3],
-        am: [[[[0.0; HO_LANES]; 2]; 3]; 2],
+        am: [[[[0.0; HO_LANES]; 2]; 2]; 2],
         sa: [[0.0; HO_LANES]; 2],
         aat: [[0.0; HO_LANES]; 3],
     };
@@ -210,7 +214,7 @@ fn homography_portable(u: &[Vector2<f64>], q: &[Vector2<f64>]) -> Result<Matrix3
         first_pass_step(&a, &b, &mut acc);
     }
     let sm: [[f64; 2]; 3] = acc.sm.map(|c| c.map(|e| lane_sum(&e)));
-    let am: [[[f64; 2]; 3]; 2] = acc.am.map(|r| r.map(|c| c.map(|e| lane_sum(&e))));
+    let am: [[[f64; 2]; 2]; 2] = acc.am.map(|r| r.map(|c| c.map(|e| lane_sum(&e))));
     let sa = Vector2::new(lane_sum(&acc.sa[0]), lane_sum(&acc.sa[1]));
     let (axx, axy, ayy) = (
         lane_sum(&acc.aat[0]),
@@ -224,10 +228,10 @@ fn homography_portable(u: &[Vector2<f64>], q: &[Vector2<f64>]) -> Result<Matrix3
             Matrix2x3::new(
                 am[0][0][l],
                 am[0][1][l],
-                am[0][2][l],
+                sm[0][l],
                 am[1][0][l],
                 am[1][1][l],
-                am[1][2][l],
+                sm[1][l],
             ),
         )
     };
@@ -380,7 +384,7 @@ mod tests {
             // Pass 1 with every point alone in its step, against the lane sums.
             let mut acc = FirstPass {
                 sm: [[[0.0; HO_LANES]; 2]; 3],
-                am: [[[[0.0; HO_LANES]; 2]; 3]; 2],
+                am: [[[[0.0; HO_LANES]; 2]; 2]; 2],
                 sa: [[0.0; HO_LANES]; 2],
                 aat: [[0.0; HO_LANES]; 3],
             };
