@@ -856,6 +856,10 @@ struct Fisheye {
 /// Below this undistorted radius the fisheye map is the identity to rounding (`θ_d/r = 1 +
 /// O(r²)`), as in OpenCV.
 const FISHEYE_TINY_RADIUS: f64 = 1e-8;
+/// Newton steps of the fisheye's lockstep pass: from the series start (exact to O(θ_d⁷))
+/// angles out to ~45° reach rounding in two or three (a lane that needs more goes one at a
+/// time).
+const FISHEYE_LANE_STEPS: usize = 3;
 /// Below this radius the Jacobian's `(dθ_d/dr·r − θ_d)/r³` term is taken from its series.
 const FISHEYE_SERIES_RADIUS: f64 = 1e-3;
 
@@ -940,6 +944,65 @@ impl Fisheye {
     fn series_start(&self, target: f64) -> f64 {
         let s = target * target;
         target * (1.0 + s * (self.i1 + s * self.i2))
+    }
+
+    /// [`Fisheye::invert`] for `N` points at once, without branches: its iteration step for
+    /// step — the series start, Newton steps on `θ_d(θ) = |pd|` inside the shrinking bracket,
+    /// each lane frozen at the first iterate within the tolerance — for [`FISHEYE_LANE_STEPS`]
+    /// steps, then `r = tan θ` (the tangents one lane at a time in a loop of their own). A lane
+    /// is settled only where [`Fisheye::invert`] would have taken the same iterates and stopped
+    /// at the same one (no bisection, no rounding-level exit, converged within the steps), so a
+    /// settled lane's result is its result bit for bit; unsettled lanes are for the caller to
+    /// redo with it.
+    #[inline(always)]
+    fn invert_lanes<const N: usize>(
+        &self,
+        pd: &[Vector2<f64>; N],
+    ) -> ([Vector2<f64>; N], [bool; N]) {
+        // Failed tests counted as a number, not a flag (see `invert_lanes`); NaN fails them.
+        let miss = |ok: bool| if ok { 0.0 } else { 1.0 };
+        let (mut target, mut theta, mut misses) = ([0.0; N], [0.0; N], [0.0f64; N]);
+        let (mut lo, mut hi, mut done) = ([0.0; N], [self.theta_max; N], [0.0f64; N]);
+        for l in 0..N {
+            target[l] = pd[l].norm();
+            theta[l] = self.series_start(target[l]);
+            misses[l] = miss(target[l] >= FISHEYE_TINY_RADIUS)
+                + miss(target[l] < self.theta_d_max)
+                + miss((theta[l] > 0.0) & (theta[l] < self.theta_max));
+        }
+        for _ in 0..FISHEYE_LANE_STEPS {
+            for l in 0..N {
+                let e = self.theta_d(theta[l]) - target[l];
+                let tol = 4.0 * f64::EPSILON * (1.0 + target[l]);
+                // `done` as a number too: positive once a lane has converged.
+                done[l] += 1.0 - miss(e.abs() <= tol);
+                let live = done[l] == 0.0;
+                let above = e > 0.0;
+                let l_lo = if above { lo[l] } else { theta[l] };
+                let l_hi = if above { theta[l] } else { hi[l] };
+                let next = theta[l] - e / self.slope(theta[l]);
+                let rounding_step = (next - theta[l]).abs() <= 2.0 * f64::EPSILON * theta[l];
+                let bad = miss((next > l_lo) & (next < l_hi)) + 1.0 - miss(rounding_step);
+                misses[l] += if live { bad } else { 0.0 };
+                lo[l] = if live { l_lo } else { lo[l] };
+                hi[l] = if live { l_hi } else { hi[l] };
+                theta[l] = if live { next } else { theta[l] };
+            }
+        }
+        for l in 0..N {
+            let e = self.theta_d(theta[l]) - target[l];
+            let tol = 4.0 * f64::EPSILON * (1.0 + target[l]);
+            misses[l] += miss((done[l] > 0.0) | (e.abs() <= tol));
+        }
+        let mut tan = [0.0; N];
+        for l in 0..N {
+            tan[l] = theta[l].tan();
+        }
+        let mut out = [Vector2::zeros(); N];
+        for l in 0..N {
+            out[l] = pd[l] * (tan[l] / target[l]);
+        }
+        (out, std::array::from_fn(|l| misses[l] == 0.0))
     }
 
     /// The undistorted point of `pd`: Newton's method on `θ_d(θ) = |pd|` over the monotonic
@@ -1212,10 +1275,7 @@ impl Camera {
         emit: &mut impl FnMut(&[Vector2<f64>]),
     ) -> Result<()> {
         #[cfg(target_arch = "x86_64")]
-        if matches!(
-            self.distortion.kernel,
-            Kernel::Polynomial(_) | Kernel::Full(..)
-        ) && std::is_x86_feature_detected!("avx2")
+        if !matches!(self.distortion.kernel, Kernel::None) && std::is_x86_feature_detected!("avx2")
         {
             // SAFETY: the CPU has AVX2 (detected just above, cached by std).
             return unsafe { self.normalize_avx2(pixels, emit) };
@@ -1249,7 +1309,7 @@ impl Camera {
             Kernel::Polynomial(m) => self.normalize_lanes(pixels, emit, m, Some),
             Kernel::Full(m, None) => self.normalize_lanes(pixels, emit, m, Some),
             Kernel::Full(m, Some(t)) => self.normalize_lanes(pixels, emit, m, |d| t.undo(d)),
-            Kernel::Fisheye(f) => self.normalize_each(pixels, 0, emit, |d, i| f.invert(d, i)),
+            Kernel::Fisheye(f) => self.normalize_lanes(pixels, emit, f, Some),
         }
     }
 
@@ -1282,7 +1342,7 @@ impl Camera {
     /// the one-point path, so results and errors (the first failing index) are those of that
     /// path.
     #[inline(always)]
-    fn normalize_lanes<M: PlaneMap>(
+    fn normalize_lanes<M: Inverse>(
         &self,
         pixels: &[[f64; 2]],
         emit: &mut impl FnMut(&[Vector2<f64>]),
@@ -1311,7 +1371,7 @@ impl Camera {
     /// padding), the first being point `first`. A method, not a closure: a closure called
     /// twice is compiled out of line, and out of line it would lose the caller's AVX2.
     #[inline(always)]
-    fn lockstep_chunk<M: PlaneMap, const N: usize>(
+    fn lockstep_chunk<M: Inverse, const N: usize>(
         &self,
         chunk: &[[f64; 2]; N],
         count: usize,
@@ -1335,7 +1395,7 @@ impl Camera {
             *d = self.unproject_intrinsics(*p);
         }
         let t = d.map(untilt);
-        let (p, settled) = invert_lanes(m, &t.map(|x| x.unwrap_or(d[0])));
+        let (p, settled) = m.lanes(&t.map(|x| x.unwrap_or(d[0])));
         let mut out = p;
         for l in 0..count {
             if !(settled[l] && t[l].is_some()) {
@@ -1347,17 +1407,50 @@ impl Camera {
     }
 }
 
-/// [`invert`] after `untilt` (the tilt's inverse, or nothing), for the one-point path.
+/// [`Inverse::one`] after `untilt` (the tilt's inverse, or nothing), for the one-point path.
 #[inline(always)]
-fn invert_untilted<M: PlaneMap>(
+fn invert_untilted<M: Inverse>(
     m: &M,
     untilt: &impl Fn(Vector2<f64>) -> Option<Vector2<f64>>,
     d: Vector2<f64>,
     index: usize,
 ) -> Result<Vector2<f64>> {
     match untilt(d) {
-        Some(t) => invert(m, t, index),
+        Some(t) => m.one(t, index),
         None => Err(Error::UndistortionFailed { index }),
+    }
+}
+
+/// A lens map's inverse as [`Camera::normalize_lanes`] runs it: many points in lockstep
+/// without branches (the lanes it does not settle redone one at a time), or one point.
+trait Inverse {
+    /// The preimages of `t` and which lanes are settled (accepted as [`Inverse::one`] would).
+    fn lanes<const N: usize>(&self, t: &[Vector2<f64>; N]) -> ([Vector2<f64>; N], [bool; N]);
+    /// The preimage of `t` (point `index`), or the error naming it.
+    fn one(&self, t: Vector2<f64>, index: usize) -> Result<Vector2<f64>>;
+}
+
+impl<M: PlaneMap> Inverse for M {
+    #[inline(always)]
+    fn lanes<const N: usize>(&self, t: &[Vector2<f64>; N]) -> ([Vector2<f64>; N], [bool; N]) {
+        invert_lanes(self, t)
+    }
+
+    #[inline(always)]
+    fn one(&self, t: Vector2<f64>, index: usize) -> Result<Vector2<f64>> {
+        invert(self, t, index)
+    }
+}
+
+impl Inverse for Fisheye {
+    #[inline(always)]
+    fn lanes<const N: usize>(&self, t: &[Vector2<f64>; N]) -> ([Vector2<f64>; N], [bool; N]) {
+        self.invert_lanes(t)
+    }
+
+    #[inline(always)]
+    fn one(&self, t: Vector2<f64>, index: usize) -> Result<Vector2<f64>> {
+        self.invert(t, index)
     }
 }
 
@@ -1439,8 +1532,18 @@ mod tests {
             let px: Vec<[f64; 2]> = (0..203)
                 .map(|_| [rng.range(0.0, 640.0), rng.range(0.0, 480.0)])
                 .collect();
-            for d in [&[-0.21, 0.05, 8e-4, -6e-4, 0.012][..], &full[..8], &full] {
-                let cam = Camera::new(k, d).unwrap();
+            let fisheye = Camera::fisheye(k, [0.05, -0.01, 0.003, -0.0005]).unwrap();
+            for d in [
+                &[-0.21, 0.05, 8e-4, -6e-4, 0.012][..],
+                &full[..8],
+                &full,
+                &[],
+            ] {
+                let cam = if d.is_empty() {
+                    fisheye
+                } else {
+                    Camera::new(k, d).unwrap()
+                };
                 let (mut portable, mut avx2) = (Vec::new(), Vec::new());
                 cam.normalize_with(&px, &mut |q| portable.extend_from_slice(q))
                     .unwrap();
@@ -1575,6 +1678,70 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn the_fisheye_lockstep_pass_settles_ordinary_points_and_only_what_invert_accepts() {
+        let f = match Distortion::fisheye([0.05, -0.01, 0.003, -0.0005])
+            .unwrap()
+            .kernel
+        {
+            Kernel::Fisheye(f) => f,
+            _ => unreachable!(),
+        };
+        // A lens that folds: θ_d stops increasing before 90°.
+        let folding = match Distortion::fisheye([-0.3, 0.0, 0.0, 0.0]).unwrap().kernel {
+            Kernel::Fisheye(f) => f,
+            _ => unreachable!(),
+        };
+        assert!(folding.theta_max < 1.2);
+        let mut rng = crate::rng::SplitMix64::from_name("fisheye_lockstep");
+        let (mut ordinary, mut settled_ordinary) = (0, 0);
+        for step in 0..100 {
+            // Undistorted radii out to 1.5 (56°), a few at the axis and beyond the fold.
+            let mut pd: [Vector2<f64>; LANES] = std::array::from_fn(|_| {
+                let a = rng.range(0.0, std::f64::consts::TAU);
+                f.map(Vector2::new(a.cos(), a.sin()) * rng.range(0.0, 1.5))
+            });
+            if step % 10 == 0 {
+                pd[1] = Vector2::new(3e-9, 0.0);
+                pd[2] = Vector2::new(f64::NAN, 0.1);
+            }
+            for (m, pd) in [(&f, pd), (&folding, pd.map(|p| p * 1.3))] {
+                let (lanes, settled) = m.invert_lanes(&pd);
+                for l in 0..LANES {
+                    let one = m.invert(pd[l], l);
+                    let inside_45 = one.as_ref().is_ok_and(|p| p.norm() < 1.0);
+                    if std::ptr::eq(m, &f) && inside_45 && pd[l].norm() > 1e-6 {
+                        ordinary += 1;
+                    }
+                    if !settled[l] {
+                        continue;
+                    }
+                    // What invert accepts, to rounding: its preimage and the forward model.
+                    let one = one.expect("a settled lane has a preimage");
+                    assert_eq!(
+                        (lanes[l].x.to_bits(), lanes[l].y.to_bits()),
+                        (one.x.to_bits(), one.y.to_bits()),
+                        "a settled lane is invert's result"
+                    );
+                    let back = m.map(lanes[l]);
+                    assert!((back - pd[l]).norm() <= 16.0 * f64::EPSILON * (1.0 + pd[l].norm()));
+                    if std::ptr::eq(m, &f) && lanes[l].norm() < 1.0 {
+                        settled_ordinary += 1;
+                    }
+                }
+                if step % 10 == 0 {
+                    assert!(
+                        !settled[1] && !settled[2],
+                        "the axis and NaN go one at a time"
+                    );
+                }
+            }
+        }
+        // Every lane out to 45° settles (off the axis).
+        assert!(ordinary > 400, "{ordinary}");
+        assert_eq!(settled_ordinary, ordinary);
     }
 
     #[test]
