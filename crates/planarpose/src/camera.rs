@@ -362,11 +362,14 @@ fn invert_lanes<M: PlaneMap, const N: usize>(
     let tx = t.map(|v| v.x);
     let ty = t.map(|v| v.y);
     let (mut x, mut y) = ([0.0; N], [0.0; N]);
-    let mut settled = [true; N];
+    // The tests a lane failed, counted as a number rather than a flag (flags kept the loops
+    // out of the vector registers); a NaN fails every test.
+    let mut misses = [0.0f64; N];
+    let miss = |ok: bool| if ok { 0.0 } else { 1.0 };
     for l in 0..N {
         let p = m.start(Vector2::new(tx[l], ty[l]));
         (x[l], y[l]) = (p.x, p.y);
-        settled[l] = x[l] * x[l] + y[l] * y[l] < limit;
+        misses[l] = miss(x[l] * x[l] + y[l] * y[l] < limit);
     }
     for _ in 0..LANE_STEPS {
         for l in 0..N {
@@ -378,7 +381,7 @@ fn invert_lanes<M: PlaneMap, const N: usize>(
             let inv = 1.0 / det;
             let nx = x[l] - (j.m22 * ex - j.m12 * ey) * inv;
             let ny = y[l] - (j.m11 * ey - j.m21 * ex) * inv;
-            settled[l] &= (det > 0.0) & (nx * nx + ny * ny < limit);
+            misses[l] += miss(det > 0.0) + miss(nx * nx + ny * ny < limit);
             (x[l], y[l]) = (nx, ny);
         }
     }
@@ -386,9 +389,12 @@ fn invert_lanes<M: PlaneMap, const N: usize>(
         let f = m.map(Vector2::new(x[l], y[l]));
         let (ex, ey) = (f.x - tx[l], f.y - ty[l]);
         let tol2 = 16.0 * EPS2 * (1.0 + tx[l] * tx[l] + ty[l] * ty[l]);
-        settled[l] &= ex * ex + ey * ey <= tol2;
+        misses[l] += miss(ex * ex + ey * ey <= tol2);
     }
-    (std::array::from_fn(|l| Vector2::new(x[l], y[l])), settled)
+    (
+        std::array::from_fn(|l| Vector2::new(x[l], y[l])),
+        std::array::from_fn(|l| misses[l] == 0.0),
+    )
 }
 
 /// OpenCV's 4- and 5-coefficient model: `R = 1 + k1·s + k2·s² + k3·s³` with `s = x² + y²`,
@@ -850,6 +856,10 @@ struct Fisheye {
 /// Below this undistorted radius the fisheye map is the identity to rounding (`θ_d/r = 1 +
 /// O(r²)`), as in OpenCV.
 const FISHEYE_TINY_RADIUS: f64 = 1e-8;
+/// Newton steps of the fisheye's lockstep pass: from the series start (exact to O(θ_d⁷))
+/// angles out to ~45° reach rounding in two or three (a lane that needs more goes one at a
+/// time).
+const FISHEYE_LANE_STEPS: usize = 3;
 /// Below this radius the Jacobian's `(dθ_d/dr·r − θ_d)/r³` term is taken from its series.
 const FISHEYE_SERIES_RADIUS: f64 = 1e-3;
 
@@ -936,6 +946,65 @@ impl Fisheye {
         target * (1.0 + s * (self.i1 + s * self.i2))
     }
 
+    /// [`Fisheye::invert`] for `N` points at once, without branches: its iteration step for
+    /// step — the series start, Newton steps on `θ_d(θ) = |pd|` inside the shrinking bracket,
+    /// each lane frozen at the first iterate within the tolerance — for [`FISHEYE_LANE_STEPS`]
+    /// steps, then `r = tan θ` (the tangents one lane at a time in a loop of their own). A lane
+    /// is settled only where [`Fisheye::invert`] would have taken the same iterates and stopped
+    /// at the same one (no bisection, no rounding-level exit, converged within the steps), so a
+    /// settled lane's result is its result bit for bit; unsettled lanes are for the caller to
+    /// redo with it.
+    #[inline(always)]
+    fn invert_lanes<const N: usize>(
+        &self,
+        pd: &[Vector2<f64>; N],
+    ) -> ([Vector2<f64>; N], [bool; N]) {
+        // Failed tests counted as a number, not a flag (see `invert_lanes`); NaN fails them.
+        let miss = |ok: bool| if ok { 0.0 } else { 1.0 };
+        let (mut target, mut theta, mut misses) = ([0.0; N], [0.0; N], [0.0f64; N]);
+        let (mut lo, mut hi, mut done) = ([0.0; N], [self.theta_max; N], [0.0f64; N]);
+        for l in 0..N {
+            target[l] = pd[l].norm();
+            theta[l] = self.series_start(target[l]);
+            misses[l] = miss(target[l] >= FISHEYE_TINY_RADIUS)
+                + miss(target[l] < self.theta_d_max)
+                + miss((theta[l] > 0.0) & (theta[l] < self.theta_max));
+        }
+        for _ in 0..FISHEYE_LANE_STEPS {
+            for l in 0..N {
+                let e = self.theta_d(theta[l]) - target[l];
+                let tol = 4.0 * f64::EPSILON * (1.0 + target[l]);
+                // `done` as a number too: positive once a lane has converged.
+                done[l] += 1.0 - miss(e.abs() <= tol);
+                let live = done[l] == 0.0;
+                let above = e > 0.0;
+                let l_lo = if above { lo[l] } else { theta[l] };
+                let l_hi = if above { theta[l] } else { hi[l] };
+                let next = theta[l] - e / self.slope(theta[l]);
+                let rounding_step = (next - theta[l]).abs() <= 2.0 * f64::EPSILON * theta[l];
+                let bad = miss((next > l_lo) & (next < l_hi)) + 1.0 - miss(rounding_step);
+                misses[l] += if live { bad } else { 0.0 };
+                lo[l] = if live { l_lo } else { lo[l] };
+                hi[l] = if live { l_hi } else { hi[l] };
+                theta[l] = if live { next } else { theta[l] };
+            }
+        }
+        for l in 0..N {
+            let e = self.theta_d(theta[l]) - target[l];
+            let tol = 4.0 * f64::EPSILON * (1.0 + target[l]);
+            misses[l] += miss((done[l] > 0.0) | (e.abs() <= tol));
+        }
+        let mut tan = [0.0; N];
+        for l in 0..N {
+            tan[l] = theta[l].tan();
+        }
+        let mut out = [Vector2::zeros(); N];
+        for l in 0..N {
+            out[l] = pd[l] * (tan[l] / target[l]);
+        }
+        (out, std::array::from_fn(|l| misses[l] == 0.0))
+    }
+
     /// The undistorted point of `pd`: Newton's method on `θ_d(θ) = |pd|` over the monotonic
     /// range `[0, θ_max)`, safeguarded by bisection, then `r = tan θ`.
     #[inline(always)]
@@ -983,6 +1052,44 @@ impl Fisheye {
             return fail;
         }
         Ok(pd * (theta.tan() / target))
+    }
+}
+
+/// The fisheye camera's projection of many points at once ([`Camera::fisheye_lanes`]).
+#[derive(Clone, Copy)]
+pub(crate) struct FisheyeLanes<'a> {
+    camera: &'a Camera,
+    model: &'a Fisheye,
+}
+
+impl FisheyeLanes<'_> {
+    /// [`Camera::project`] of `N` camera-frame points, bit for bit: the arctangents one lane at
+    /// a time in a loop of their own (a library call amid the lane arithmetic would spill every
+    /// lane around it), the rest lane by lane and without a branch (the identity below
+    /// [`FISHEYE_TINY_RADIUS`] as a factor of exactly 1).
+    #[inline(always)]
+    pub(crate) fn project<const N: usize>(&self, x: &[Vector3<f64>; N]) -> [Vector2<f64>; N] {
+        let mut p = [Vector2::zeros(); N];
+        let mut r = [0.0; N];
+        for l in 0..N {
+            let iz = 1.0 / x[l].z;
+            p[l] = Vector2::new(x[l].x * iz, x[l].y * iz);
+            r[l] = p[l].norm();
+        }
+        let mut theta = [0.0; N];
+        for l in 0..N {
+            theta[l] = r[l].atan();
+        }
+        let mut out = [Vector2::zeros(); N];
+        for l in 0..N {
+            let ratio = if r[l] < FISHEYE_TINY_RADIUS {
+                1.0
+            } else {
+                self.model.theta_d(theta[l]) / r[l]
+            };
+            out[l] = self.camera.apply_intrinsics(p[l] * ratio);
+        }
+        out
     }
 }
 
@@ -1112,6 +1219,18 @@ impl Camera {
         }
     }
 
+    /// The fisheye model's projection of many points at once, `None` for the other models.
+    #[inline(always)]
+    pub(crate) fn fisheye_lanes(&self) -> Option<FisheyeLanes<'_>> {
+        match &self.distortion.kernel {
+            Kernel::Fisheye(model) => Some(FisheyeLanes {
+                camera: self,
+                model,
+            }),
+            _ => None,
+        }
+    }
+
     /// [`Camera::project`] and its Jacobian `∂pixel/∂X` (2×3) with respect to the camera-frame
     /// point.
     #[inline]
@@ -1128,7 +1247,7 @@ impl Camera {
     pub fn normalize_all(&self, pixels: &[[f64; 2]], out: &mut Vec<Vector2<f64>>) -> Result<()> {
         out.clear();
         out.reserve(pixels.len());
-        self.normalize_to(pixels, &mut |q| out.push(q))
+        self.normalize_to(pixels, &mut |q| out.extend_from_slice(q))
     }
 
     /// [`Camera::normalize_all`] for a fixed number of points, on the stack (a marker's
@@ -1140,21 +1259,23 @@ impl Camera {
         let mut out = [Vector2::zeros(); N];
         let mut written = 0;
         self.normalize_to(pixels, &mut |q| {
-            out[written] = q;
-            written += 1;
+            out[written..written + q.len()].copy_from_slice(q);
+            written += q.len();
         })?;
         Ok(out)
     }
 
-    /// Normalises `pixels` in order, handing each result to `emit`; the AVX2 build where the CPU
+    /// Normalises `pixels` in order, handing the results to `emit` (a lockstep chunk's at once,
+    /// so that a caller's copy is one slice copy rather than one push per point); the AVX2 build where the CPU
     /// has it and the lens model is OpenCV's.
     #[inline(always)]
-    fn normalize_to(&self, pixels: &[[f64; 2]], emit: &mut impl FnMut(Vector2<f64>)) -> Result<()> {
+    fn normalize_to(
+        &self,
+        pixels: &[[f64; 2]],
+        emit: &mut impl FnMut(&[Vector2<f64>]),
+    ) -> Result<()> {
         #[cfg(target_arch = "x86_64")]
-        if matches!(
-            self.distortion.kernel,
-            Kernel::Polynomial(_) | Kernel::Full(..)
-        ) && std::is_x86_feature_detected!("avx2")
+        if !matches!(self.distortion.kernel, Kernel::None) && std::is_x86_feature_detected!("avx2")
         {
             // SAFETY: the CPU has AVX2 (detected just above, cached by std).
             return unsafe { self.normalize_avx2(pixels, emit) };
@@ -1171,7 +1292,7 @@ impl Camera {
     unsafe fn normalize_avx2(
         &self,
         pixels: &[[f64; 2]],
-        emit: &mut impl FnMut(Vector2<f64>),
+        emit: &mut impl FnMut(&[Vector2<f64>]),
     ) -> Result<()> {
         self.normalize_with(pixels, emit)
     }
@@ -1181,14 +1302,14 @@ impl Camera {
     fn normalize_with(
         &self,
         pixels: &[[f64; 2]],
-        emit: &mut impl FnMut(Vector2<f64>),
+        emit: &mut impl FnMut(&[Vector2<f64>]),
     ) -> Result<()> {
         match &self.distortion.kernel {
             Kernel::None => self.normalize_each(pixels, 0, emit, |d, _| Ok(d)),
             Kernel::Polynomial(m) => self.normalize_lanes(pixels, emit, m, Some),
             Kernel::Full(m, None) => self.normalize_lanes(pixels, emit, m, Some),
             Kernel::Full(m, Some(t)) => self.normalize_lanes(pixels, emit, m, |d| t.undo(d)),
-            Kernel::Fisheye(f) => self.normalize_each(pixels, 0, emit, |d, i| f.invert(d, i)),
+            Kernel::Fisheye(f) => self.normalize_lanes(pixels, emit, f, Some),
         }
     }
 
@@ -1198,7 +1319,7 @@ impl Camera {
         &self,
         pixels: &[[f64; 2]],
         first: usize,
-        emit: &mut impl FnMut(Vector2<f64>),
+        emit: &mut impl FnMut(&[Vector2<f64>]),
         undistort: impl Fn(Vector2<f64>, usize) -> Result<Vector2<f64>>,
     ) -> Result<()> {
         for (i, p) in pixels.iter().enumerate() {
@@ -1208,7 +1329,7 @@ impl Camera {
                     index: first + i,
                 });
             }
-            emit(undistort(self.unproject_intrinsics(*p), first + i)?);
+            emit(&[undistort(self.unproject_intrinsics(*p), first + i)?]);
         }
         Ok(())
     }
@@ -1221,10 +1342,10 @@ impl Camera {
     /// the one-point path, so results and errors (the first failing index) are those of that
     /// path.
     #[inline(always)]
-    fn normalize_lanes<M: PlaneMap>(
+    fn normalize_lanes<M: Inverse>(
         &self,
         pixels: &[[f64; 2]],
-        emit: &mut impl FnMut(Vector2<f64>),
+        emit: &mut impl FnMut(&[Vector2<f64>]),
         m: &M,
         untilt: impl Fn(Vector2<f64>) -> Option<Vector2<f64>>,
     ) -> Result<()> {
@@ -1250,44 +1371,86 @@ impl Camera {
     /// padding), the first being point `first`. A method, not a closure: a closure called
     /// twice is compiled out of line, and out of line it would lose the caller's AVX2.
     #[inline(always)]
-    fn lockstep_chunk<M: PlaneMap, const N: usize>(
+    fn lockstep_chunk<M: Inverse, const N: usize>(
         &self,
         chunk: &[[f64; 2]; N],
         count: usize,
         first: usize,
-        emit: &mut impl FnMut(Vector2<f64>),
+        emit: &mut impl FnMut(&[Vector2<f64>]),
         m: &M,
         untilt: &impl Fn(Vector2<f64>) -> Option<Vector2<f64>>,
     ) -> Result<()> {
         let one = |d: Vector2<f64>, i: usize| invert_untilted(m, untilt, d, i);
-        if !chunk.iter().all(|p| p[0].is_finite() && p[1].is_finite()) {
+        // Finiteness as a number: x·0 is NaN exactly for a non-finite x (one test, no branch
+        // per coordinate).
+        let mut probe = 0.0;
+        for p in chunk {
+            probe += p[0] * 0.0 + p[1] * 0.0;
+        }
+        if probe != 0.0 {
             return self.normalize_each(&chunk[..count], first, emit, one);
         }
-        let d = chunk.map(|p| self.unproject_intrinsics(p));
-        let t = d.map(untilt);
-        let (p, settled) = invert_lanes(m, &t.map(|x| x.unwrap_or(d[0])));
-        for l in 0..count {
-            emit(if settled[l] && t[l].is_some() {
-                p[l]
-            } else {
-                one(d[l], first + l)?
-            });
+        let mut d = [Vector2::zeros(); N];
+        for (d, p) in d.iter_mut().zip(chunk) {
+            *d = self.unproject_intrinsics(*p);
         }
+        let t = d.map(untilt);
+        let (p, settled) = m.lanes(&t.map(|x| x.unwrap_or(d[0])));
+        let mut out = p;
+        for l in 0..count {
+            if !(settled[l] && t[l].is_some()) {
+                out[l] = one(d[l], first + l)?;
+            }
+        }
+        emit(&out[..count]);
         Ok(())
     }
 }
 
-/// [`invert`] after `untilt` (the tilt's inverse, or nothing), for the one-point path.
+/// [`Inverse::one`] after `untilt` (the tilt's inverse, or nothing), for the one-point path.
 #[inline(always)]
-fn invert_untilted<M: PlaneMap>(
+fn invert_untilted<M: Inverse>(
     m: &M,
     untilt: &impl Fn(Vector2<f64>) -> Option<Vector2<f64>>,
     d: Vector2<f64>,
     index: usize,
 ) -> Result<Vector2<f64>> {
     match untilt(d) {
-        Some(t) => invert(m, t, index),
+        Some(t) => m.one(t, index),
         None => Err(Error::UndistortionFailed { index }),
+    }
+}
+
+/// A lens map's inverse as [`Camera::normalize_lanes`] runs it: many points in lockstep
+/// without branches (the lanes it does not settle redone one at a time), or one point.
+trait Inverse {
+    /// The preimages of `t` and which lanes are settled (accepted as [`Inverse::one`] would).
+    fn lanes<const N: usize>(&self, t: &[Vector2<f64>; N]) -> ([Vector2<f64>; N], [bool; N]);
+    /// The preimage of `t` (point `index`), or the error naming it.
+    fn one(&self, t: Vector2<f64>, index: usize) -> Result<Vector2<f64>>;
+}
+
+impl<M: PlaneMap> Inverse for M {
+    #[inline(always)]
+    fn lanes<const N: usize>(&self, t: &[Vector2<f64>; N]) -> ([Vector2<f64>; N], [bool; N]) {
+        invert_lanes(self, t)
+    }
+
+    #[inline(always)]
+    fn one(&self, t: Vector2<f64>, index: usize) -> Result<Vector2<f64>> {
+        invert(self, t, index)
+    }
+}
+
+impl Inverse for Fisheye {
+    #[inline(always)]
+    fn lanes<const N: usize>(&self, t: &[Vector2<f64>; N]) -> ([Vector2<f64>; N], [bool; N]) {
+        self.invert_lanes(t)
+    }
+
+    #[inline(always)]
+    fn one(&self, t: Vector2<f64>, index: usize) -> Result<Vector2<f64>> {
+        self.invert(t, index)
     }
 }
 
@@ -1369,12 +1532,23 @@ mod tests {
             let px: Vec<[f64; 2]> = (0..203)
                 .map(|_| [rng.range(0.0, 640.0), rng.range(0.0, 480.0)])
                 .collect();
-            for d in [&[-0.21, 0.05, 8e-4, -6e-4, 0.012][..], &full[..8], &full] {
-                let cam = Camera::new(k, d).unwrap();
+            let fisheye = Camera::fisheye(k, [0.05, -0.01, 0.003, -0.0005]).unwrap();
+            for d in [
+                &[-0.21, 0.05, 8e-4, -6e-4, 0.012][..],
+                &full[..8],
+                &full,
+                &[],
+            ] {
+                let cam = if d.is_empty() {
+                    fisheye
+                } else {
+                    Camera::new(k, d).unwrap()
+                };
                 let (mut portable, mut avx2) = (Vec::new(), Vec::new());
-                cam.normalize_with(&px, &mut |q| portable.push(q)).unwrap();
+                cam.normalize_with(&px, &mut |q| portable.extend_from_slice(q))
+                    .unwrap();
                 // SAFETY: AVX2 was detected above.
-                unsafe { cam.normalize_avx2(&px, &mut |q| avx2.push(q)) }.unwrap();
+                unsafe { cam.normalize_avx2(&px, &mut |q| avx2.extend_from_slice(q)) }.unwrap();
                 assert_eq!(portable, avx2, "{d:?}");
             }
         }
@@ -1502,6 +1676,107 @@ mod tests {
                     Kernel::Full(m, None) => check(&|t| invert_lanes(m, t), &|t| invert(m, t, 0)),
                     _ => unreachable!("{coefficients:?}"),
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn the_fisheye_lockstep_pass_settles_ordinary_points_and_only_what_invert_accepts() {
+        let f = match Distortion::fisheye([0.05, -0.01, 0.003, -0.0005])
+            .unwrap()
+            .kernel
+        {
+            Kernel::Fisheye(f) => f,
+            _ => unreachable!(),
+        };
+        // A lens that folds: θ_d stops increasing before 90°.
+        let folding = match Distortion::fisheye([-0.3, 0.0, 0.0, 0.0]).unwrap().kernel {
+            Kernel::Fisheye(f) => f,
+            _ => unreachable!(),
+        };
+        assert!(folding.theta_max < 1.2);
+        let mut rng = crate::rng::SplitMix64::from_name("fisheye_lockstep");
+        let (mut ordinary, mut settled_ordinary) = (0, 0);
+        for step in 0..100 {
+            // Undistorted radii out to 1.5 (56°), a few at the axis and beyond the fold.
+            let mut pd: [Vector2<f64>; LANES] = std::array::from_fn(|_| {
+                let a = rng.range(0.0, std::f64::consts::TAU);
+                f.map(Vector2::new(a.cos(), a.sin()) * rng.range(0.0, 1.5))
+            });
+            if step % 10 == 0 {
+                pd[1] = Vector2::new(3e-9, 0.0);
+                pd[2] = Vector2::new(f64::NAN, 0.1);
+            }
+            for (m, pd) in [(&f, pd), (&folding, pd.map(|p| p * 1.3))] {
+                let (lanes, settled) = m.invert_lanes(&pd);
+                for l in 0..LANES {
+                    let one = m.invert(pd[l], l);
+                    let inside_45 = one.as_ref().is_ok_and(|p| p.norm() < 1.0);
+                    if std::ptr::eq(m, &f) && inside_45 && pd[l].norm() > 1e-6 {
+                        ordinary += 1;
+                    }
+                    if !settled[l] {
+                        continue;
+                    }
+                    // What invert accepts, to rounding: its preimage and the forward model.
+                    let one = one.expect("a settled lane has a preimage");
+                    assert_eq!(
+                        (lanes[l].x.to_bits(), lanes[l].y.to_bits()),
+                        (one.x.to_bits(), one.y.to_bits()),
+                        "a settled lane is invert's result"
+                    );
+                    let back = m.map(lanes[l]);
+                    assert!((back - pd[l]).norm() <= 16.0 * f64::EPSILON * (1.0 + pd[l].norm()));
+                    if std::ptr::eq(m, &f) && lanes[l].norm() < 1.0 {
+                        settled_ordinary += 1;
+                    }
+                }
+                if step % 10 == 0 {
+                    assert!(
+                        !settled[1] && !settled[2],
+                        "the axis and NaN go one at a time"
+                    );
+                }
+            }
+        }
+        // Every lane out to 45° settles (off the axis).
+        assert!(ordinary > 400, "{ordinary}");
+        assert_eq!(settled_ordinary, ordinary);
+    }
+
+    #[test]
+    fn the_fisheye_lanes_project_as_the_camera_does_bit_for_bit() {
+        let k = Matrix3::new(800.0, 1.5, 320.0, 0.0, 780.0, 240.0, 0.0, 0.0, 1.0);
+        let cam = Camera::fisheye(k, [0.05, -0.01, 0.003, -0.0005]).unwrap();
+        let lanes = cam.fisheye_lanes().unwrap();
+        assert!(Camera::new(k, &[-0.21, 0.05, 0.0, 0.0])
+            .unwrap()
+            .fisheye_lanes()
+            .is_none());
+        let mut rng = crate::rng::SplitMix64::from_name("fisheye_lanes_bit_for_bit");
+        for step in 0..50 {
+            let mut x: [Vector3<f64>; 8] = std::array::from_fn(|_| {
+                Vector3::new(
+                    rng.range(-1.5, 1.5),
+                    rng.range(-1.5, 1.5),
+                    rng.range(-0.2, 1.0),
+                )
+            });
+            // On the axis and within the identity radius, behind the camera, NaN.
+            x[0] = Vector3::new(0.0, 0.0, 1.0);
+            x[1] = Vector3::new(3e-9, -2e-9, 0.7);
+            x[2].z = -x[2].z.abs() - 0.1;
+            if step == 0 {
+                x[3] = Vector3::new(f64::NAN, 0.1, 1.0);
+            }
+            let got = lanes.project(&x);
+            for (p, g) in x.iter().zip(&got) {
+                let want = cam.project(p);
+                assert_eq!(
+                    (want.x.to_bits(), want.y.to_bits()),
+                    (g.x.to_bits(), g.y.to_bits()),
+                    "{p:?}"
+                );
             }
         }
     }
