@@ -155,3 +155,49 @@ def test_empty_batches_with_one_camera_per_item():
     assert len(planarpose.solve_square_batch(np.zeros((0, 4, 2)), SIDE, empty_k, empty_d)) == 0
     b = planarpose.solve_batch(np.zeros((0, 6, 3)), np.zeros((0, 6, 2)), empty_k, empty_d)
     assert len(b) == 0 and b.R.shape == (0, 2, 3, 3)
+
+
+def _pinhole_pixels(obj, R, t):
+    """Pixels of (N, 3) object points under (R, t) through the tests' K (no distortion)."""
+    x = obj @ R.T + t
+    return (x[:, :2] / x[:, 2:]) * [K[0, 0], K[1, 1]] + [K[0, 2], K[1, 2]]
+
+
+@pytest.mark.parametrize("shared_objects", [True, False], ids=["shared", "per-item"])
+def test_a_batch_of_many_blocks_is_the_single_calls(rng, shared_objects):
+    """A large batch is copied and solved a block of items at a time (512 items of 1100
+    points here, so three blocks): every item, at the block boundaries too, is its single call
+    bit for bit, and a failed item in the second block fails alone."""
+    m, n = 1100, 1100
+    shared = np.zeros((n, 3))
+    shared[:, :2] = rng.uniform(-1, 1, (n, 2))
+    objs = np.repeat(shared[None], m, axis=0)
+    if not shared_objects:
+        objs[:, :, :2] += rng.uniform(-0.01, 0.01, (m, n, 2))
+    imgs = np.stack([_pinhole_pixels(objs[i], *facing_pose(rng)) for i in range(m)])
+    imgs += rng.normal(0, 0.3, imgs.shape)
+    imgs[700, 3] = np.nan
+    b = planarpose.solve_batch(shared if shared_objects else objs, imgs, K)
+    assert b.ok.sum() == m - 1
+    for i in (0, 1, 511, 512, 513, 700, 1023, 1024, 1025, m - 1):
+        try:
+            s = planarpose.solve(objs[i], imgs[i], K)
+        except PlanarPoseError as e:
+            assert i == 700
+            _assert_item_failed(b, i, str(e))
+            continue
+        _assert_item_is_single_call(b, i, s)
+
+
+def test_a_square_batch_of_many_blocks_is_the_single_calls(rng):
+    """Square markers are copied and solved 65,536 at a time: a batch of 70,000 with one camera
+    per marker in runs that cross the block boundary is each marker's single call bit for bit."""
+    m = 70_000
+    base = _corners(rng, 1000, planarpose.Camera(K))
+    corners = base[np.arange(m) % 1000] + rng.normal(0, 0.2, (m, 4, 2))
+    ks = np.repeat(K[None], m, axis=0)
+    ks[:, 0, 0] *= 1 + 1e-12 * ((np.arange(m) // 300) % 3)  # three cameras, runs of 300
+    b = planarpose.solve_square_batch(corners, SIDE, ks)
+    assert b.ok.all()
+    for i in (0, 65_399, 65_400, 65_535, 65_536, 65_537, 65_699, 65_700, m - 1):
+        _assert_item_is_single_call(b, i, planarpose.solve_square(corners[i], SIDE, ks[i]))

@@ -2,15 +2,20 @@
 //! large M, written straight into the structure-of-arrays buffers a `BatchSolution` exposes.
 
 use crate::camera::{camera_arg, PyCamera};
-use crate::convert::{bad, batch_points, flag, homography_method, shape_str, side, with_f64, Opt};
+use crate::convert::{
+    bad, batch_points, copy_rows, f64_array, flag, homography_method, shape_str, side, with_f64,
+    Opt,
+};
 use crate::covariance as cov;
 use crate::types::{BatchBuffers, PyBatchSolution};
 use nalgebra::Matrix6;
+use numpy::PyUntypedArrayMethods;
 use planarpose::reprojection::Observations;
 use planarpose::{Camera, Error, ModelPoints, Result, Solution, SolveOptions};
 use pyo3::prelude::*;
 use pyo3::types::{PyList, PyTuple};
 use std::mem::MaybeUninit;
+use std::ops::Range;
 
 /// Batches at least this large are split over threads.
 const PARALLEL_BATCH: usize = 256;
@@ -179,18 +184,38 @@ where
     leaf(&mut slots, first) == slots.len()
 }
 
-/// Runs `solve(i)` for each of `m` items without the GIL; a failed item does not stop the batch.
-/// `with_covariance`: the items return covariances, kept in the batch.
-fn run<F>(py: Python<'_>, m: usize, with_covariance: bool, solve: F) -> PyResult<PyBatchSolution>
+/// Input values copied per block of a batch (4 MiB of float64): a block's inputs are copied with
+/// the GIL held into buffers reused from block to block, then solved without it. One copy of a
+/// whole large batch would be fresh memory the size of its input (200 MB for 10⁴ sets of 500
+/// points), faulted in page by page at about the cost of the solves themselves.
+const BLOCK_VALUES: usize = 1 << 19;
+
+/// Items per block when each has `per_item` input values: about [`BLOCK_VALUES`] values, and
+/// at least two tasks' worth so that a block still splits over the threads.
+fn block_items(per_item: usize) -> usize {
+    (BLOCK_VALUES / per_item.max(1)).max(2 * TASK_ITEMS)
+}
+
+/// Runs `leaf(slots, first)` over every item of a block without the GIL, on every core when the
+/// batch of `m` items is large; true when the leaves wrote every item.
+fn solve_block<L>(py: Python<'_>, m: usize, first: usize, slots: Slots<'_>, leaf: &L) -> bool
 where
-    F: Fn(usize) -> Item + Sync + Send,
+    L: Fn(&mut Slots<'_>, usize) -> usize + Sync,
 {
-    run_runs(py, m, with_covariance, |slots: &mut Slots<'_>, first| {
+    py.detach(|| fill(slots, first, leaf, m >= PARALLEL_BATCH))
+}
+
+/// `leaf` writing `solve(i)` into each slot of its run (`i` the item's index in the batch).
+fn each_item<'s, F>(solve: &'s F) -> impl Fn(&mut Slots<'_>, usize) -> usize + Sync + 's
+where
+    F: Fn(usize) -> Item + Sync,
+{
+    move |slots: &mut Slots<'_>, first| {
         for j in 0..slots.len() {
             slots.write(j, solve(first + j));
         }
         slots.len()
-    })
+    }
 }
 
 /// An empty buffer with room for `len` values.
@@ -198,16 +223,19 @@ fn uninit<T>(len: usize) -> Vec<T> {
     Vec::with_capacity(len)
 }
 
-/// [`run`] with a solver of runs of consecutive items: `leaf(slots, first)` writes items
-/// `first..first + k` into `slots[..k]` and returns k (all of them, `slots.len()`, unless a bug).
-fn run_runs<L>(
+/// A batch of `m` items in blocks of `block`: `block_fn(py, items, slots)` copies the inputs of
+/// `items` (with the GIL held) and fills `slots` with their results (see [`solve_block`]),
+/// returning true when it wrote all of them. A failed item does not stop the batch.
+/// `with_covariance`: the items return covariances, kept in the batch.
+fn run_blocked<B>(
     py: Python<'_>,
     m: usize,
     with_covariance: bool,
-    leaf: L,
+    block: usize,
+    mut block_fn: B,
 ) -> PyResult<PyBatchSolution>
 where
-    L: Fn(&mut Slots<'_>, usize) -> usize + Sync + Send,
+    B: FnMut(Python<'_>, Range<usize>, Slots<'_>) -> bool,
 {
     let n_cov = if with_covariance { 72 * m } else { 0 };
     let (mut r, mut t, mut rms) = (uninit(18 * m), uninit(6 * m), uninit(2 * m));
@@ -225,9 +253,15 @@ where
         cov: &mut cov.spare_capacity_mut()[..n_cov],
         errors: &mut errors.spare_capacity_mut()[..m],
     };
-    if !py.detach(|| fill(slots, 0, &leaf, m >= PARALLEL_BATCH)) {
-        // Unreachable by the leaves' contracts; the buffers are dropped unread.
-        return Err(bad("internal: a batch item was not written"));
+    let (mut rest, mut start) = (slots, 0);
+    while start < m {
+        let len = block.min(m - start);
+        let (head, tail) = rest.split_at(len);
+        if !block_fn(py, start..start + len, head) {
+            // Unreachable by the leaves' contracts; the buffers are dropped unread.
+            return Err(bad("internal: a batch item was not written"));
+        }
+        (rest, start) = (tail, start + len);
     }
     // SAFETY: every leaf wrote every slot of each of its items (`Slots::write*` write them all),
     // and the leaves cover items 0..m, so the first len values of each buffer are initialised.
@@ -442,22 +476,25 @@ pub fn solve_batch(
     let image = batch_points(image_points, "image_points", None, &[2])?;
     let (m, n) = (image.m, image.n);
     // Shared (N, k) object points, or (M, N, k) per problem.
-    let (obj, dim, shared) = with_f64(object_points, "object_points", |s, v| {
-        let layout = match crate::convert::squeeze_to_rank(s, 3) {
-            Some(s3) if s3[0] == m && s3[1] == n && matches!(s3[2], 2 | 3) => Some((s3[2], false)),
-            _ => match crate::convert::squeeze_to_rank(s, 2) {
-                Some(s2) if s2[0] == n && matches!(s2[1], 2 | 3) => Some((s2[1], true)),
-                _ => None,
-            },
-        };
-        match layout {
-            Some((dim, shared)) => Ok((v.to_vec(), dim, shared)),
-            None => Err(bad(format!(
-                "object_points must have shape (M, N, 3|2) or (N, 3|2) matching image_points ({m}, {n}, 2), got {}",
-                shape_str(s)
-            ))),
-        }
-    })?;
+    let objects = f64_array(object_points, "object_points")?;
+    let shape = objects.shape().to_vec();
+    let layout = match crate::convert::squeeze_to_rank(&shape, 3) {
+        Some(s3) if s3[0] == m && s3[1] == n && matches!(s3[2], 2 | 3) => Some((s3[2], false)),
+        _ => match crate::convert::squeeze_to_rank(&shape, 2) {
+            Some(s2) if s2[0] == n && matches!(s2[1], 2 | 3) => Some((s2[1], true)),
+            _ => None,
+        },
+    };
+    let Some((dim, shared)) = layout else {
+        return Err(bad(format!(
+            "object_points must have shape (M, N, 3|2) or (N, 3|2) matching image_points ({m}, {n}, 2), got {}",
+            shape_str(&shape)
+        )));
+    };
+    let mut shared_obj = Vec::new();
+    if shared {
+        copy_rows(&objects, n * dim, 0..1, &mut shared_obj);
+    }
     let cams = batch_cameras(camera_matrix, dist_coeffs, m)?;
     let mut opts = SolveOptions::default();
     opts.homography = homography.or(opts.homography, homography_method)?;
@@ -471,29 +508,50 @@ pub fn solve_batch(
         }
     }
     let stride = if shared { 0 } else { n * dim };
-    let img = image.data.as_chunks::<2>().0;
-    run(py, m, cov_opts.is_some(), |i| {
-        let o = &obj[i * stride..i * stride + n * dim];
-        let model = if dim == 2 {
-            ModelPoints::Planar(o.as_chunks::<2>().0)
-        } else {
-            ModelPoints::Spatial(o.as_chunks::<3>().0)
-        };
-        let points = &img[i * n..(i + 1) * n];
-        let cam = cams.get(i)?;
-        let s = planarpose::solve(model, points, cam, &opts)?;
-        let c = match &cov_opts {
-            Some(c) => {
-                let obs = Observations::Pixels {
-                    camera: cam,
-                    points,
-                };
-                Some(cov::pair(&s, model, obs, c)?)
+    let (mut img_block, mut obj_block) = (Vec::new(), Vec::new());
+    run_blocked(
+        py,
+        m,
+        cov_opts.is_some(),
+        block_items(n * 2 + stride),
+        |py, items, slots| {
+            img_block.clear();
+            image.copy_items(items.clone(), &mut img_block);
+            obj_block.clear();
+            if !shared {
+                copy_rows(&objects, stride, items.clone(), &mut obj_block);
             }
-            None => None,
-        };
-        Ok((s, c))
-    })
+            let obj = if shared { &shared_obj } else { &obj_block };
+            let img = img_block.as_chunks::<2>().0;
+            let base = items.start;
+            // Item i of the batch is item i − base of the block.
+            let solve = |i: usize| -> Item {
+                let k = i - base;
+                let o = &obj[k * stride..k * stride + n * dim];
+                let model = if dim == 2 {
+                    ModelPoints::Planar(o.as_chunks::<2>().0)
+                } else {
+                    ModelPoints::Spatial(o.as_chunks::<3>().0)
+                };
+                let points = &img[k * n..(k + 1) * n];
+                let cam = cams.get(i)?;
+                let s = planarpose::solve(model, points, cam, &opts)?;
+                let c = match &cov_opts {
+                    Some(c) => {
+                        let obs = Observations::Pixels {
+                            camera: cam,
+                            points,
+                        };
+                        Some(cov::pair(&s, model, obs, c)?)
+                    }
+                    None => None,
+                };
+                Ok((s, c))
+            };
+            let leaf = each_item(&solve);
+            solve_block(py, m, base, slots, &leaf)
+        },
+    )
 }
 
 /// :func:`solve_square` over M markers, on every core for large M.
@@ -529,63 +587,79 @@ pub fn solve_square_batch(
     if let Some(c) = &cov_opts {
         cov::check_dof(c, 4)?;
     }
-    let q = quads.data.as_chunks::<2>().0.as_chunks::<4>().0;
-    if let (false, None) = (refine, &cov_opts) {
-        // The four-lane kernel over each run of markers that share a camera, each result
-        // written once, in order (the kernel's contract, checked: a marker out of order would
-        // leave the run incomplete).
-        return run_runs(py, quads.m, false, |slots: &mut Slots<'_>, first| {
-            let end = first + slots.len();
-            let mut next = 0;
-            let mut i = first;
-            while i < end {
-                let run = i..cams.run_end(i, end);
-                match &cams.cameras[cams.index(i)] {
-                    Ok(cam) => planarpose::square_batch::solve_square_batch_with(
-                        &q[run.clone()],
-                        side,
-                        cam,
-                        |j, r| {
-                            if i - first + j == next {
-                                slots.write_solution(next, r);
-                                next += 1;
-                            }
-                        },
-                    ),
-                    Err(e) => {
-                        for _ in run.clone() {
-                            slots.write_solution(next, Err(e.clone()));
-                            next += 1;
-                        }
-                    }
-                }
-                if next != run.end - first {
-                    break;
-                }
-                i = run.end;
-            }
-            next
-        });
-    }
+    let m = quads.m;
     let object = planarpose::square_object_points(side);
-    run(py, quads.m, cov_opts.is_some(), |i| {
-        let c = &q[i];
-        let cam = cams.get(i)?;
-        let s = if refine {
-            planarpose::solve::solve_square_refined(c, side, cam)
-        } else {
-            planarpose::solve_square(c, side, cam)
-        }?;
-        let cv = match &cov_opts {
-            Some(o) => {
-                let obs = Observations::Pixels {
-                    camera: cam,
-                    points: c,
+    let mut block_values = Vec::new();
+    run_blocked(
+        py,
+        m,
+        cov_opts.is_some(),
+        block_items(8),
+        |py, items, slots| {
+            block_values.clear();
+            quads.copy_items(items.clone(), &mut block_values);
+            let q = block_values.as_chunks::<2>().0.as_chunks::<4>().0;
+            let base = items.start;
+            if let (false, None) = (refine, &cov_opts) {
+                // The four-lane kernel over each run of markers that share a camera, each result
+                // written once, in order (the kernel's contract, checked: a marker out of order
+                // would leave the run incomplete).
+                let leaf = |slots: &mut Slots<'_>, first: usize| {
+                    let end = first + slots.len();
+                    let mut next = 0;
+                    let mut i = first;
+                    while i < end {
+                        let run = i..cams.run_end(i, end);
+                        match &cams.cameras[cams.index(i)] {
+                            Ok(cam) => planarpose::square_batch::solve_square_batch_with(
+                                &q[run.start - base..run.end - base],
+                                side,
+                                cam,
+                                |j, r| {
+                                    if i - first + j == next {
+                                        slots.write_solution(next, r);
+                                        next += 1;
+                                    }
+                                },
+                            ),
+                            Err(e) => {
+                                for _ in run.clone() {
+                                    slots.write_solution(next, Err(e.clone()));
+                                    next += 1;
+                                }
+                            }
+                        }
+                        if next != run.end - first {
+                            break;
+                        }
+                        i = run.end;
+                    }
+                    next
                 };
-                Some(cov::pair(&s, ModelPoints::Spatial(&object), obs, o)?)
+                return solve_block(py, m, base, slots, &leaf);
             }
-            None => None,
-        };
-        Ok((s, cv))
-    })
+            let solve = |i: usize| -> Item {
+                let c = &q[i - base];
+                let cam = cams.get(i)?;
+                let s = if refine {
+                    planarpose::solve::solve_square_refined(c, side, cam)
+                } else {
+                    planarpose::solve_square(c, side, cam)
+                }?;
+                let cv = match &cov_opts {
+                    Some(o) => {
+                        let obs = Observations::Pixels {
+                            camera: cam,
+                            points: c,
+                        };
+                        Some(cov::pair(&s, ModelPoints::Spatial(&object), obs, o)?)
+                    }
+                    None => None,
+                };
+                Ok((s, cv))
+            };
+            let leaf = each_item(&solve);
+            solve_block(py, m, base, slots, &leaf)
+        },
+    )
 }

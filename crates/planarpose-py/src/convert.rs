@@ -120,13 +120,22 @@ pub fn with_f64<R>(
     name: &str,
     f: impl FnOnce(&[usize], &[f64]) -> PyResult<R>,
 ) -> PyResult<R> {
+    let a = f64_array(obj, name)?;
+    // SAFETY: the array is C-contiguous and aligned, the GIL is held for the whole of `f` and no
+    // Rust reference to the data outlives it (`f` copies what it keeps).
+    let s = unsafe { a.as_slice() }.map_err(|_| bad(format!("{name}: unreadable array")))?;
+    f(a.shape(), s)
+}
+
+/// `obj` as an aligned C-contiguous float64 array: `obj` itself when it is one (the caller's
+/// memory: read it only with the GIL held, and copy what is kept), else numpy's conversion.
+pub fn f64_array<'py>(
+    obj: &Bound<'py, PyAny>,
+    name: &str,
+) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
     if let Ok(a) = obj.downcast::<PyArrayDyn<f64>>() {
         if a.is_c_contiguous() && is_aligned(a.as_untyped()) {
-            // SAFETY: the array is C-contiguous and aligned, the GIL is held for the whole of `f`
-            // and no Rust reference to the data outlives it (`f` copies what it keeps).
-            let s =
-                unsafe { a.as_slice() }.map_err(|_| bad(format!("{name}: unreadable array")))?;
-            return f(a.shape(), s);
+            return Ok(a.clone());
         }
     }
     let py = obj.py();
@@ -158,12 +167,10 @@ pub fn with_f64<R>(
     let converted = numpy_fn(py, "ascontiguousarray")?
         .call1((untyped, numpy::dtype::<f64>(py)))
         .map_err(|e| conversion_error(py, e, name, what))?;
-    let a = converted
-        .downcast::<PyArrayDyn<f64>>()
-        .map_err(|_| bad(format!("{name} must be {what}")))?;
-    // SAFETY: as above; numpy returned a fresh (or the same) aligned C-contiguous float64 array.
-    let s = unsafe { a.as_slice() }.map_err(|_| bad(format!("{name}: unreadable array")))?;
-    f(a.shape(), s)
+    // numpy returned a fresh (or the same) aligned C-contiguous float64 array.
+    converted
+        .downcast_into::<PyArrayDyn<f64>>()
+        .map_err(|_| bad(format!("{name} must be {what}")))
 }
 
 fn is_aligned(a: &Bound<'_, PyUntypedArray>) -> bool {
@@ -258,42 +265,69 @@ pub fn points(obj: &Bound<'_, PyAny>, name: &str, dims: &[usize]) -> PyResult<Po
 
 /// M problems of N points of dimension k in `dims`: (M, N, k), or a list of M (N, k) / (N, 1, k)
 /// arrays. An empty sequence is M = 0.
-pub struct BatchPoints {
-    pub data: Vec<f64>,
+/// The points of a batch: `m` items of `n` points of `dim` values, read from `array` (row-major)
+/// with the GIL held, a block of items at a time ([`BatchPoints::copy_items`]).
+pub struct BatchPoints<'py> {
+    /// None for an empty batch given as `()`.
+    array: Option<Bound<'py, PyArrayDyn<f64>>>,
     pub m: usize,
     pub n: usize,
+    pub dim: usize,
 }
 
-pub fn batch_points(
-    obj: &Bound<'_, PyAny>,
+impl BatchPoints<'_> {
+    /// Appends the values of items `items` to `out`.
+    pub fn copy_items(&self, items: std::ops::Range<usize>, out: &mut Vec<f64>) {
+        if let Some(a) = &self.array {
+            copy_rows(a, self.n * self.dim, items, out);
+        }
+    }
+}
+
+/// Appends rows `rows` of `per_row` values of an `f64_array` to `out`. The GIL is held (the
+/// `Bound`), which is what reading the caller's memory needs.
+pub fn copy_rows(
+    a: &Bound<'_, PyArrayDyn<f64>>,
+    per_row: usize,
+    rows: std::ops::Range<usize>,
+    out: &mut Vec<f64>,
+) {
+    // SAFETY: C-contiguous and aligned (`f64_array`), read with the GIL held, copied out.
+    if let Ok(v) = unsafe { a.as_slice() } {
+        out.extend_from_slice(&v[rows.start * per_row..rows.end * per_row]);
+    }
+}
+
+pub fn batch_points<'py>(
+    obj: &Bound<'py, PyAny>,
     name: &str,
     n_fixed: Option<usize>,
     dims: &[usize],
-) -> PyResult<BatchPoints> {
-    with_f64(obj, name, |shape, data| {
-        if shape == [0] {
-            return Ok(BatchPoints {
-                data: Vec::new(),
-                m: 0,
-                n: n_fixed.unwrap_or(0),
-            });
-        }
-        let n_str = n_fixed.map_or("N".to_string(), |n| n.to_string());
-        match squeeze_to_rank(shape, 3) {
-            Some(s) if dims.contains(&s[2]) && n_fixed.is_none_or(|n| s[1] == n) => {
-                Ok(BatchPoints {
-                    data: data.to_vec(),
-                    m: s[0],
-                    n: s[1],
-                })
-            }
-            _ => Err(bad(format!(
-                "{name} must have shape (M, {n_str}, {d}) (or a list of M ({n_str}, {d}) arrays), got {}",
-                shape_str(shape),
-                d = dims_str(dims)
-            ))),
-        }
-    })
+) -> PyResult<BatchPoints<'py>> {
+    let a = f64_array(obj, name)?;
+    let shape = a.shape().to_vec();
+    if shape == [0] {
+        return Ok(BatchPoints {
+            array: None,
+            m: 0,
+            n: n_fixed.unwrap_or(0),
+            dim: dims[0],
+        });
+    }
+    let n_str = n_fixed.map_or("N".to_string(), |n| n.to_string());
+    match squeeze_to_rank(&shape, 3) {
+        Some(s) if dims.contains(&s[2]) && n_fixed.is_none_or(|n| s[1] == n) => Ok(BatchPoints {
+            array: Some(a),
+            m: s[0],
+            n: s[1],
+            dim: s[2],
+        }),
+        _ => Err(bad(format!(
+            "{name} must have shape (M, {n_str}, {d}) (or a list of M ({n_str}, {d}) arrays), got {}",
+            shape_str(&shape),
+            d = dims_str(dims)
+        ))),
+    }
 }
 
 /// The 4 corners of one square marker: (4, 2), (1, 4, 2) or (4, 1, 2).
