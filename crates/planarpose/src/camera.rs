@@ -1354,17 +1354,29 @@ impl Camera {
             self.lockstep_chunk(chunk, LANES, c * LANES, emit, m, &untilt)?;
         }
         let first = chunks.len() * LANES;
-        if rest.len() >= LANES_WORTH_PADDING && rest.len() <= SMALL_LANES {
-            let mut padded = [rest[rest.len() - 1]; SMALL_LANES];
-            padded[..rest.len()].copy_from_slice(rest);
-            self.lockstep_chunk(&padded, rest.len(), first, emit, m, &untilt)
-        } else if rest.len() >= LANES_WORTH_PADDING {
-            let mut padded = [rest[rest.len() - 1]; LANES];
-            padded[..rest.len()].copy_from_slice(rest);
-            self.lockstep_chunk(&padded, rest.len(), first, emit, m, &untilt)
-        } else {
+        if rest.len() < LANES_WORTH_PADDING {
             self.normalize_each(rest, first, emit, |d, i| invert_untilted(m, &untilt, d, i))
+        } else if rest.len() <= SMALL_LANES {
+            self.padded_chunk::<M, SMALL_LANES>(rest, first, emit, m, &untilt)
+        } else {
+            self.padded_chunk::<M, LANES>(rest, first, emit, m, &untilt)
         }
+    }
+
+    /// [`Camera::lockstep_chunk`] of the `rest.len() ≤ N` points of `rest`, padded to `N` with
+    /// its last point.
+    #[inline(always)]
+    fn padded_chunk<M: Inverse, const N: usize>(
+        &self,
+        rest: &[[f64; 2]],
+        first: usize,
+        emit: &mut impl FnMut(&[Vector2<f64>]),
+        m: &M,
+        untilt: &impl Fn(Vector2<f64>) -> Option<Vector2<f64>>,
+    ) -> Result<()> {
+        let mut padded = [rest[rest.len() - 1]; N];
+        padded[..rest.len()].copy_from_slice(rest);
+        self.lockstep_chunk(&padded, rest.len(), first, emit, m, untilt)
     }
 
     /// One chunk of [`Camera::normalize_lanes`]: its first `count` points are real (the rest
