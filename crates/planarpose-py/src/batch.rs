@@ -25,7 +25,7 @@ const TASK_ITEMS: usize = 256;
 
 /// Output slots of a run of consecutive items, not yet initialised: [`Slots::write`] writes
 /// every slot of its item (NaN, false or None where the item has no value), so the buffers are
-/// never zero-filled first (that fill cost a fifth of a square batch).
+/// never zero-filled first (that fill was a tenth of a square batch's profile).
 struct Slots<'a> {
     r: &'a mut [MaybeUninit<f64>],
     t: &'a mut [MaybeUninit<f64>],
@@ -225,7 +225,7 @@ fn uninit<T>(len: usize) -> Vec<T> {
 
 /// A batch of `m` items in blocks of `block`: `block_fn(py, items, slots)` copies the inputs of
 /// `items` (with the GIL held) and fills `slots` with their results (see [`solve_block`]),
-/// returning true when it wrote all of them. A failed item does not stop the batch.
+/// returning whether it wrote all of them. A failed item does not stop the batch.
 /// `with_covariance`: the items return covariances, kept in the batch.
 fn run_blocked<B>(
     py: Python<'_>,
@@ -235,7 +235,7 @@ fn run_blocked<B>(
     mut block_fn: B,
 ) -> PyResult<PyBatchSolution>
 where
-    B: FnMut(Python<'_>, Range<usize>, Slots<'_>) -> bool,
+    B: FnMut(Python<'_>, Range<usize>, Slots<'_>) -> PyResult<bool>,
 {
     let n_cov = if with_covariance { 72 * m } else { 0 };
     let (mut r, mut t, mut rms) = (uninit(18 * m), uninit(6 * m), uninit(2 * m));
@@ -257,7 +257,7 @@ where
     while start < m {
         let len = block.min(m - start);
         let (head, tail) = rest.split_at(len);
-        if !block_fn(py, start..start + len, head) {
+        if !block_fn(py, start..start + len, head)? {
             // Unreachable by the leaves' contracts; the buffers are dropped unread.
             return Err(bad("internal: a batch item was not written"));
         }
@@ -493,7 +493,7 @@ pub fn solve_batch(
     };
     let mut shared_obj = Vec::new();
     if shared {
-        copy_rows(&objects, n * dim, 0..1, &mut shared_obj);
+        copy_rows(&objects, n * dim, 0..1, &mut shared_obj)?;
     }
     let cams = batch_cameras(camera_matrix, dist_coeffs, m)?;
     let mut opts = SolveOptions::default();
@@ -516,10 +516,10 @@ pub fn solve_batch(
         block_items(n * 2 + stride),
         |py, items, slots| {
             img_block.clear();
-            image.copy_items(items.clone(), &mut img_block);
+            image.copy_items(items.clone(), &mut img_block)?;
             obj_block.clear();
             if !shared {
-                copy_rows(&objects, stride, items.clone(), &mut obj_block);
+                copy_rows(&objects, stride, items.clone(), &mut obj_block)?;
             }
             let obj = if shared { &shared_obj } else { &obj_block };
             let img = img_block.as_chunks::<2>().0;
@@ -549,7 +549,7 @@ pub fn solve_batch(
                 Ok((s, c))
             };
             let leaf = each_item(&solve);
-            solve_block(py, m, base, slots, &leaf)
+            Ok(solve_block(py, m, base, slots, &leaf))
         },
     )
 }
@@ -597,7 +597,7 @@ pub fn solve_square_batch(
         block_items(8),
         |py, items, slots| {
             block_values.clear();
-            quads.copy_items(items.clone(), &mut block_values);
+            quads.copy_items(items.clone(), &mut block_values)?;
             let q = block_values.as_chunks::<2>().0.as_chunks::<4>().0;
             let base = items.start;
             if let (false, None) = (refine, &cov_opts) {
@@ -636,7 +636,7 @@ pub fn solve_square_batch(
                     }
                     next
                 };
-                return solve_block(py, m, base, slots, &leaf);
+                return Ok(solve_block(py, m, base, slots, &leaf));
             }
             let solve = |i: usize| -> Item {
                 let c = &q[i - base];
@@ -659,7 +659,7 @@ pub fn solve_square_batch(
                 Ok((s, cv))
             };
             let leaf = each_item(&solve);
-            solve_block(py, m, base, slots, &leaf)
+            Ok(solve_block(py, m, base, slots, &leaf))
         },
     )
 }

@@ -264,9 +264,8 @@ pub fn points(obj: &Bound<'_, PyAny>, name: &str, dims: &[usize]) -> PyResult<Po
 }
 
 /// M problems of N points of dimension k in `dims`: (M, N, k), or a list of M (N, k) / (N, 1, k)
-/// arrays. An empty sequence is M = 0.
-/// The points of a batch: `m` items of `n` points of `dim` values, read from `array` (row-major)
-/// with the GIL held, a block of items at a time ([`BatchPoints::copy_items`]).
+/// arrays; an empty sequence is M = 0. The values stay in `array` (row-major) and are copied a
+/// block of items at a time with the GIL held ([`BatchPoints::copy_items`]).
 pub struct BatchPoints<'py> {
     /// None for an empty batch given as `()`.
     array: Option<Bound<'py, PyArrayDyn<f64>>>,
@@ -277,9 +276,10 @@ pub struct BatchPoints<'py> {
 
 impl BatchPoints<'_> {
     /// Appends the values of items `items` to `out`.
-    pub fn copy_items(&self, items: std::ops::Range<usize>, out: &mut Vec<f64>) {
-        if let Some(a) = &self.array {
-            copy_rows(a, self.n * self.dim, items, out);
+    pub fn copy_items(&self, items: std::ops::Range<usize>, out: &mut Vec<f64>) -> PyResult<()> {
+        match &self.array {
+            Some(a) => copy_rows(a, self.n * self.dim, items, out),
+            None => Ok(()),
         }
     }
 }
@@ -291,11 +291,11 @@ pub fn copy_rows(
     per_row: usize,
     rows: std::ops::Range<usize>,
     out: &mut Vec<f64>,
-) {
+) -> PyResult<()> {
     // SAFETY: C-contiguous and aligned (`f64_array`), read with the GIL held, copied out.
-    if let Ok(v) = unsafe { a.as_slice() } {
-        out.extend_from_slice(&v[rows.start * per_row..rows.end * per_row]);
-    }
+    let v = unsafe { a.as_slice() }.map_err(|_| bad("internal: an unreadable batch array"))?;
+    out.extend_from_slice(&v[rows.start * per_row..rows.end * per_row]);
+    Ok(())
 }
 
 pub fn batch_points<'py>(
