@@ -23,6 +23,7 @@ pub mod covariance;
 pub mod error;
 pub mod homography;
 pub mod ippe;
+mod lanes;
 pub(crate) mod lm;
 pub mod methods;
 pub mod plane;

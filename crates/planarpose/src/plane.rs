@@ -5,6 +5,7 @@
 //! pose `(R'·rotationᵀ, t' − R'·rotationᵀ·origin)` of the user's points.
 
 use crate::error::{Error, Result};
+use crate::lanes::lane_sum;
 use crate::pose::Pose;
 use nalgebra::{Matrix3, Vector2, Vector3};
 
@@ -221,12 +222,6 @@ fn level_step<R: Row>(rows: &[R; LEVEL_LANES], p0: &[f64; 3], m: &mut LevelMomen
         m.sxy[l] += dx * dy;
         m.syy[l] += dy * dy;
     }
-}
-
-/// `(l₀ + l₁) + (l₂ + l₃)`.
-#[inline(always)]
-fn lane_sum(x: &[f64; LEVEL_LANES]) -> f64 {
-    (x[0] + x[1]) + (x[2] + x[3])
 }
 
 /// [`canonicalize_level`] of the rows of one layout.

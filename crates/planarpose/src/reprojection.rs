@@ -12,6 +12,7 @@
 
 use crate::camera::Camera;
 use crate::error::Result;
+use crate::lanes::pairwise_sum;
 use crate::plane::ModelPoints;
 use crate::pose::{Candidate, Pose};
 use nalgebra::{Vector2, Vector3};
@@ -345,18 +346,6 @@ fn score_lanes<const K: usize, M: ModelRow>(
             in_front: fit.in_front,
         }
     })
-}
-
-/// `(s₀ + s₁) + (s₂ + s₃)`, and so on for any power-of-two length: one fixed order.
-fn pairwise_sum(s: &[f64]) -> f64 {
-    match s {
-        [] => 0.0,
-        [x] => *x,
-        _ => {
-            let (a, b) = s.split_at(s.len() / 2);
-            pairwise_sum(a) + pairwise_sum(b)
-        }
-    }
 }
 
 /// One step of [`score_lanes`]: model points `m` seen at pixels `o`, lane by lane; the lanes

@@ -18,6 +18,7 @@ use super::{
     check_inputs, four_point_shortcut, refine_null_vector3, smallest_eigenvector3, with_unit_h33,
 };
 use crate::error::{Error, Result};
+use crate::lanes::lane_sum;
 use nalgebra::{Matrix2, Matrix2x3, Matrix3, Vector2, Vector3};
 
 /// Relative residual `‖D·h‖² / trace(DᵀD)` below which the data count as noise-free and the
@@ -141,12 +142,6 @@ fn second_pass_step(
             }
         }
     }
-}
-
-/// `(l₀ + l₁) + (l₂ + l₃)`: the one order in which lanes are combined.
-#[inline(always)]
-fn lane_sum(x: &[f64; HO_LANES]) -> f64 {
-    (x[0] + x[1]) + (x[2] + x[3])
 }
 
 /// The points in whole steps of [`HO_LANES`] (the same length for `u` and `q`).
